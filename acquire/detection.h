@@ -1,0 +1,30 @@
+// The detection of one board in one image, as detectors produce it and captured sets store it.
+#ifndef RAYCAL_ACQUIRE_DETECTION_H_
+#define RAYCAL_ACQUIRE_DETECTION_H_
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/board.h"
+#include "calib/match.h"
+
+namespace raycal {
+
+struct DetectedPoint {
+  int point_id = -1;                                // row-major board point index (calib/board.h)
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // (u, v), pixel centres at integers
+};
+
+struct Detection {
+  // Points found, each id at most once, in increasing id order. Empty when the board was not found.
+  std::vector<DetectedPoint> points;
+  bool found() const { return !points.empty(); }
+};
+
+// The matches calib/ consumes for a detection of `board`.
+ImageMatches ToImageMatches(const Board& board, const Detection& detection, const std::string& name);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_ACQUIRE_DETECTION_H_

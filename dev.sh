@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# raycal's set-up and entry point on Debian 12 (run as root, or with sudo available).
+#
+#   ./dev.sh demo    install what is missing, build, run the main job on the bundled set
+#   ./dev.sh test    install what is missing, build, run the whole test suite (and under ASan+UBSan)
+#   ./dev.sh build   install what is missing and build build/bin/raycal
+#   ./dev.sh deps    only install the Debian packages
+#
+# Every step is idempotent and quick when there is nothing to do.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+# Debian 12 packages: toolchain, the libraries raycal links, and what the tests use.
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config ccache
+  libopencv-dev libopencv-contrib-dev libeigen3-dev libceres-dev
+  libaravis-dev libusb-1.0-0-dev aravis-tools libcamera-dev linux-libc-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libcli11-dev nlohmann-json3-dev libspdlog-dev
+  python3-opencv python3-numpy xvfb xauth xdotool iproute2 util-linux
+)
+JOBS=${JOBS:-$(nproc)}
+
+as_root() { if [ "$(id -u)" = 0 ]; then "$@"; else sudo "$@"; fi; }
+
+deps() {
+  local missing=()
+  for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "dev.sh: installing ${missing[*]}" >&2
+    as_root apt-get update -q
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"
+  fi
+}
+
+# configure_and_build DIR [cmake options...]
+configure_and_build() {
+  local dir=$1; shift
+  if [ ! -f "$dir/build.ninja" ]; then
+    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Release "$@"
+  fi
+  cmake --build "$dir" -j "$JOBS"
+}
+
+build() { deps; configure_and_build build; }
+
+run_tests() {
+  build
+  (cd build && ctest --output-on-failure -j "$JOBS")
+  # The same suite under AddressSanitizer and UndefinedBehaviorSanitizer, but for the tests labelled
+  # "slow" (long numeric runs whose memory behaviour the fast tests already exercise).
+  configure_and_build build-asan -DRAYCAL_SANITIZE=ON -DRAYCAL_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo
+  (cd build-asan && ASAN_OPTIONS=detect_leaks=1 ctest --output-on-failure -j "$JOBS" -LE slow)
+}
+
+demo() {
+  build
+  local out=out/demo
+  rm -rf "$out"
+  build/bin/raycal capture --source "replay:data/demo?fps=0" -o "$out" --headless
+}
+
+case "${1:-}" in
+  deps) deps ;;
+  build) build ;;
+  test) run_tests ;;
+  demo) demo ;;
+  *) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+esac

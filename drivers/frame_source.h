@@ -1,0 +1,120 @@
+// FrameSource: the one interface between capture hardware (or a recording) and the rest of raycal.
+//
+// Life cycle: OpenFrameSource(uri) -> Configure() -> Start() -> NextFrame()... -> Stop(). Start
+// may follow Stop again. Calls out of this order return kWrongState. All calls come from one
+// thread (the consumer's); a backend may run its own capture thread internally, and hands frames
+// over through NextFrame, which blocks at most `timeout`.
+//
+// Ownership: a Frame owns its pixels (cv::Mat reference counting); the source never writes into a
+// Frame after NextFrame returned it.
+//
+// Adding a backend: a folder drivers/NAME/ with a class derived from FrameSource, a factory and a
+// lister registered in drivers/frame_source.cc under its URI scheme, behind a CMake option
+// RAYCAL_WITH_NAME; tests that need hardware skip when it is absent.
+#ifndef RAYCAL_DRIVERS_FRAME_SOURCE_H_
+#define RAYCAL_DRIVERS_FRAME_SOURCE_H_
+
+#include <chrono>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "drivers/status.h"
+
+namespace raycal {
+
+// A parsed source URI: SCHEME:PATH[?key=value&key=value].
+struct SourceUri {
+  std::string scheme;  // "replay", "v4l2", "libcamera", "aravis"
+  std::string path;    // folder, /dev/videoN, camera id, address or device id
+  std::map<std::string, std::string> params;
+
+  static Status Parse(const std::string& uri, SourceUri* parsed);
+  std::string ToString() const;
+};
+
+struct Frame {
+  // Pixels as consumers get them: CV_8UC1 (mono), CV_16UC1 (mono, 16 bit) or CV_8UC3 (BGR). Bayer,
+  // YUYV and MJPEG sources are converted by their backend.
+  cv::Mat image;
+  // Capture time in nanoseconds on the source's clock (CLOCK_MONOTONIC for live cameras; for a
+  // replay, the recorded timestamp or a synthetic one at the replay rate).
+  int64_t timestamp_ns = 0;
+  // The source's frame counter; a gap means frames were lost.
+  uint64_t sequence = 0;
+};
+
+// What a consumer asks for; zero / NaN fields mean "the device's default, unchanged".
+struct StreamConfig {
+  int width = 0;   // pixels
+  int height = 0;  // pixels
+  // Native pixel format name as the backend names it ("Mono8", "YUYV", "GREY", "MJPG", ...);
+  // empty for the backend's preferred one.
+  std::string pixel_format;
+  double frames_per_second = 0.0;
+  double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN: unchanged; < 0: auto
+  double gain_db = std::numeric_limits<double>::quiet_NaN();      // NaN: unchanged; < 0: auto
+  bool software_trigger = false;  // frames only on Trigger()
+};
+
+// What the source is, as recorded in a captured set's session.json.
+struct SourceInfo {
+  std::string driver;     // "replay", "v4l2", ...
+  std::string device_id;  // path, serial number or camera id
+  std::string uri;
+  int width = 0;
+  int height = 0;
+  std::string pixel_format;  // native format on the wire
+  double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN where unknown
+  double gain_db = std::numeric_limits<double>::quiet_NaN();
+};
+
+// Counters since Start().
+struct SourceStats {
+  uint64_t completed = 0;  // frames delivered whole
+  uint64_t failed = 0;     // frames lost or damaged
+  uint64_t resent = 0;     // packets resent (GigE Vision)
+};
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+
+  virtual Status Configure(const StreamConfig& config) = 0;
+  virtual Status Start() = 0;
+  // Waits at most `timeout` for the next frame. kTimeout, kEndOfStream, kIncompleteFrame and
+  // kDeviceLost are ordinary results, not failures of the call.
+  virtual Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) = 0;
+  virtual Status Stop() = 0;
+
+  // With StreamConfig::software_trigger: asks for one frame.
+  virtual Status Trigger() { return Status(StatusCode::kUnsupported, "this source has no trigger"); }
+
+  virtual SourceInfo Info() const = 0;
+  virtual SourceStats Stats() const { return {}; }
+};
+
+// Opens the source named by `uri` (replay:PATH[?fps=N&loop=1], v4l2:/dev/videoN,
+// libcamera:CAMERA_ID, aravis:ADDRESS_OR_DEVICE_ID). Backends left out of the build answer
+// kUnsupported naming the CMake option that enables them.
+Status OpenFrameSource(const std::string& uri, std::unique_ptr<FrameSource>* source);
+
+// One camera found by a backend's enumeration, for `raycal devices`.
+struct DeviceInfo {
+  std::string uri;
+  std::string description;
+  std::vector<std::string> formats;  // "Mono8 2592x1944", ...
+};
+
+// Lists the cameras of every backend built in. A backend whose enumeration fails adds a line to
+// *warnings and does not stop the others.
+std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_DRIVERS_FRAME_SOURCE_H_
