@@ -1,0 +1,41 @@
+// Board detectors, one interface, chosen by the board SPEC (calib/board.h):
+//   checkerboard  OpenCV findChessboardCornersSB / findChessboardCorners + cornerSubPix, partial
+//                 boards, and the grower of the paper's section 4 where those give up
+//   circles, acircles  sub-pixel circle centres, refined for perspective bias
+//   charuco       OpenCV 4.6 contrib aruco behind a wrapper
+// Every detector numbers points as the board does (row-major, calib/board.h) and keeps one board
+// orientation across images: the 180-degree ambiguity of symmetric boards never flips numbering.
+#ifndef RAYCAL_ACQUIRE_DETECTOR_H_
+#define RAYCAL_ACQUIRE_DETECTOR_H_
+
+#include <memory>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "acquire/detection.h"
+#include "calib/board.h"
+
+namespace raycal {
+
+struct DetectorOptions {
+  // Live mode for the capture preview: coarse-to-fine search and tracking from the previous frame,
+  // at 30 frames/s or more on 1280x1024; lower accuracy than the full mode.
+  bool live = false;
+};
+
+class Detector {
+ public:
+  virtual ~Detector() = default;
+  // Detects the board in `image` (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns true with the points
+  // found (possibly none: board not in view). Returns false with a sentence in *error only for an
+  // input it cannot work on (empty image, unsupported type).
+  virtual bool Detect(const cv::Mat& image, Detection* detection, std::string* error) = 0;
+};
+
+std::unique_ptr<Detector> MakeDetector(const Board& board, const DetectorOptions& options,
+                                       std::string* error);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_ACQUIRE_DETECTOR_H_
