@@ -25,7 +25,8 @@ if(RAYCAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
-add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# -Wno-restrict: GCC 12 false positive inside std::string (GCC bug 105651).
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 

@@ -17,7 +17,10 @@ PACKAGES=(
   libaravis-dev libusb-1.0-0-dev aravis-tools libcamera-dev linux-libc-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libspdlog-dev
-  python3-opencv python3-numpy xvfb xauth xdotool iproute2 util-linux
+  python3-opencv python3-numpy xvfb xauth xdotool imagemagick iproute2 util-linux
+  # Real calibration images for the tests: opencv_stereo_chess (left*.jpg, right*.jpg) under
+  # /usr/share/doc/opencv-doc/examples/data/.
+  opencv-doc
 )
 JOBS=${JOBS:-$(nproc)}
 

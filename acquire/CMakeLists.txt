@@ -2,5 +2,37 @@
 # image renderer of the synthetic rig and the capture session.
 raycal_add_library(raycal_acquire
   SOURCES
+    captured_set.cc
+    capture_session.cc
+    capture_view.cc
+    coverage.cc
+    corners_vnl.cc
+    dense_matching.cc
     detection.cc
-  PUBLIC_DEPS raycal_calib raycal_drivers opencv_core opencv_imgproc opencv_imgcodecs)
+    detection_corrections.cc
+    render/renderer.cc
+    render/render_set.cc
+    detect/board_image.cc
+    detect/charuco_detector.cc
+    detect/checkerboard_detector.cc
+    detect/circle_grid_detector.cc
+    detect/grid_orientation.cc
+    detect/grower.cc
+    detect/make_detector.cc
+  PUBLIC_DEPS raycal_calib raycal_drivers opencv_core opencv_imgproc opencv_imgcodecs
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+target_link_libraries(raycal_acquire PRIVATE opencv_highgui)
+target_link_libraries(raycal_acquire PRIVATE opencv_calib3d opencv_features2d opencv_aruco)
+target_compile_definitions(raycal_acquire PRIVATE RAYCAL_VERSION="${PROJECT_VERSION}")
+
+raycal_add_test(acquire coverage SOURCES coverage_test.cc DEPS raycal_acquire)
+raycal_add_test(acquire captured_set SOURCES captured_set_test.cc DEPS raycal_acquire
+  nlohmann_json::nlohmann_json)
+raycal_add_benchmark(captured_set SOURCES captured_set_benchmark.cc DEPS raycal_acquire)
+raycal_add_test(acquire renderer SOURCES render/renderer_test.cc DEPS raycal_acquire
+  nlohmann_json::nlohmann_json opencv_aruco)
+raycal_add_benchmark(detect SOURCES detect/detect_benchmark.cc DEPS raycal_acquire)
+raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acquire opencv_aruco)
+raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
+raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)
+raycal_add_test(acquire dense_matching SOURCES dense_matching_test.cc DEPS raycal_acquire)

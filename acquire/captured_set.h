@@ -47,8 +47,9 @@ struct CapturedSet {
 };
 
 // Reads a captured set, or a plain folder of images. Checks the manifest (present and complete,
-// known version, frames listed exist) and every image's header (readable, one size for all).
-// Returns false and a sentence naming the file and the problem in *error.
+// known version, frames listed exist) and decodes every image (whole, one size for all), so it
+// costs about one decode per frame. Returns false and a sentence naming the file and the problem
+// in *error.
 bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);
 
 // Decodes frame `index` of `set` as stored (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns false and a
@@ -61,7 +62,9 @@ class CapturedSetWriter {
   // Starts a new set in `dir`, which must not exist or be empty, and writes its manifest.
   static std::unique_ptr<CapturedSetWriter> Create(const std::string& dir, const SourceInfo& source,
                                                    const std::string& board_spec, std::string* error);
-  // Reopens an existing set to append to it.
+  // Reopens an existing set to append to it. Deletes what an interrupted writer can leave: the
+  // unlisted image under the next frame's number and temporary files of atomic writes. A plain
+  // folder is refused.
   static std::unique_ptr<CapturedSetWriter> Open(const std::string& dir, std::string* error);
 
   // Writes `image` as the next NNNN.png, then the manifest with `record` (whose `file` is set

@@ -2,6 +2,17 @@
 
 #include <sstream>
 
+#include "drivers/replay/replay_source.h"
+#if RAYCAL_WITH_ARAVIS
+#include "drivers/aravis/aravis_source.h"
+#endif
+#if RAYCAL_WITH_V4L2
+#include "drivers/v4l2/v4l2_source.h"
+#endif
+#if RAYCAL_WITH_LIBCAMERA
+#include "drivers/libcamera/libcamera_source.h"
+#endif
+
 namespace raycal {
 namespace {
 
@@ -11,11 +22,30 @@ struct Backend {
   Status (*open)(const SourceUri& uri, std::unique_ptr<FrameSource>* source);
   // Cameras present now; nullptr for backends without enumeration (replay).
   Status (*list)(std::vector<DeviceInfo>* devices);
+  // True when `list` only looks at this machine; false (the default, so a row that forgets it
+  // stays safe) when it sends network packets, and runs only with network_discovery.
+  bool lists_locally = false;
 };
 
 // The registry of backends. Each backend adds one line here, inside its CMake option's #if.
+// Replay is always built: tests and CI run on it.
 const Backend kBackends[] = {
-    {"", "", nullptr, nullptr},  // placeholder so the array is never empty
+    {"replay", "", OpenReplaySource, nullptr},
+#if RAYCAL_WITH_ARAVIS
+    {"aravis", "RAYCAL_WITH_ARAVIS", OpenAravisSource, ListAravisDevices},
+#else
+    {"aravis", "RAYCAL_WITH_ARAVIS", nullptr, nullptr},
+#endif
+#if RAYCAL_WITH_V4L2
+    {"v4l2", "RAYCAL_WITH_V4L2", OpenV4l2Source, ListV4l2Devices, true},
+#else
+    {"v4l2", "RAYCAL_WITH_V4L2", nullptr, nullptr, true},
+#endif
+#if RAYCAL_WITH_LIBCAMERA
+    {"libcamera", "RAYCAL_WITH_LIBCAMERA", OpenLibcameraSource, ListLibcameraDevices, true},
+#else
+    {"libcamera", "RAYCAL_WITH_LIBCAMERA", nullptr, nullptr, true},
+#endif
 };
 
 }  // namespace
@@ -80,12 +110,24 @@ Status OpenFrameSource(const std::string& uri, std::unique_ptr<FrameSource>* sou
                     "': use replay:, v4l2:, libcamera: or aravis:");
 }
 
-std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings) {
+std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings,
+                                    const ListDevicesOptions& options,
+                                    std::vector<BackendSearch>* searches) {
   std::vector<DeviceInfo> devices;
   for (const Backend& backend : kBackends) {
-    if (backend.list == nullptr) continue;
-    if (Status status = backend.list(&devices); !status.ok())
-      warnings->push_back(std::string(backend.scheme) + ": " + status.ToString());
+    // Backends left out of the build have no lister either, but are reported as such.
+    if (backend.list == nullptr && backend.open != nullptr) continue;
+    BackendSearch search{backend.scheme, false, ""};
+    if (backend.list == nullptr) {
+      search.why_not = std::string("not built in (configure with -D") + backend.cmake_option + "=ON)";
+    } else if (!backend.lists_locally && !options.network_discovery) {
+      search.why_not = "its discovery sends packets on the network; not requested";
+    } else {
+      search.searched = true;
+      if (Status status = backend.list(&devices); !status.ok())
+        warnings->push_back(std::string(backend.scheme) + ": " + status.ToString());
+    }
+    if (searches != nullptr) searches->push_back(std::move(search));
   }
   return devices;
 }

@@ -111,9 +111,26 @@ struct DeviceInfo {
   std::vector<std::string> formats;  // "Mono8 2592x1944", ...
 };
 
-// Lists the cameras of every backend built in. A backend whose enumeration fails adds a line to
-// *warnings and does not stop the others.
-std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings);
+struct ListDevicesOptions {
+  // Also run enumerations that send packets on the network (GigE Vision discovery broadcasts on
+  // every interface). Off by default: listing cameras must not disturb the networks around.
+  bool network_discovery = false;
+};
+
+// What ListDevices did with one backend that can enumerate cameras.
+struct BackendSearch {
+  std::string scheme;
+  bool searched = false;
+  std::string why_not;  // when not searched: "not built in (...)" or "network discovery ..."
+};
+
+// Lists the cameras of every backend built in; backends whose enumeration sends network packets
+// only with options.network_discovery. A backend whose enumeration fails adds a line to
+// *warnings and does not stop the others. *searches, when given, receives one entry per
+// enumerating backend, searched or not.
+std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings,
+                                    const ListDevicesOptions& options = {},
+                                    std::vector<BackendSearch>* searches = nullptr);
 
 }  // namespace raycal
 

@@ -1,1 +1,22 @@
 # Cross-module and recorded-replay tests.
+raycal_add_test(tests captured_set_kill SOURCES captured_set_kill_test.cc DEPS raycal_acquire)
+add_library(raycal_capture_test_scene STATIC capture_test_scene.cc)
+target_link_libraries(raycal_capture_test_scene PUBLIC raycal_acquire PRIVATE opencv_imgproc)
+raycal_add_test(tests capture_session SOURCES capture_session_test.cc
+  DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)
+raycal_add_test(tests capture_command SOURCES capture_command_test.cc
+  DEPS raycal_capture_test_scene raycal_tools)
+add_dependencies(test_tests_capture_command raycal)
+raycal_add_test(tests capture_coverage_truth SOURCES capture_coverage_truth_test.cc
+  DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)
+raycal_add_test(tests capture_gui SOURCES capture_gui_test.cc
+  DEPS raycal_capture_test_scene opencv_imgcodecs TIMEOUT 240)
+add_dependencies(test_tests_capture_gui raycal)
+
+if(RAYCAL_WITH_ARAVIS)
+  # serve-gige in its own process as the peer of the aravis: backend (private network namespace).
+  raycal_add_test(tests gige_replay SOURCES gige_replay_test.cc
+    DEPS raycal_drivers opencv_imgcodecs TIMEOUT 180)
+  add_dependencies(test_tests_gige_replay raycal)
+endif()
+raycal_add_benchmark(capture SOURCES capture_bench.cc DEPS raycal_capture_test_scene)

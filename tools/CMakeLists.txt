@@ -1,12 +1,30 @@
 # raycal_tools: the subcommands as library functions; the `raycal` program only dispatches.
 raycal_add_library(raycal_tools
   SOURCES
+    calibrate_command.cc
+    capture_command.cc
     command.cc
     command_table.cc
+    detect_command.cc
+    devices_command.cc
+    eval_detect_command.cc
+    evaluate_command.cc
+    opencv_baseline.cc
+    project_command.cc
+    render_command.cc
+    unproject_command.cc
     version_command.cc
+    serve_gige_command.cc
   PUBLIC_DEPS raycal_acquire raycal_calib raycal_drivers CLI11::CLI11
   PRIVATE_DEPS Ceres::ceres)
 target_compile_definitions(raycal_tools PRIVATE RAYCAL_VERSION="${PROJECT_VERSION}")
+# cv::omnidir (opencv_contrib ccalib) for the evaluation baseline; only `raycal evaluate` uses it.
+find_package(OpenCV REQUIRED COMPONENTS ccalib calib3d)
+target_link_libraries(raycal_tools PRIVATE opencv_ccalib opencv_calib3d)
 
 add_executable(raycal raycal_main.cc)
 target_link_libraries(raycal PRIVATE raycal_tools)
+
+raycal_add_test(tools devices_command SOURCES devices_command_test.cc DEPS raycal_tools)
+raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_tools)
+raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)

@@ -29,6 +29,10 @@ struct SyntheticRigOptions {
   PosePlan plan = PosePlan::kOverlappingChains;
   // Fraction of a board's points that must be seen for an image to be kept by the plan.
   double min_visible_fraction = 0.9;
+  // kOverlappingChains: largest tilt of a board off facing the camera, radians.
+  double max_tilt_rad = 60.0 * 3.14159265358979323846 / 180.0;
+  // kTurntable: the angles are spread evenly over this range, centred on facing the camera.
+  double turntable_span_rad = 80.0 * 3.14159265358979323846 / 180.0;
 };
 
 struct SyntheticView {
@@ -37,8 +41,33 @@ struct SyntheticView {
   ImageMatches matches;
 };
 
+// A point of the board plane (board frame, metres, z = 0) in the camera frame.
+inline Eigen::Vector3d BoardPointInCam(const Eigen::Isometry3d& cam_from_board,
+                                       const Eigen::Vector2d& x_in_board) {
+  return cam_from_board * Eigen::Vector3d(x_in_board.x(), x_in_board.y(), 0.0);
+}
+
 // Makes a pose plan for `camera` and `board` and projects the board points exactly. Returns false
 // and a sentence in *error when no plan satisfying the options can be found.
+//
+// Both plans place boards at a distance where the board subtends about 0.7 times the camera's
+// largest angle off its z axis (clamped to 20..50 degrees), varied by -20%..+25%, and reject a
+// view where fewer than min_visible_fraction of the points are seen or a point is seen more
+// than 80 degrees off the board's normal. In every plan the board's z axis points away from the
+// camera and its x axis runs roughly along the image's u axis (in-plane turns within 20 degrees),
+// so that detectors number the points as calib/board.h does.
+//
+// kOverlappingChains, greedily: views 0..2 lie near the axis and share a common pixel region
+// (for calibrators that start from three boards seen in the same pixels); each later view
+// overlaps one earlier view in at least 20% of its pixels and, of the candidates, adds the most
+// pixels not covered yet, so the plan spreads over the whole field of view (beyond 90 degrees
+// off axis for wide cameras). With 4 or more views no pixel is covered by all of them. Overlap
+// is measured on the rectangle spanned by the board points. View names are "0000.png", ...
+// Seeded and deterministic: the same options give the same views on every platform.
+//
+// kTurntable: the board faces the camera across the image centre on an arm in front of a
+// rotation axis that runs up the image (leaning back 5..15 degrees, from the seed); the views
+// turn it by evenly spaced angles over turntable_span_rad.
 bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
                         const SyntheticRigOptions& options, std::vector<SyntheticView>* views,
                         std::string* error);

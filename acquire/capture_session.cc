@@ -1,0 +1,610 @@
+#include "acquire/capture_session.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <limits>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <variant>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "acquire/captured_set.h"
+#include "calib/atomic_file.h"
+#include "calib/calibrator.h"
+#include "calib/model_io.h"
+
+namespace raycal {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string Format(const char* format, double a, double b = 0.0, double c = 0.0) {
+  char text[200];
+  std::snprintf(text, sizeof(text), format, a, b, c);
+  return text;
+}
+
+double Percentile(std::vector<float>& values, double fraction) {
+  if (values.empty()) return 0.0;
+  const size_t k = std::min(values.size() - 1, static_cast<size_t>(fraction * values.size()));
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  return values[k];
+}
+
+// The incremental calibrator on a thread of its own: the preview queues images and undos, the
+// worker applies them in order. Progress and the calibrated mask are read from the calibrator,
+// which allows that concurrently with a running step. No exception leaves the worker.
+class BackgroundCalibration {
+ public:
+  BackgroundCalibration(const Board& board, int width, int height, int cell_px)
+      : calibrator_(board, width, height), cell_px_(cell_px), worker_([this] { Run(); }) {}
+
+  ~BackgroundCalibration() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    worker_.join();
+  }
+
+  void Add(ImageMatches image) { Push(std::move(image)); }
+  void RemoveLast() { Push(Undo{}); }
+
+  int pending() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<int>(queue_.size()) + (busy_ ? 1 : 0);
+  }
+
+  CalibrationProgress Progress() const { return calibrator_.Progress(); }
+
+  ValidityMask Mask(int width, int height) const {
+    ValidityMask mask;
+    mask.cell_px = cell_px_;
+    mask.cols = (width + cell_px_ - 1) / cell_px_;
+    mask.rows = (height + cell_px_ - 1) / cell_px_;
+    mask.cells = calibrator_.CalibratedMask(cell_px_);
+    if (mask.cells.size() != static_cast<size_t>(mask.cols) * mask.rows) mask.cells.clear();
+    return mask;
+  }
+
+  // Waits until the queue is empty, then runs the calibrator's final step on this thread.
+  bool Finish(GenericCamera* camera, CalibrationReport* report, std::string* error) {
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
+      if (!worker_error_.empty()) {
+        *error = worker_error_;
+        return false;
+      }
+    }
+    try {
+      return calibrator_.Finish(camera, report, error);
+    } catch (const std::exception& e) {
+      *error = std::string("the calibration failed unexpectedly: ") + e.what();
+      return false;
+    }
+  }
+
+ private:
+  struct Undo {};
+  using Task = std::variant<ImageMatches, Undo>;
+
+  void Push(Task task) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      queue_.push_back(std::move(task));
+    }
+    wake_.notify_all();
+  }
+
+  void Run() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      if (stop_) return;
+      Task task = std::move(queue_.front());
+      queue_.pop_front();
+      busy_ = true;
+      lock.unlock();
+      try {
+        if (auto* image = std::get_if<ImageMatches>(&task))
+          calibrator_.AddImage(*image);
+        else
+          calibrator_.RemoveLastImage();
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> relock(mutex_);
+        worker_error_ = std::string("the background calibration failed: ") + e.what();
+      }
+      lock.lock();
+      busy_ = false;
+      idle_.notify_all();
+    }
+  }
+
+  IncrementalCalibrator calibrator_;
+  const int cell_px_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::condition_variable idle_;
+  std::deque<Task> queue_;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::string worker_error_;
+  std::thread worker_;  // last: starts once everything above exists
+};
+
+}  // namespace
+
+bool CaptureOptions::IsValid(std::string* error) const {
+  if (!coverage.IsValid(error)) return false;
+  if (still_frames < 1 || !(still_px >= 0.0)) {
+    *error = "still_frames must be at least 1 and still_px at least 0";
+    return false;
+  }
+  if (!(min_detected_fraction > 0.0 && min_detected_fraction <= 1.0)) {
+    *error = "min_detected_fraction must be in (0, 1]";
+    return false;
+  }
+  if (!(max_edge_blur_px > 0.0) || calibrated_cell_px < 1 || frame_timeout.count() <= 0) {
+    *error = "max_edge_blur_px, calibrated_cell_px and frame_timeout must be positive";
+    return false;
+  }
+  return true;
+}
+
+double EdgeBlurPx(const cv::Mat& image, const BoardRegion& region) {
+  constexpr double kInfinity = std::numeric_limits<double>::infinity();
+  if (region.empty()) return kInfinity;
+  cv::Mat grey = image(region.box);
+  if (grey.channels() == 3) cv::cvtColor(grey, grey, cv::COLOR_BGR2GRAY);
+  cv::Mat intensity, du, dv;
+  grey.convertTo(intensity, CV_32F);
+  // Sobel / 8: the central difference per pixel, smoothed across.
+  cv::Sobel(intensity, du, CV_32F, 1, 0, 3, 1.0 / 8.0);
+  cv::Sobel(intensity, dv, CV_32F, 0, 1, 3, 1.0 / 8.0);
+  std::vector<float> levels, gradients;
+  levels.reserve(region.area_px);
+  gradients.reserve(region.area_px);
+  for (int v = 0; v < intensity.rows; ++v) {
+    const uint8_t* inside = region.mask.ptr<uint8_t>(v);
+    const float* level = intensity.ptr<float>(v);
+    const float* gu = du.ptr<float>(v);
+    const float* gv = dv.ptr<float>(v);
+    for (int u = 0; u < intensity.cols; ++u) {
+      if (!inside[u]) continue;
+      levels.push_back(level[u]);
+      gradients.push_back(std::sqrt(gu[u] * gu[u] + gv[u] * gv[u]));
+    }
+  }
+  const double contrast = Percentile(levels, 0.98) - Percentile(levels, 0.02);
+  const double peak = Percentile(gradients, 0.99);
+  if (!(peak > 0.0) || !(contrast > 0.0)) return kInfinity;
+  return contrast / (std::sqrt(2.0 * kPi) * peak);
+}
+
+double MaxPointMotionPx(const Detection& a, const Detection& b, int* common) {
+  *common = 0;
+  double motion = 0.0;
+  auto i = a.points.begin();
+  auto j = b.points.begin();
+  while (i != a.points.end() && j != b.points.end()) {
+    if (i->point_id < j->point_id) {
+      ++i;
+    } else if (j->point_id < i->point_id) {
+      ++j;
+    } else {
+      motion = std::max(motion, (i->pixel - j->pixel).norm());
+      ++*common;
+      ++i;
+      ++j;
+    }
+  }
+  return *common > 0 ? motion : std::numeric_limits<double>::infinity();
+}
+
+const char* FrameVerdictName(FrameVerdict verdict) {
+  switch (verdict) {
+    case FrameVerdict::kAccepted: return "accepted";
+    case FrameVerdict::kNoBoard: return "no board";
+    case FrameVerdict::kIncomplete: return "incomplete";
+    case FrameVerdict::kMoving: return "moving";
+    case FrameVerdict::kBlurred: return "blurred";
+    case FrameVerdict::kNotNew: return "not new";
+    case FrameVerdict::kAcceptable: return "acceptable";
+  }
+  return "unknown";
+}
+
+std::string CaptureProgress::OneLine() const {
+  std::string line = "frames " + std::to_string(frames_seen) + " | accepted " + std::to_string(accepted) +
+                     Format(" | coverage %.0f%%", 100.0 * coverage_fraction);
+  if (!calibrator_available) return line + " | calibration not available";
+  line += Format(" | calibrated %.0f%%", 100.0 * calibrated_fraction);
+  line += rms_px >= 0.0 ? Format(" | rms %.2f px", rms_px) : std::string(" | rms -");
+  if (calibration_pending > 0) line += " | calibrating " + std::to_string(calibration_pending);
+  return line;
+}
+
+cv::Vec3b CoverageColour(int count) {
+  switch (count) {
+    case 0: return {0, 0, 0};
+    case 1: return {40, 40, 230};   // red
+    case 2: return {0, 220, 240};   // yellow
+    default: return {60, 200, 40};  // green
+  }
+}
+
+void CoverageLayer::Update(const CoverageMap& coverage) {
+  if (map == &coverage && generation == coverage.generation() && !colour.empty()) return;
+  cv::Mat counts8;
+  coverage.counts().convertTo(counts8, CV_8U);  // saturates: 3 or more look the same anyway
+  cv::Mat lut(1, 256, CV_8UC3);
+  for (int i = 0; i < 256; ++i) lut.at<cv::Vec3b>(i) = CoverageColour(i);
+  cv::cvtColor(counts8, colour, cv::COLOR_GRAY2BGR);
+  cv::LUT(colour, lut, colour);
+  covered = counts8 > 0;
+  unseen = coverage.visible() == 0;
+  map = &coverage;
+  generation = coverage.generation();
+}
+
+cv::Mat RenderCoverage(const CoverageLayer& layer, const cv::Mat& frame_bgr) {
+  cv::Mat picture;
+  if (frame_bgr.empty()) {
+    picture = layer.colour.clone();
+  } else {
+    picture = frame_bgr.clone();
+    cv::Mat blended;
+    cv::addWeighted(frame_bgr, 0.5, layer.colour, 0.5, 0.0, blended);
+    blended.copyTo(picture, layer.covered);
+  }
+  picture.setTo(cv::Scalar(60, 60, 60), layer.unseen);
+  return picture;
+}
+
+cv::Mat RenderCoverage(const CoverageMap& coverage, const cv::Mat& frame_bgr) {
+  CoverageLayer layer;
+  layer.Update(coverage);
+  return RenderCoverage(layer, frame_bgr);
+}
+
+struct CaptureSession::Impl {
+  FrameSource* source = nullptr;
+  Board board;
+  CaptureOptions options;
+  std::unique_ptr<Detector> detector;
+  std::unique_ptr<CapturedSetWriter> writer;
+  std::optional<CoverageMap> coverage;
+  std::unique_ptr<BackgroundCalibration> calibration;
+  cv::Mat frame;
+  int64_t frame_timestamp_ns = 0;
+  FrameDecision decision;
+  Detection previous;
+  int still_run = 0;
+  CaptureProgress counts;  // frames, accepted, rejected; the rest is filled by Progress()
+  bool auto_accept = true;
+  bool finished = false;
+
+  ValidityMask CalibratedMask() const {
+    return calibration ? calibration->Mask(coverage->width(), coverage->height()) : ValidityMask();
+  }
+  bool Decide(FrameDecision* out);
+  bool Accept(const std::string& reason, std::string* error);
+};
+
+std::unique_ptr<CaptureSession> CaptureSession::Create(FrameSource* source, const Board& board,
+                                                       const std::string& set_dir,
+                                                       const CaptureOptions& options,
+                                                       std::unique_ptr<Detector> detector,
+                                                       std::string* error) {
+  if (!options.IsValid(error)) return nullptr;
+  auto impl = std::make_unique<Impl>();
+  impl->source = source;
+  impl->board = board;
+  impl->options = options;
+  impl->auto_accept = options.auto_accept;
+  impl->detector = std::move(detector);
+  if (!impl->detector) {
+    // Independent stills: nothing to track from one frame to the next, and no frame rate to keep.
+    DetectorOptions detector_options;
+    detector_options.live = !options.independent_frames;
+    impl->detector = MakeDetector(board, detector_options, error);
+    if (!impl->detector) return nullptr;
+  }
+  impl->writer = CapturedSetWriter::Create(set_dir, source->Info(), board.ToSpec(), error);
+  if (!impl->writer) return nullptr;
+  return std::unique_ptr<CaptureSession>(new CaptureSession(std::move(impl)));
+}
+
+CaptureSession::CaptureSession(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CaptureSession::~CaptureSession() = default;
+
+StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
+  Impl& s = *impl_;
+  Frame frame;
+  const Status status = s.source->NextFrame(&frame, s.options.frame_timeout);
+  switch (status.code()) {
+    case StatusCode::kOk:
+      break;
+    case StatusCode::kTimeout:
+      return StepResult::kNoFrame;
+    case StatusCode::kIncompleteFrame:
+    case StatusCode::kIoError:
+      // A damaged frame (lost packets, an unreadable file in a replay): the stream goes on.
+      ++s.counts.frames_failed;
+      return StepResult::kNoFrame;
+    case StatusCode::kEndOfStream:
+      return StepResult::kEndOfStream;
+    default:
+      *error = (status.code() == StatusCode::kDeviceLost ? "the camera was lost (" : "the source failed (") +
+               status.ToString() + "); the captured set " + s.writer->set().dir +
+               " is valid and holds the " + std::to_string(s.writer->set().frames.size()) +
+               " frames accepted so far";
+      return StepResult::kError;
+  }
+  if (frame.image.empty()) {
+    ++s.counts.frames_failed;
+    return StepResult::kNoFrame;
+  }
+  if (!s.coverage) {
+    s.coverage.emplace(s.board, frame.image.cols, frame.image.rows, s.options.coverage);
+    s.calibration = std::make_unique<BackgroundCalibration>(s.board, frame.image.cols, frame.image.rows,
+                                                            s.options.calibrated_cell_px);
+  }
+  if (frame.image.cols != s.coverage->width() || frame.image.rows != s.coverage->height()) {
+    ++s.counts.frames_failed;
+    return StepResult::kNoFrame;
+  }
+  s.frame = frame.image;
+  s.frame_timestamp_ns = frame.timestamp_ns;
+  s.coverage->NoteVisible(s.frame);
+  std::string detect_error;
+  FrameDecision& d = s.decision;
+  d = FrameDecision();
+  d.frame = s.counts.frames_seen++;
+  if (!s.detector->Detect(s.frame, &d.detection, &detect_error)) {
+    d.reason = "detection failed: " + detect_error;
+    d.detection = Detection();
+  }
+  const bool acceptable = s.Decide(&d);
+  if (acceptable && s.auto_accept) {
+    if (!s.Accept("auto: " + d.reason, error)) return StepResult::kError;
+  } else {
+    ++s.counts.rejected[FrameVerdictName(d.verdict)];
+  }
+  *decision = d;
+  return StepResult::kFrame;
+}
+
+bool CaptureSession::Impl::Decide(FrameDecision* d) {
+  const Detection previous_detection = std::move(previous);
+  previous = d->detection;
+  if (!d->detection.found()) {
+    still_run = 0;
+    d->verdict = FrameVerdict::kNoBoard;
+    if (d->reason.empty()) d->reason = "no board in view";
+    return false;
+  }
+  d->coverage = coverage->Evaluate(d->detection, CalibratedMask());
+  const int points = static_cast<int>(d->detection.points.size());
+  const int wanted = static_cast<int>(std::ceil(options.min_detected_fraction * board.NumPoints()));
+  const std::string counted = std::to_string(points) + "/" + std::to_string(board.NumPoints()) + " points";
+  if (d->coverage.region.empty() || points < wanted) {
+    still_run = 0;
+    d->verdict = FrameVerdict::kIncomplete;
+    d->reason = "incomplete (" + counted + ", needs " + std::to_string(wanted) + ")";
+    return false;
+  }
+  int common = 0;
+  const double motion = MaxPointMotionPx(previous_detection, d->detection, &common);
+  still_run = (2 * common >= points && motion <= options.still_px) ? still_run + 1 : 0;
+  d->still = options.independent_frames || still_run + 1 >= options.still_frames;
+  if (!d->still) {
+    d->verdict = FrameVerdict::kMoving;
+    d->reason = std::isfinite(motion) ? Format("moving (%.1f px since the last frame)", motion)
+                                      : std::string("moving (board just appeared)");
+    return false;
+  }
+  d->edge_blur_px = EdgeBlurPx(frame, d->coverage.region);
+  if (!(d->edge_blur_px <= options.max_edge_blur_px)) {
+    d->verdict = FrameVerdict::kBlurred;
+    d->reason = Format("blurred (edge blur %.1f px > %.1f px)", d->edge_blur_px, options.max_edge_blur_px);
+    return false;
+  }
+  if (!d->coverage.is_new) {
+    d->verdict = FrameVerdict::kNotNew;
+    d->reason = d->coverage.novelty;
+    return false;
+  }
+  const CandidateCoverage& c = d->coverage;
+  std::string joins;
+  if (c.against.empty())
+    joins = "first grid";
+  else
+    joins = std::string(c.joinable ? "joins: " : "not joinable yet: ") + std::to_string(c.overlap_points) +
+            " points on the " + c.against;
+  d->verdict = FrameVerdict::kAcceptable;
+  d->reason = std::string(options.independent_frames ? "still shot" : "still") +
+              Format(", sharp (edge blur %.1f px), ", d->edge_blur_px) + counted + ", " + c.novelty +
+              Format(", tilt %.0f deg", c.pose.tilt_rad * 180.0 / kPi) + "; " + joins;
+  return true;
+}
+
+bool CaptureSession::Impl::Accept(const std::string& reason, std::string* error) {
+  FrameRecord record;
+  record.timestamp_ns = frame_timestamp_ns;
+  record.accept_reason = reason;
+  record.detection = decision.detection;
+  std::string write_error;
+  if (!writer->AddFrame(frame, record, &write_error)) {
+    *error = "could not save the frame (" + write_error + "); the captured set " + writer->set().dir +
+             " is valid and holds the " + std::to_string(writer->set().frames.size()) +
+             " frames accepted before";
+    return false;
+  }
+  const int index = static_cast<int>(writer->set().frames.size()) - 1;
+  coverage->Add(decision.detection);
+  calibration->Add(ToImageMatches(board, decision.detection, writer->set().frames.back().file));
+  decision.verdict = FrameVerdict::kAccepted;
+  decision.accepted_index = index;
+  decision.reason = reason;
+  ++counts.accepted;
+  return true;
+}
+
+bool CaptureSession::AcceptNow(std::string* error) {
+  Impl& s = *impl_;
+  FrameDecision& d = s.decision;
+  if (s.frame.empty() || !d.detection.found() || d.coverage.region.empty()) {
+    *error = "there is no board in view to accept";
+    return false;
+  }
+  if (d.verdict == FrameVerdict::kAccepted) {
+    *error = "this frame is already accepted";
+    return false;
+  }
+  // The operator overrides the rules; the verdict they overrode is kept in the reason.
+  const std::string rule = d.verdict == FrameVerdict::kAcceptable ? std::string("passes every rule")
+                                                                  : FrameVerdictName(d.verdict);
+  const FrameVerdict overridden = d.verdict;
+  if (!s.Accept("key: " + rule + " (" + d.reason + ")", error)) return false;
+  // The frame was counted as rejected when Step decided about it.
+  auto counted = s.counts.rejected.find(FrameVerdictName(overridden));
+  if (counted != s.counts.rejected.end() && --counted->second == 0) s.counts.rejected.erase(counted);
+  return true;
+}
+
+bool CaptureSession::UndoLast(std::string* error) {
+  Impl& s = *impl_;
+  if (s.writer->set().frames.empty()) {
+    *error = "there is no accepted frame to undo";
+    return false;
+  }
+  if (!s.writer->RemoveLastFrame(error)) return false;
+  s.coverage->RemoveLast();
+  s.calibration->RemoveLast();
+  --s.counts.accepted;
+  if (s.decision.verdict == FrameVerdict::kAccepted &&
+      s.decision.accepted_index == static_cast<int>(s.writer->set().frames.size()))
+    s.decision.verdict = FrameVerdict::kAcceptable;
+  return true;
+}
+
+void CaptureSession::SetAutoAccept(bool on) { impl_->auto_accept = on; }
+bool CaptureSession::auto_accept() const { return impl_->auto_accept; }
+
+CaptureProgress CaptureSession::Progress() const {
+  const Impl& s = *impl_;
+  CaptureProgress progress = s.counts;
+  if (!s.coverage) return progress;
+  progress.coverage_fraction = s.coverage->CoveredFraction(s.options.coverage.target_count);
+  progress.calibrator_available = true;
+  progress.calibration_pending = s.calibration->pending();
+  const CalibrationProgress calibration = s.calibration->Progress();
+  progress.calibrated_fraction = calibration.calibrated_fraction;
+  progress.rms_px = calibration.initialized ? calibration.rms_px : -1.0;
+  progress.calibrator_state = calibration.message;
+  return progress;
+}
+
+const CoverageMap* CaptureSession::coverage() const {
+  return impl_->coverage ? &*impl_->coverage : nullptr;
+}
+ValidityMask CaptureSession::CalibratedRegion() const { return impl_->CalibratedMask(); }
+const cv::Mat& CaptureSession::last_frame() const { return impl_->frame; }
+const FrameDecision& CaptureSession::last_decision() const { return impl_->decision; }
+const std::string& CaptureSession::set_dir() const { return impl_->writer->set().dir; }
+
+bool CaptureSession::WriteCoverageImage(std::string* error) const {
+  const Impl& s = *impl_;
+  if (!s.coverage) return true;  // no frame seen: nothing to draw
+  std::vector<uint8_t> png;
+  if (!cv::imencode(".png", RenderCoverage(*s.coverage), png)) {
+    *error = "could not encode the coverage image";
+    return false;
+  }
+  return WriteFileAtomically(s.writer->set().dir + "/coverage.png",
+                             std::string_view(reinterpret_cast<const char*>(png.data()), png.size()),
+                             error);
+}
+
+bool CaptureSession::WriteSummary(std::string* error) const {
+  const Impl& s = *impl_;
+  const CaptureProgress progress = Progress();
+  nlohmann::json summary = {
+      {"format", "raycal-capture-summary"},
+      {"version", 1},
+      {"board", s.board.ToSpec()},
+      {"frames_seen", progress.frames_seen},
+      {"frames_failed", progress.frames_failed},
+      {"accepted", progress.accepted},
+      {"rejected", progress.rejected},
+      {"coverage_fraction", progress.coverage_fraction},
+      {"target_count", s.options.coverage.target_count},
+      {"calibrated_fraction", progress.calibrated_fraction},
+      {"rules",
+       {{"independent_frames", s.options.independent_frames},
+        {"still_frames", s.options.still_frames},
+        {"still_px", s.options.still_px},
+        {"min_detected_fraction", s.options.min_detected_fraction},
+        {"max_edge_blur_px", s.options.max_edge_blur_px},
+        {"min_new_coverage", s.options.coverage.min_new_coverage},
+        {"min_new_angle_deg", s.options.coverage.min_new_angle_rad * 180.0 / kPi},
+        {"min_new_scale_ratio", s.options.coverage.min_new_scale_ratio},
+        {"min_overlap_points", s.options.coverage.min_overlap_points}}}};
+  nlohmann::json boards = nlohmann::json::array();
+  const std::vector<FrameRecord>& frames = s.writer->set().frames;
+  for (size_t i = 0; s.coverage && i < s.coverage->boards().size() && i < frames.size(); ++i) {
+    const AcceptedBoard& board = s.coverage->boards()[i];
+    boards.push_back({{"file", frames[i].file},
+                      {"region_px", board.region.area_px},
+                      {"tilt_deg", board.pose.tilt_rad * 180.0 / kPi},
+                      {"tilt_azimuth_deg", board.pose.tilt_azimuth_rad * 180.0 / kPi},
+                      {"pixels_per_metre", board.pose.pixels_per_metre}});
+  }
+  summary["boards"] = boards;
+  if (progress.rms_px >= 0.0) summary["rms_px"] = progress.rms_px;
+  return WriteFileAtomically(s.writer->set().dir + "/capture.json", summary.dump(2) + "\n", error);
+}
+
+bool CaptureSession::Finish(CaptureResult* result, std::string* error) {
+  Impl& s = *impl_;
+  *result = CaptureResult();
+  result->set_dir = s.writer->set().dir;
+  result->frames = static_cast<int>(s.writer->set().frames.size());
+  result->coverage_path = result->set_dir + "/coverage.png";
+  result->summary_path = result->set_dir + "/capture.json";
+  if (!WriteCoverageImage(error) || !WriteSummary(error)) return false;
+  if (!s.calibration || result->frames == 0) {
+    result->calibration_note = "no frame was accepted, so there is nothing to calibrate";
+    return true;
+  }
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string calibration_error;
+  if (!s.calibration->Finish(&camera, &report, &calibration_error)) {
+    result->calibration_note = calibration_error;
+    return true;
+  }
+  result->statistics = report.statistics.Table();
+  ModelProvenance provenance;
+  provenance.set_dir = result->set_dir;
+  provenance.board_spec = s.board.ToSpec();
+  for (const FrameRecord& frame : s.writer->set().frames) provenance.images.push_back(frame.file);
+  provenance.raycal_version = RAYCAL_VERSION;
+  result->model_path = result->set_dir + "/model.json";
+  if (!WriteModel(result->model_path, camera, report.statistics, provenance, error)) return false;
+  result->calibrated = true;
+  return true;
+}
+
+}  // namespace raycal

@@ -1,0 +1,80 @@
+// ChArUco boards through OpenCV 4.6's contrib aruco module. Everything that names the aruco API is
+// in this file, so a newer OpenCV (objdetect's cv::aruco::CharucoDetector) replaces only it.
+// Markers number the corners absolutely: partial views are detected and never relabelled.
+#include <array>
+#include <string_view>
+#include <vector>
+
+#include <opencv2/aruco/charuco.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "acquire/detect/detectors.h"
+
+namespace raycal {
+namespace {
+
+constexpr std::array<std::pair<std::string_view, cv::aruco::PREDEFINED_DICTIONARY_NAME>, 21> kDictionaries = {{
+    {"DICT_4X4_50", cv::aruco::DICT_4X4_50},       {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+    {"DICT_4X4_250", cv::aruco::DICT_4X4_250},     {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
+    {"DICT_5X5_50", cv::aruco::DICT_5X5_50},       {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
+    {"DICT_5X5_250", cv::aruco::DICT_5X5_250},     {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
+    {"DICT_6X6_50", cv::aruco::DICT_6X6_50},       {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
+    {"DICT_6X6_250", cv::aruco::DICT_6X6_250},     {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
+    {"DICT_7X7_50", cv::aruco::DICT_7X7_50},       {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
+    {"DICT_7X7_250", cv::aruco::DICT_7X7_250},     {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
+    {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
+    {"DICT_APRILTAG_16h5", cv::aruco::DICT_APRILTAG_16h5},
+    {"DICT_APRILTAG_25h9", cv::aruco::DICT_APRILTAG_25h9},
+    {"DICT_APRILTAG_36h10", cv::aruco::DICT_APRILTAG_36h10},
+    {"DICT_APRILTAG_36h11", cv::aruco::DICT_APRILTAG_36h11},
+}};
+
+class CharucoDetector : public Detector {
+ public:
+  CharucoDetector(const Board& board, cv::Ptr<cv::aruco::Dictionary> dictionary)
+      : board_(board),
+        dictionary_(dictionary),
+        charuco_(cv::aruco::CharucoBoard::create(board.cols, board.rows, static_cast<float>(board.square_m),
+                                                 static_cast<float>(board.marker_m), dictionary)),
+        parameters_(cv::aruco::DetectorParameters::create()) {
+    parameters_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  }
+
+  bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
+    cv::Mat gray;
+    if (!ToGray8(image, &gray, error)) return false;
+    detection->points.clear();
+    std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
+    std::vector<int> marker_ids;
+    cv::aruco::detectMarkers(gray, dictionary_, marker_corners, marker_ids, parameters_, rejected);
+    if (marker_ids.empty()) return true;
+    std::vector<cv::Point2f> corners;
+    std::vector<int> ids;
+    cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, gray, charuco_, corners, ids);
+    for (size_t i = 0; i < ids.size(); ++i)
+      detection->points.push_back({ids[i], Eigen::Vector2d(corners[i].x, corners[i].y)});
+    std::sort(detection->points.begin(), detection->points.end(),
+              [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
+    RefineCheckerboardCorners(gray, board_, detection);
+    return true;
+  }
+
+ private:
+  const Board board_;
+  cv::Ptr<cv::aruco::Dictionary> dictionary_;
+  cv::Ptr<cv::aruco::CharucoBoard> charuco_;
+  cv::Ptr<cv::aruco::DetectorParameters> parameters_;
+};
+
+}  // namespace
+
+std::unique_ptr<Detector> MakeCharucoDetector(const Board& board, const DetectorOptions& options,
+                                              std::string* error) {
+  for (const auto& [name, id] : kDictionaries)
+    if (name == board.dictionary)
+      return std::make_unique<CharucoDetector>(board, cv::aruco::getPredefinedDictionary(id));
+  *error = "unknown aruco dictionary '" + board.dictionary + "' (use one of DICT_4X4_50 ... DICT_APRILTAG_36h11)";
+  return nullptr;
+}
+
+}  // namespace raycal

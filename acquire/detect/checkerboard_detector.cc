@@ -1,0 +1,148 @@
+// Checkerboards: OpenCV's sector-based detector, then its classic quad detector with cornerSubPix,
+// then the paper's grower on saddle points (grower.h) for boards the OpenCV detectors give up on.
+// Only complete boards are returned: a plain checkerboard seen in part cannot be numbered (use a
+// ChArUco board for partial views).
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "acquire/detect/detectors.h"
+#include "acquire/detect/grid_orientation.h"
+#include "acquire/detect/grower.h"
+
+namespace raycal {
+namespace {
+
+Detection FromOpenCv(const std::vector<cv::Point2f>& corners, double scale = 1.0) {
+  Detection detection;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    // Pixel centres at integers at both scales: full = scale * (small + 0.5) - 0.5.
+    detection.points.push_back({static_cast<int>(i), Eigen::Vector2d(scale * (corners[i].x + 0.5) - 0.5,
+                                                                     scale * (corners[i].y + 0.5) - 0.5)});
+  }
+  return detection;
+}
+
+// Spacing between neighbouring detected corners, median, pixels.
+double MedianSpacing(const Board& board, const Detection& detection) {
+  std::vector<double> lengths;
+  for (size_t i = 0; i + 1 < detection.points.size(); ++i)
+    if (detection.points[i + 1].point_id == detection.points[i].point_id + 1 &&
+        detection.points[i].point_id % board.PointCols() + 1 < board.PointCols())
+      lengths.push_back((detection.points[i + 1].pixel - detection.points[i].pixel).norm());
+  if (lengths.empty()) return 0.0;
+  std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
+  return lengths[lengths.size() / 2];
+}
+
+// A complete detection whose rows and columns stay smooth: every second difference along a grid
+// line is below `tolerance` times the local spacing.
+bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
+  const int cols = board.PointCols(), rows = board.PointRows();
+  if (static_cast<int>(detection.points.size()) != board.NumPoints()) return false;
+  auto at = [&](int row, int col) { return detection.points[row * cols + col].pixel; };
+  for (int row = 0; row < rows; ++row)
+    for (int col = 0; col < cols; ++col) {
+      if (col + 2 < cols) {
+        const double spacing = (at(row, col + 1) - at(row, col)).norm();
+        if ((at(row, col) - 2 * at(row, col + 1) + at(row, col + 2)).norm() > tolerance * spacing) return false;
+      }
+      if (row + 2 < rows) {
+        const double spacing = (at(row + 1, col) - at(row, col)).norm();
+        if ((at(row, col) - 2 * at(row + 1, col) + at(row + 2, col)).norm() > tolerance * spacing) return false;
+      }
+    }
+  return true;
+}
+
+class CheckerboardDetector : public Detector {
+ public:
+  CheckerboardDetector(const Board& board, const DetectorOptions& options)
+      : board_(board), options_(options), size_(board.PointCols(), board.PointRows()) {}
+
+  bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
+    cv::Mat gray;
+    if (!ToGray8(image, &gray, error)) return false;
+    *detection = options_.live ? DetectLive(gray) : DetectFull(gray);
+    if (detection->found()) OrientDetection(board_, detection);
+    previous_ = *detection;
+    return true;
+  }
+
+ private:
+  Detection DetectFull(const cv::Mat& gray) const {
+    std::vector<cv::Point2f> corners;
+    if (cv::findChessboardCornersSB(gray, size_, corners,
+                                    cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+      // The sector detector finds boards robustly but places corners less precisely than the
+      // gradient-orthogonality refinement (measured by `raycal eval-detect`).
+      Detection detection = FromOpenCv(corners);
+      RefineCheckerboardCorners(gray, board_, &detection);
+      return detection;
+    }
+    corners.clear();
+    if (cv::findChessboardCorners(gray, size_, corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+      Detection detection = FromOpenCv(corners);
+      RefineCheckerboardCorners(gray, board_, &detection);
+      return detection;
+    }
+    return DetectByGrowing(gray);
+  }
+
+  Detection DetectByGrowing(const cv::Mat& gray) const {
+    const std::vector<Eigen::Vector2d> saddles = FindSaddlePoints(gray);
+    // Room for a stray row or column beyond the board, which LatticeToDetection drops.
+    const Lattice lattice = GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
+    Detection detection;
+    if (!LatticeToDetection(board_, lattice, &detection)) return {};
+    RefineCheckerboardCorners(gray, board_, &detection);
+    return detection;
+  }
+
+  // Live: follow the previous frame's corners when the board moved little, otherwise detect on a
+  // half- or quarter-resolution image and refine the corners at full resolution.
+  Detection DetectLive(const cv::Mat& gray) const {
+    if (static_cast<int>(previous_.points.size()) == board_.NumPoints()) {
+      Detection tracked = previous_;
+      const double spacing = MedianSpacing(board_, tracked);
+      RefineCheckerboardCorners(gray, board_, &tracked);
+      // The refinement stays put where there is no corner: each tracked point must still be one.
+      bool moved_little = true;
+      for (size_t i = 0; i < tracked.points.size() && moved_little; ++i)
+        moved_little = (tracked.points[i].pixel - previous_.points[i].pixel).norm() < 0.2 * spacing &&
+                       IsCheckerboardCorner(gray, tracked.points[i].pixel, std::max(2.5, 0.25 * spacing));
+      if (moved_little && spacing > 6.0 && GridIsSmooth(board_, tracked, 0.15)) return tracked;
+    }
+    cv::Mat small = gray;
+    double scale = 1.0;
+    while (small.cols > 700) {
+      cv::Mat half;
+      cv::pyrDown(small, half);
+      small = half;
+      scale *= 2.0;
+    }
+    std::vector<cv::Point2f> corners;
+    if (!cv::findChessboardCorners(small, size_, corners,
+                                   cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
+      return {};
+    Detection detection = FromOpenCv(corners, scale);
+    RefineCheckerboardCorners(gray, board_, &detection);
+    return detection;
+  }
+
+  const Board board_;
+  const DetectorOptions options_;
+  const cv::Size size_;
+  Detection previous_;
+};
+
+}  // namespace
+
+std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options) {
+  return std::make_unique<CheckerboardDetector>(board, options);
+}
+
+}  // namespace raycal

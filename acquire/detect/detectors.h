@@ -1,0 +1,31 @@
+// Private to acquire/detect/: the detectors behind MakeDetector (acquire/detector.h) and the image
+// helpers they share.
+#ifndef RAYCAL_ACQUIRE_DETECT_DETECTORS_H_
+#define RAYCAL_ACQUIRE_DETECT_DETECTORS_H_
+
+#include <memory>
+#include <string>
+
+#include <opencv2/core/mat.hpp>
+
+#include "acquire/detector.h"
+
+namespace raycal {
+
+// `image` as CV_8UC1 (CV_16UC1 scaled by its maximum, BGR converted to grey). False and a sentence
+// in *error for an empty image or another type.
+bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
+
+// Re-runs cornerSubPix on each detected checkerboard corner with a window that follows the local
+// grid spacing (a third of the distance to its nearest detected neighbour, 2 to 10 pixels).
+void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection);
+
+std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options);
+std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options);
+// nullptr and a sentence in *error for an unknown dictionary name.
+std::unique_ptr<Detector> MakeCharucoDetector(const Board& board, const DetectorOptions& options,
+                                              std::string* error);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_ACQUIRE_DETECT_DETECTORS_H_

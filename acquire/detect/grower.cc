@@ -1,0 +1,374 @@
+#include "acquire/detect/grower.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <optional>
+
+#include <Eigen/LU>
+#include <opencv2/imgproc.hpp>
+
+namespace raycal {
+namespace {
+
+// Nearest-feature queries on a bucket grid.
+class FeatureIndex {
+ public:
+  FeatureIndex(const std::vector<Eigen::Vector2d>& features, double cell) : features_(features), cell_(cell) {
+    for (int i = 0; i < static_cast<int>(features.size()); ++i) buckets_[Key(features[i])].push_back(i);
+  }
+  // Nearest feature to `p` within `radius` that is not used; -1 when none.
+  int Nearest(const Eigen::Vector2d& p, double radius, const std::vector<char>& used) const {
+    const int reach = static_cast<int>(std::ceil(radius / cell_));
+    const auto [kx, ky] = Key(p);
+    int best = -1;
+    double best_d = radius;
+    for (int dy = -reach; dy <= reach; ++dy) {
+      for (int dx = -reach; dx <= reach; ++dx) {
+        const auto it = buckets_.find({kx + dx, ky + dy});
+        if (it == buckets_.end()) continue;
+        for (int i : it->second) {
+          const double d = (features_[i] - p).norm();
+          if (d < best_d && !used[i]) {
+            best_d = d;
+            best = i;
+          }
+        }
+      }
+    }
+    return best;
+  }
+  // The k nearest features of feature `i` (excluding itself), nearest first.
+  std::vector<int> Neighbours(int i, int k, double radius) const {
+    std::vector<std::pair<double, int>> found;
+    const int reach = static_cast<int>(std::ceil(radius / cell_));
+    const auto [kx, ky] = Key(features_[i]);
+    for (int dy = -reach; dy <= reach; ++dy)
+      for (int dx = -reach; dx <= reach; ++dx) {
+        const auto it = buckets_.find({kx + dx, ky + dy});
+        if (it == buckets_.end()) continue;
+        for (int j : it->second)
+          if (j != i) found.push_back({(features_[j] - features_[i]).norm(), j});
+      }
+    std::sort(found.begin(), found.end());
+    std::vector<int> result;
+    for (int n = 0; n < std::min<int>(k, found.size()); ++n) result.push_back(found[n].second);
+    return result;
+  }
+
+ private:
+  std::pair<int, int> Key(const Eigen::Vector2d& p) const {
+    return {static_cast<int>(std::floor(p.x() / cell_)), static_cast<int>(std::floor(p.y() / cell_))};
+  }
+  const std::vector<Eigen::Vector2d>& features_;
+  double cell_;
+  std::map<std::pair<int, int>, std::vector<int>> buckets_;
+};
+
+double Angle(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return std::atan2(std::abs(a.x() * b.y() - a.y() * b.x()), a.dot(b));
+}
+
+// Homography image_from_lattice of the unit cell with lower corner (i, j), from its four pixels.
+std::optional<Eigen::Matrix3d> CellHomography(const Lattice& lattice, int i, int j) {
+  Eigen::Matrix<double, 8, 9> a = Eigen::Matrix<double, 8, 9>::Zero();
+  int row = 0;
+  for (int dj = 0; dj <= 1; ++dj) {
+    for (int di = 0; di <= 1; ++di) {
+      const auto it = lattice.find({i + di, j + dj});
+      if (it == lattice.end()) return std::nullopt;
+      const double x = di, y = dj, u = it->second.x(), v = it->second.y();
+      a.row(row++) << x, y, 1, 0, 0, 0, -u * x, -u * y, -u;
+      a.row(row++) << 0, 0, 0, x, y, 1, -v * x, -v * y, -v;
+    }
+  }
+  // With the corners at the unit square, fixing h33 = 1 is safe for any non-degenerate cell.
+  const Eigen::Matrix<double, 8, 8> m = a.leftCols<8>();
+  Eigen::FullPivLU<Eigen::Matrix<double, 8, 8>> lu(m);
+  if (!lu.isInvertible()) return std::nullopt;
+  const Eigen::Matrix<double, 8, 1> h = lu.solve(-a.col(8));
+  Eigen::Matrix3d image_from_lattice;
+  image_from_lattice << h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0;
+  return image_from_lattice;
+}
+
+class Grower {
+ public:
+  Grower(const std::vector<Eigen::Vector2d>& features, const FeatureIndex& index, int max_extent,
+         const GrowerOptions& options)
+      : features_(features), index_(index), max_extent_(max_extent), options_(options),
+        used_(features.size(), 0) {}
+
+  Lattice Grow(int p, int a, int b, int d) {
+    Add({0, 0}, p);
+    Add({1, 0}, a);
+    Add({0, 1}, b);
+    Add({1, 1}, d);
+    for (bool grew = true; grew;) {
+      grew = false;
+      // Frontier positions with the most filled neighbours first: they are the best constrained.
+      std::map<std::pair<int, int>, int> frontier;
+      for (const auto& [ij, pixel] : lattice_)
+        for (const auto& step : kSteps) {
+          const std::pair<int, int> q{ij.first + step.first, ij.second + step.second};
+          if (!lattice_.count(q)) ++frontier[q];
+        }
+      std::vector<std::pair<int, std::pair<int, int>>> order;
+      for (const auto& [q, n] : frontier) order.push_back({-n, q});
+      std::sort(order.begin(), order.end());
+      for (const auto& [n, q] : order)
+        if (!lattice_.count(q) && TryAdd(q)) grew = true;
+    }
+    return lattice_;
+  }
+
+ private:
+  static constexpr std::pair<int, int> kSteps[4] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+
+  void Add(std::pair<int, int> ij, int feature) {
+    lattice_[ij] = features_[feature];
+    used_[feature] = 1;
+    i_min_ = std::min(i_min_, ij.first);
+    i_max_ = std::max(i_max_, ij.first);
+    j_min_ = std::min(j_min_, ij.second);
+    j_max_ = std::max(j_max_, ij.second);
+  }
+  const Eigen::Vector2d* At(int i, int j) const {
+    const auto it = lattice_.find({i, j});
+    return it == lattice_.end() ? nullptr : &it->second;
+  }
+
+  // Predicted pixel of q from the nearest complete cell (local 4-point homography), and the local
+  // grid spacing there.
+  bool Predict(std::pair<int, int> q, Eigen::Vector2d* prediction, double* spacing) const {
+    double best = INFINITY;
+    for (int j = q.second - 2; j <= q.second + 1; ++j) {
+      for (int i = q.first - 2; i <= q.first + 1; ++i) {
+        const double distance = std::abs(i + 0.5 - q.first) + std::abs(j + 0.5 - q.second);
+        if (distance >= best) continue;
+        const auto h = CellHomography(lattice_, i, j);
+        if (!h) continue;
+        // The cell's homography is in cell-local coordinates: (i, j) is its origin.
+        const Eigen::Vector3d x = *h * Eigen::Vector3d(q.first - i, q.second - j, 1.0);
+        if (!(x.z() > 1e-9 * x.head<2>().norm())) continue;
+        *prediction = x.head<2>() / x.z();
+        // The spacing from the cell corner nearest q, so that shrinking grids get small radii.
+        const int ci = std::clamp(q.first - i, 0, 1), cj = std::clamp(q.second - j, 0, 1);
+        const Eigen::Vector3d c = *h * Eigen::Vector3d(ci, cj, 1.0);
+        const Eigen::Vector3d ca = *h * Eigen::Vector3d(1 - ci, cj, 1.0);
+        const Eigen::Vector3d cb = *h * Eigen::Vector3d(ci, 1 - cj, 1.0);
+        const Eigen::Vector2d corner = c.head<2>() / c.z();
+        *spacing = std::min({(ca.head<2>() / ca.z() - corner).norm(), (cb.head<2>() / cb.z() - corner).norm(),
+                             (*prediction - corner).norm() * 2.0});
+        best = distance;
+      }
+    }
+    return best < INFINITY;
+  }
+
+  // Collinearity and spacing along each grid line through q, and the crossing angle at q.
+  bool Consistent(std::pair<int, int> q, const Eigen::Vector2d& p) const {
+    Eigen::Vector2d direction[2];
+    bool has_direction[2] = {false, false};
+    for (const auto& step : kSteps) {
+      const Eigen::Vector2d* p1 = At(q.first - step.first, q.second - step.second);
+      if (p1 == nullptr) continue;
+      const Eigen::Vector2d s1 = p - *p1;
+      const int axis = step.first != 0 ? 0 : 1;
+      direction[axis] = s1;
+      has_direction[axis] = true;
+      const Eigen::Vector2d* p2 = At(q.first - 2 * step.first, q.second - 2 * step.second);
+      if (p2 == nullptr) continue;
+      const Eigen::Vector2d s2 = *p1 - *p2;
+      if (Angle(s1, s2) > options_.max_turn_rad) return false;
+      const double ratio = s1.norm() / s2.norm();
+      if (!(ratio < options_.max_spacing_ratio && ratio > 1.0 / options_.max_spacing_ratio)) return false;
+    }
+    if (has_direction[0] && has_direction[1]) {
+      const double crossing = Angle(direction[0], direction[1]);
+      if (crossing < options_.min_crossing_rad || crossing > M_PI - options_.min_crossing_rad) return false;
+    }
+    return true;
+  }
+
+  bool TryAdd(std::pair<int, int> q) {
+    if (std::max(i_max_, q.first) - std::min(i_min_, q.first) + 1 > max_extent_ ||
+        std::max(j_max_, q.second) - std::min(j_min_, q.second) + 1 > max_extent_)
+      return false;
+    Eigen::Vector2d prediction;
+    double spacing;
+    if (!Predict(q, &prediction, &spacing) || !(spacing > 1.0)) return false;
+    const int found = index_.Nearest(prediction, options_.search_radius * spacing, used_);
+    if (found < 0 || !Consistent(q, features_[found])) return false;
+    Add(q, found);
+    return true;
+  }
+
+  const std::vector<Eigen::Vector2d>& features_;
+  const FeatureIndex& index_;
+  const int max_extent_;
+  const GrowerOptions& options_;
+  std::vector<char> used_;
+  Lattice lattice_;
+  int i_min_ = 0, i_max_ = 0, j_min_ = 0, j_max_ = 0;
+};
+
+constexpr float kMinContrast = 20.0f;  // grey levels
+
+// An X-junction of a checkerboard: on a small circle around it the intensity crosses its mean
+// exactly four times, with contrast, and is nearly point-symmetric. Tried at two radii so small and large squares both pass.
+bool LooksLikeXCorner(const cv::Mat& smooth, const Eigen::Vector2d& p, std::initializer_list<double> radii = {3.0, 5.0}) {
+  constexpr int kSamples = 24;
+  for (double radius : radii) {
+    if (p.x() - radius < 0 || p.y() - radius < 0 || p.x() + radius + 1 >= smooth.cols ||
+        p.y() + radius + 1 >= smooth.rows)
+      continue;
+    float values[kSamples];
+    float lo = 1e9f, hi = -1e9f, mean = 0.0f;
+    for (int k = 0; k < kSamples; ++k) {
+      const double a = 2.0 * M_PI * k / kSamples;
+      const double u = p.x() + radius * std::cos(a), v = p.y() + radius * std::sin(a);
+      const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
+      const float fu = static_cast<float>(u - u0), fv = static_cast<float>(v - v0);
+      values[k] = (1 - fv) * ((1 - fu) * smooth.at<float>(v0, u0) + fu * smooth.at<float>(v0, u0 + 1)) +
+                  fv * ((1 - fu) * smooth.at<float>(v0 + 1, u0) + fu * smooth.at<float>(v0 + 1, u0 + 1));
+      lo = std::min(lo, values[k]);
+      hi = std::max(hi, values[k]);
+      mean += values[k] / kSamples;
+    }
+    if (hi - lo < kMinContrast) continue;
+    int changes = 0, asymmetric = 0;
+    for (int k = 0; k < kSamples; ++k) {
+      changes += (values[k] > mean) != (values[(k + 1) % kSamples] > mean);
+      // Point symmetry: opposite samples of an X-junction are on the same side of the mean,
+      // unlike the T- and L-junctions at a board's border.
+      asymmetric += (values[k] > mean) != (values[(k + kSamples / 2) % kSamples] > mean);
+    }
+    if (changes == 4 && asymmetric <= 4) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent, int target,
+                    const GrowerOptions& options) {
+  if (features.size() < 4) return {};
+  // Bucket size from the typical nearest-neighbour distance.
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  Eigen::Vector2d lo = features[0], hi = features[0];
+  for (const auto& f : features) {
+    centroid += f;
+    lo = lo.cwiseMin(f);
+    hi = hi.cwiseMax(f);
+  }
+  centroid /= static_cast<double>(features.size());
+  const double area = std::max((hi - lo).prod(), 1.0);
+  const double cell = std::max(2.0, std::sqrt(area / static_cast<double>(features.size())));
+  const FeatureIndex index(features, cell);
+
+  std::vector<int> seeds(features.size());
+  std::iota(seeds.begin(), seeds.end(), 0);
+  std::sort(seeds.begin(), seeds.end(), [&](int a, int b) {
+    return (features[a] - centroid).squaredNorm() < (features[b] - centroid).squaredNorm();
+  });
+  Lattice best;
+  int tried = 0;
+  std::vector<char> seed_used(features.size(), 0);
+  for (int p : seeds) {
+    if (tried >= options.max_seeds) break;
+    if (seed_used[p]) continue;
+    const std::vector<int> near = index.Neighbours(p, 6, 6.0 * cell);
+    bool seeded = false;
+    for (size_t x = 0; x < near.size() && !seeded; ++x) {
+      for (size_t y = x + 1; y < near.size() && !seeded; ++y) {
+        const Eigen::Vector2d ea = features[near[x]] - features[p], eb = features[near[y]] - features[p];
+        const double crossing = Angle(ea, eb);
+        const double ratio = ea.norm() / eb.norm();
+        if (crossing < 0.6 || crossing > M_PI - 0.6 || ratio > 2.0 || ratio < 0.5) continue;
+        const Eigen::Vector2d predicted = features[p] + ea + eb;
+        std::vector<char> none(features.size(), 0);
+        none[p] = none[near[x]] = none[near[y]] = 1;
+        const int d = index.Nearest(predicted, options.search_radius * std::min(ea.norm(), eb.norm()), none);
+        if (d < 0) continue;
+        seeded = true;
+        ++tried;
+        Grower grower(features, index, max_extent, options);
+        Lattice lattice = grower.Grow(p, near[x], near[y], d);
+        for (const auto& [ij, pixel] : lattice) {
+          (void)ij;
+          // Features of a grown lattice would only regrow the same lattice.
+          for (size_t f = 0; f < features.size(); ++f)
+            if (features[f] == pixel) seed_used[f] = 1;
+        }
+        if (lattice.size() > best.size()) best = std::move(lattice);
+        if (static_cast<int>(best.size()) >= target) return best;
+      }
+    }
+  }
+  return best;
+}
+
+std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_points) {
+  cv::Mat grey_float, smooth, lightly_smoothed, fxx, fyy, fxy;
+  gray.convertTo(grey_float, CV_32F);
+  cv::GaussianBlur(grey_float, smooth, cv::Size(0, 0), 1.5);
+  cv::GaussianBlur(grey_float, lightly_smoothed, cv::Size(0, 0), 0.7);
+  cv::Sobel(smooth, fxx, CV_32F, 2, 0, 3);
+  cv::Sobel(smooth, fyy, CV_32F, 0, 2, 3);
+  cv::Sobel(smooth, fxy, CV_32F, 1, 1, 3);
+  // Saddle strength: minus the Hessian determinant, positive only at saddles.
+  cv::Mat response = fxy.mul(fxy) - fxx.mul(fyy);
+  cv::Mat dilated;
+  cv::dilate(response, dilated, cv::Mat(), cv::Point(-1, -1), 2);
+  double max_response;
+  cv::minMaxLoc(response, nullptr, &max_response);
+  if (!(max_response > 0)) return {};
+  const float threshold = static_cast<float>(0.01 * max_response);
+  std::vector<std::pair<float, cv::Point2f>> peaks;
+  const int border = 4;
+  for (int v = border; v < response.rows - border; ++v) {
+    const float* r = response.ptr<float>(v);
+    const float* d = dilated.ptr<float>(v);
+    for (int u = border; u < response.cols - border; ++u)
+      if (r[u] > threshold && r[u] >= d[u]) peaks.push_back({r[u], cv::Point2f(u, v)});
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  if (static_cast<int>(peaks.size()) > max_points) peaks.resize(max_points);
+  std::vector<cv::Point2f> corners;
+  for (const auto& peak : peaks) corners.push_back(peak.second);
+  if (corners.empty()) return {};
+  cv::cornerSubPix(gray, corners, cv::Size(3, 3), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 0.01));
+  std::vector<Eigen::Vector2d> result;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    // cornerSubPix may drift off a weak candidate; keep those that stayed near their peak and
+    // merge candidates that converged to the same corner.
+    if (cv::norm(corners[i] - peaks[i].second) > 2.5) continue;
+    const Eigen::Vector2d p(corners[i].x, corners[i].y);
+    if (!LooksLikeXCorner(lightly_smoothed, p)) continue;
+    bool duplicate = false;
+    for (const auto& q : result)
+      if ((q - p).squaredNorm() < 1.0) {
+        duplicate = true;
+        break;
+      }
+    if (!duplicate) result.push_back(p);
+  }
+  return result;
+}
+
+}  // namespace raycal
+
+namespace raycal {
+
+bool IsCheckerboardCorner(const cv::Mat& gray, const Eigen::Vector2d& pixel, double radius) {
+  const int half = static_cast<int>(std::ceil(radius)) + 2;
+  const cv::Rect window(static_cast<int>(pixel.x()) - half, static_cast<int>(pixel.y()) - half, 2 * half + 1, 2 * half + 1);
+  if ((window & cv::Rect(0, 0, gray.cols, gray.rows)) != window) return false;
+  cv::Mat patch;
+  gray(window).convertTo(patch, CV_32F);
+  return LooksLikeXCorner(patch, pixel - Eigen::Vector2d(window.x, window.y), {radius});
+}
+
+}  // namespace raycal

@@ -1,0 +1,55 @@
+// The paper's grid grower (section 4, "dense image-to-grid matching"): start from four features at
+// the corners of one square and extend the matching in every direction, predicting each next
+// feature by the local 4-point homography of a neighbouring grid cell and accepting the feature
+// found there only if the grid lines through it stay locally straight (collinearity) and cross at
+// a plausible angle (orthogonality). Unlike OpenCV's detectors it needs no global model of the
+// board's image, so it follows strongly distorted boards (fisheye near the image circle,
+// catadioptric views) cell by cell.
+//
+// Features are pixels (u, v), integer values at pixel centres. The result is a lattice indexed by
+// the grower's own (i, j) coordinates; grid_orientation.h turns it into board numbering.
+#ifndef RAYCAL_ACQUIRE_DETECT_GROWER_H_
+#define RAYCAL_ACQUIRE_DETECT_GROWER_H_
+
+#include <map>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+namespace raycal {
+
+struct GrowerOptions {
+  // A predicted feature is searched within this fraction of the local grid spacing.
+  double search_radius = 0.3;
+  // Collinearity: largest turn between consecutive segments of one grid line, radians.
+  double max_turn_rad = 0.35;
+  // Largest ratio between consecutive segment lengths along one grid line.
+  double max_spacing_ratio = 1.8;
+  // Orthogonality: grid lines must cross at an angle in [min, pi - min], radians.
+  double min_crossing_rad = 0.35;
+  // Seeds tried, nearest the features' centroid first.
+  int max_seeds = 40;
+};
+
+using Lattice = std::map<std::pair<int, int>, Eigen::Vector2d>;
+
+// Grows lattices from seeds and returns the largest one whose extent fits within
+// max_extent x max_extent (the board's larger side); an empty lattice when no seed square exists.
+// Returns early with the first lattice of exactly `target` points.
+Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent, int target,
+                    const GrowerOptions& options = {});
+
+// Checkerboard corner candidates: saddle points of the smoothed image (negative Hessian
+// determinant, local maxima of its magnitude), refined to sub-pixel with cornerSubPix. `gray` is
+// CV_8UC1; at most `max_points` strongest are returned.
+std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_points = 3000);
+
+// True when `gray` (CV_8UC1) shows a checkerboard X-junction at `pixel`: on the circle of `radius`
+// pixels around it the intensity crosses its mean four times, point-symmetrically, with contrast.
+bool IsCheckerboardCorner(const cv::Mat& gray, const Eigen::Vector2d& pixel, double radius);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_ACQUIRE_DETECT_GROWER_H_

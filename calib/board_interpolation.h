@@ -1,0 +1,106 @@
+// Board coordinates of any pixel inside the image of a detected board: the interpolation that turns
+// a sparse detection into dense pixel-to-board matches (the paper's section 4, "dense image-to-grid
+// matching" and its interpolation with collinearity constraints).
+//
+// Frames and units: pixels (u, v), integer values at pixel centres (calib/match.h); board
+// coordinates x_in_board in metres on the board plane (calib/board.h).
+//
+// Cells: a grid cell is the square of four board points (row, col), (row, col + 1),
+// (row + 1, col + 1), (row + 1, col) that were all detected. Its image is the quadrilateral of
+// their four pixels (straight edges, split along the diagonal from (row, col) into two triangles,
+// so a non-convex but simple quadrilateral is handled). A pixel is interpolated from the cell whose
+// quadrilateral contains it; where quadrilaterals overlap (a folded detection) the first cell in
+// row-major order wins. Cell lookup uses a bucket grid over the detection's bounding box: O(1) per
+// pixel for boards whose cells are of similar size.
+//
+// Interpolation models, all exact at the four corners of the cell:
+//   kNone    the cell's 4-point homography: exact for a pinhole camera without distortion (any
+//            board pose), first-order accurate under distortion.
+//   kGlobal  for central cameras: the image of the board plane seen by a central camera is one
+//            smooth map for the whole image, in which board lines become smooth curves consistent
+//            with one bundle of rays. It is modelled by one rational map per image,
+//            x_in_board ~ M * chi3(u, v), with chi3 the ten monomials of degree <= 3 (the rational
+//            function model of Claus and Fitzgibbon generalised to degree 3; degree 1 is a
+//            homography), fitted to every detected point; the fit's residuals at the cell's four
+//            corners are then interpolated bilinearly across the cell so that detected points are
+//            reproduced exactly.
+//   kLocal   for non-central cameras, where no single bundle exists: the same construction per
+//            cell, with a degree-2 rational map (x_in_board ~ M * chi2(u, v), board lines become
+//            conics) fitted to the 4x4 board points around the cell (fewer at the board's border;
+//            kNone for a cell with fewer than 9 such points).
+// A fit that is degenerate (too few points, collinear pixels) falls back to kNone for the cells
+// it would have served; Interpolate never returns non-finite coordinates.
+#ifndef RAYCAL_CALIB_BOARD_INTERPOLATION_H_
+#define RAYCAL_CALIB_BOARD_INTERPOLATION_H_
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/board.h"
+#include "calib/match.h"
+
+namespace raycal {
+
+struct BoardInterpolationOptions {
+  // kNone: local 4-point homography of the grid cell containing the pixel.
+  // kGlobal: central cameras; kLocal: non-central (the paper's section 4 collinearity constraint).
+  enum class Collinearity { kNone, kLocal, kGlobal } collinearity = Collinearity::kNone;
+};
+
+class BoardInterpolator {
+ public:
+  // `detected` holds the board's detected points (Match::point_id >= 0, row-major ids of `board`);
+  // matches with point_id < 0 or out of range are ignored, a repeated id keeps its first match.
+  BoardInterpolator(const Board& board, const ImageMatches& detected,
+                    const BoardInterpolationOptions& options = {});
+
+  // Board coordinates (metres) of the board point seen at `pixel`, from the grid cell (four
+  // detected neighbouring points) whose image contains it; false outside every such cell.
+  bool Interpolate(const Eigen::Vector2d& pixel, Eigen::Vector2d* x_in_board) const;
+
+  // Number of complete cells (all four corners detected).
+  int NumCells() const { return static_cast<int>(cells_.size()); }
+  // Pixel bounding box of the complete cells (min, max); empty (min > max) without cells.
+  Eigen::Vector2d BoundsMin() const { return bounds_min_; }
+  Eigen::Vector2d BoundsMax() const { return bounds_max_; }
+
+ private:
+  struct Cell {
+    int row = 0;
+    int col = 0;
+    Eigen::Vector2d corner_pixel[4];    // (row, col), (row, col+1), (row+1, col+1), (row+1, col)
+    Eigen::Vector2d corner_board[4];    // the same corners on the board, metres
+    // The cell's 4-point homography from pixels to the unit square (s, t) in [0, 1]^2, s along
+    // the row, t along the column; board cells are parallelograms, so x_in_board is affine in (s, t).
+    Eigen::Matrix3d unit_from_pixel;
+    int fit = -1;                       // index into fits_, or -1 for kNone
+    Eigen::Vector2d corner_residual[4]; // x_in_board - fit at the corners, metres
+  };
+  struct RationalFit {
+    int degree = 1;
+    Eigen::Matrix<double, 3, Eigen::Dynamic> board_from_lifted;  // on normalised pixels
+    Eigen::Vector2d pixel_center = Eigen::Vector2d::Zero();
+    double pixel_scale = 1.0;
+    bool Evaluate(const Eigen::Vector2d& pixel, Eigen::Vector2d* x_in_board) const;
+  };
+
+  bool InCell(const Cell& cell, const Eigen::Vector2d& pixel) const;
+  bool CellCoordinates(const Cell& cell, const Eigen::Vector2d& pixel, Eigen::Vector2d* x) const;
+
+  Board board_;
+  std::vector<Cell> cells_;
+  std::vector<RationalFit> fits_;
+  // Bucket grid over [bounds_min_, bounds_max_]: bucket (bx, by) lists the cells whose pixel
+  // bounding boxes touch it.
+  Eigen::Vector2d bounds_min_ = Eigen::Vector2d::Constant(1.0);
+  Eigen::Vector2d bounds_max_ = Eigen::Vector2d::Constant(0.0);
+  double bucket_size_ = 1.0;
+  int buckets_x_ = 0;
+  int buckets_y_ = 0;
+  std::vector<std::vector<int>> buckets_;
+};
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_BOARD_INTERPOLATION_H_

@@ -1,0 +1,417 @@
+#include "calib/bundle_adjustment.h"
+
+#include <cmath>
+#include <memory>
+#include <sstream>
+
+#include <ceres/ceres.h>
+#include <ceres/manifold.h>
+#include <ceres/product_manifold.h>
+#include <ceres/sphere_manifold.h>
+
+namespace raycal {
+
+bool BundleAdjustmentOptions::IsValid(std::string* error) const {
+  if (!(huber_scale >= 0.0)) {
+    *error = "the bundle adjustment's huber_scale must be 0 (off) or positive";
+    return false;
+  }
+  if (max_iterations < 0 || !(outlier_factor > 0.0)) {
+    *error = "the bundle adjustment's max_iterations must be >= 0 and outlier_factor positive";
+    return false;
+  }
+  return true;
+}
+
+std::string BundleAdjustmentSummary::BriefReport() const {
+  std::ostringstream out;
+  out << num_residuals << " residuals, RMS " << initial_rms << " -> " << final_rms << " in "
+      << iterations << " iterations" << (converged ? "" : " (not converged)") << ", "
+      << outliers.size() << " outliers";
+  return out.str();
+}
+
+namespace {
+
+// Pose block layout: Eigen quaternion coefficients (x, y, z, w), then the translation.
+using PoseBlock = Eigen::Matrix<double, 7, 1>;
+
+PoseBlock ToBlock(const Eigen::Isometry3d& pose) {
+  PoseBlock block;
+  block.head<4>() = Eigen::Quaterniond(pose.linear()).normalized().coeffs();
+  block.tail<3>() = pose.translation();
+  return block;
+}
+
+Eigen::Isometry3d FromBlock(const PoseBlock& block) {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = Eigen::Quaterniond(block.head<4>()).normalized().toRotationMatrix();
+  pose.translation() = block.tail<3>();
+  return pose;
+}
+
+template <typename T>
+Eigen::Matrix<T, 3, 1> TransformPoint(const T* pose, const Eigen::Vector3d& x_in_board) {
+  const Eigen::Map<const Eigen::Quaternion<T>> rotation(pose);
+  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> translation(pose + 4);
+  return rotation * x_in_board.cast<T>() + translation;
+}
+
+ceres::Manifold* NewPoseManifold() {
+  return new ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>();
+}
+
+// The central residuals: the paper's vector from the grid point to its ray (metres), or the chord
+// between the ray's direction and the direction to the point (radians for small angles).
+struct CentralRayCost {
+  CentralRayCost(const Eigen::Vector3d& x_in_board, bool angular)
+      : x_in_board(x_in_board), angular(angular) {}
+
+  template <typename T>
+  bool operator()(const T* centre, const T* direction, const T* ref_from_board, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> x_in_ref = TransformPoint(ref_from_board, x_in_board);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> c(centre);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> d(direction);
+    const Eigen::Matrix<T, 3, 1> v = x_in_ref - c;
+    Eigen::Map<Eigen::Matrix<T, 3, 1>> r(residual);
+    if (angular) {
+      r = v / v.norm() - d;
+    } else {
+      r = v - v.dot(d) * d;
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& x_in_board, bool angular) {
+    return new ceres::AutoDiffCostFunction<CentralRayCost, 3, 3, 3, 7>(
+        new CentralRayCost(x_in_board, angular));
+  }
+
+  Eigen::Vector3d x_in_board;
+  bool angular;
+};
+
+// The spline model's residual (header): a function of the spline value s and its derivatives s_u,
+// s_v at the pixel, which are linear in the 16 control points, and of the pose. Only that function
+// goes through automatic differentiation; the control points' Jacobians follow by the chain rule.
+class SplineReprojectionCost final : public ceres::CostFunction {
+ public:
+  SplineReprojectionCost(const PixelSpline::Support& support, const Eigen::Vector3d& x_in_board)
+      : support_(support), x_in_board_(x_in_board) {
+    set_num_residuals(3);
+    mutable_parameter_block_sizes()->push_back(4);  // rotation (Eigen quaternion coefficients)
+    mutable_parameter_block_sizes()->push_back(3);  // translation
+    for (int i = 0; i < 16; ++i) mutable_parameter_block_sizes()->push_back(3);
+  }
+
+  static ceres::CostFunction* Create(const PixelSpline::Support& support,
+                                     const Eigen::Vector3d& x_in_board) {
+    return new SplineReprojectionCost(support, x_in_board);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    // Jet variables: pose (7), s (3), s_u (3), s_v (3).
+    using Jet = ceres::Jet<double, 16>;
+    Eigen::Vector3d s = Eigen::Vector3d::Zero(), su = s, sv = s;
+    for (int i = 0; i < 16; ++i) {
+      const Eigen::Map<const Eigen::Vector3d> c(parameters[2 + i]);
+      s += support_.weight[i] * c;
+      su += support_.d_weight_d_u[i] * c;
+      sv += support_.d_weight_d_v[i] * c;
+    }
+    Jet pose[7];
+    for (int i = 0; i < 7; ++i) pose[i] = Jet(i < 4 ? parameters[0][i] : parameters[1][i - 4], i);
+    Eigen::Matrix<Jet, 3, 1> js, jsu, jsv;
+    for (int k = 0; k < 3; ++k) {
+      js[k] = Jet(s[k], 7 + k);
+      jsu[k] = Jet(su[k], 10 + k);
+      jsv[k] = Jet(sv[k], 13 + k);
+    }
+    Jet r[3];
+    if (!Residual(pose, js, jsu, jsv, r)) return false;
+    for (int k = 0; k < 3; ++k) residuals[k] = r[k].a;
+    if (jacobians == nullptr) return true;
+    for (int k = 0; k < 3; ++k) {
+      if (jacobians[0] != nullptr) {
+        for (int i = 0; i < 4; ++i) jacobians[0][k * 4 + i] = r[k].v[i];
+      }
+      if (jacobians[1] != nullptr) {
+        for (int i = 0; i < 3; ++i) jacobians[1][k * 3 + i] = r[k].v[4 + i];
+      }
+    }
+    for (int i = 0; i < 16; ++i) {
+      if (jacobians[2 + i] == nullptr) continue;
+      for (int k = 0; k < 3; ++k) {
+        for (int j = 0; j < 3; ++j) {
+          jacobians[2 + i][k * 3 + j] = r[k].v[7 + j] * support_.weight[i] +
+                                        r[k].v[10 + j] * support_.d_weight_d_u[i] +
+                                        r[k].v[13 + j] * support_.d_weight_d_v[i];
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  template <typename T>
+  bool Residual(const T* pose, const Eigen::Matrix<T, 3, 1>& s, const Eigen::Matrix<T, 3, 1>& su,
+                const Eigen::Matrix<T, 3, 1>& sv, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> x_in_cam = TransformPoint(pose, x_in_board_);
+    const T norm = s.norm();
+    if (!(norm > T(1e-12))) return false;
+    const Eigen::Matrix<T, 3, 1> d = s / norm;
+    const Eigen::Matrix<T, 3, 1> t = x_in_cam / x_in_cam.norm();
+    // J = dd/dpixel: the derivatives of s with their radial parts removed, over |s|.
+    Eigen::Matrix<T, 3, 2> jacobian;
+    jacobian.col(0) = (su - d * d.dot(su)) / norm;
+    jacobian.col(1) = (sv - d * d.dot(sv)) / norm;
+    const Eigen::Matrix<T, 2, 2> normal = jacobian.transpose() * jacobian;
+    const T det = normal(0, 0) * normal(1, 1) - normal(0, 1) * normal(1, 0);
+    if (!(det > T(0.0))) return false;
+    Eigen::Matrix<T, 2, 2> inverse;
+    inverse << normal(1, 1), -normal(0, 1), -normal(1, 0), normal(0, 0);
+    inverse /= det;
+    const Eigen::Matrix<T, 2, 1> dp = inverse * (jacobian.transpose() * (t - d));
+    residual[0] = dp[0];
+    residual[1] = dp[1];
+    residual[2] = T(kSplineNormWeight) * (norm - T(1.0));
+    return true;
+  }
+
+  PixelSpline::Support support_;
+  Eigen::Vector3d x_in_board_;
+};
+
+// One curvature penalty residual of ForEachCurvatureTerm over N control points.
+template <int N>
+struct CurvatureCost {
+  explicit CurvatureCost(const std::array<double, N>& coefficients) : coefficients(coefficients) {}
+
+  template <typename T>
+  bool operator()(T const* const* control, T* residual) const {
+    for (int k = 0; k < 3; ++k) {
+      residual[k] = T(0.0);
+      for (int i = 0; i < N; ++i) residual[k] += coefficients[i] * control[i][k];
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const std::array<double, N>& coefficients, double weight) {
+    std::array<double, N> scaled = coefficients;
+    for (double& c : scaled) c *= weight;
+    auto* cost = new ceres::DynamicAutoDiffCostFunction<CurvatureCost, 4>(new CurvatureCost(scaled));
+    for (int i = 0; i < N; ++i) cost->AddParameterBlock(3);
+    cost->SetNumResiduals(3);
+    return cost;
+  }
+
+  std::array<double, N> coefficients;
+};
+
+// Solves, then fills *summary from the data residual blocks.
+bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolverType solver_type,
+                       ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& data,
+                       BundleAdjustmentSummary* summary, std::string* error) {
+  auto rms = [&](std::vector<double>* norms) {
+    double sum = 0.0;
+    for (ceres::ResidualBlockId id : data) {
+      double cost = 0.0;
+      double residual[3];
+      problem->EvaluateResidualBlock(id, false, &cost, residual, nullptr);
+      const double norm = Eigen::Map<const Eigen::Vector3d>(residual).norm();
+      if (norms != nullptr) norms->push_back(norm);
+      sum += norm * norm;
+    }
+    return data.empty() ? 0.0 : std::sqrt(sum / data.size());
+  };
+  *summary = BundleAdjustmentSummary{};
+  summary->num_residuals = static_cast<int>(data.size());
+  summary->initial_rms = rms(nullptr);
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = solver_type;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary solver_summary;
+  ceres::Solve(solver_options, problem, &solver_summary);
+  if (!solver_summary.IsSolutionUsable()) {
+    *error = "the bundle adjustment failed: " + solver_summary.message;
+    return false;
+  }
+  summary->iterations = static_cast<int>(solver_summary.iterations.size()) - 1;
+  summary->converged = solver_summary.termination_type == ceres::CONVERGENCE;
+  std::vector<double> norms;
+  summary->final_rms = rms(&norms);
+  for (size_t i = 0; i < norms.size(); ++i) {
+    if (norms[i] > options.outlier_factor * summary->final_rms) {
+      summary->outliers.push_back(static_cast<int>(i));
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem* problem,
+                       BundleAdjustmentSummary* summary, std::string* error) {
+  if (!options.IsValid(error)) return false;
+  const size_t num_grids = problem->ref_from_board.size();
+  const size_t num_rays = problem->directions_in_ref.size();
+  if (problem->grid_constant.size() != num_grids || problem->ray_constant.size() != num_rays) {
+    *error = "the ray bundle adjustment's constant flags do not match its grids and rays";
+    return false;
+  }
+  std::vector<PoseBlock> poses(num_grids);
+  for (size_t g = 0; g < num_grids; ++g) poses[g] = ToBlock(problem->ref_from_board[g]);
+  std::vector<bool> grid_seen(num_grids, false), ray_seen(num_rays, false);
+  bool any_constant_grid = false;
+  bool any_constant_ray = false;
+
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem ceres_problem(problem_options);
+  std::unique_ptr<ceres::Manifold> pose_manifold(NewPoseManifold());
+  ceres::SphereManifold<3> sphere;
+  std::vector<ceres::ResidualBlockId> data;
+  double* centre = problem->centre_in_ref.data();
+  for (const RayObservation& obs : problem->observations) {
+    if (obs.ray < 0 || static_cast<size_t>(obs.ray) >= num_rays || obs.grid < 0 ||
+        static_cast<size_t>(obs.grid) >= num_grids) {
+      *error = "a ray observation names a ray or grid that does not exist";
+      return false;
+    }
+    double* direction = problem->directions_in_ref[obs.ray].data();
+    double* pose = poses[obs.grid].data();
+    data.push_back(ceres_problem.AddResidualBlock(
+        CentralRayCost::Create(obs.x_in_board, problem->residual == CentralResidual::kAngle),
+        options.huber_scale > 0.0 ? new ceres::HuberLoss(options.huber_scale) : nullptr, centre,
+        direction, pose));
+    if (!ray_seen[obs.ray]) {
+      ray_seen[obs.ray] = true;
+      ceres_problem.SetManifold(direction, &sphere);
+      if (problem->ray_constant[obs.ray]) {
+        ceres_problem.SetParameterBlockConstant(direction);
+        any_constant_ray = true;
+      }
+    }
+    if (!grid_seen[obs.grid]) {
+      grid_seen[obs.grid] = true;
+      ceres_problem.SetManifold(pose, pose_manifold.get());
+      if (problem->grid_constant[obs.grid]) {
+        ceres_problem.SetParameterBlockConstant(pose);
+        any_constant_grid = true;
+      }
+    }
+  }
+  if (data.empty()) {
+    *error = "the ray bundle adjustment has no observations";
+    return false;
+  }
+  if (!any_constant_grid && !(any_constant_ray && problem->centre_constant)) {
+    *error = "the ray bundle adjustment needs a constant grid, or constant rays and centre, to fix "
+             "the frame";
+    return false;
+  }
+  if (problem->centre_constant) {
+    ceres_problem.SetParameterBlockConstant(centre);
+  } else if (problem->residual == CentralResidual::kAngle) {
+    *error = "the angular ray residual needs a constant centre (with a free centre it is degenerate)";
+    return false;
+  }
+  if (!SolveAndSummarise(options, ceres::DENSE_SCHUR, &ceres_problem, data, summary, error)) {
+    return false;
+  }
+  for (size_t g = 0; g < num_grids; ++g) {
+    if (grid_seen[g]) problem->ref_from_board[g] = FromBlock(poses[g]);
+  }
+  for (Eigen::Vector3d& d : problem->directions_in_ref) d.normalize();
+  return true;
+}
+
+bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSplineProblem* problem,
+                           BundleAdjustmentSummary* summary, std::string* error) {
+  if (!options.IsValid(error)) return false;
+  PixelSpline& spline = problem->directions;
+  const size_t num_grids = problem->cam_from_board.size();
+  if (problem->grid_constant.size() != num_grids || spline.empty() ||
+      !(problem->curvature_penalty >= 0.0)) {
+    *error = "the spline bundle adjustment's grids, flags or interpolant are inconsistent";
+    return false;
+  }
+  std::vector<PoseBlock> poses(num_grids);
+  for (size_t g = 0; g < num_grids; ++g) poses[g] = ToBlock(problem->cam_from_board[g]);
+  std::vector<bool> grid_seen(num_grids, false);
+  bool any_constant_grid = problem->spline_constant;
+
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem ceres_problem(problem_options);
+  ceres::EigenQuaternionManifold rotation_manifold;
+  std::vector<ceres::ResidualBlockId> data;
+  std::vector<bool> control_used(spline.control.size(), false);
+  for (const PixelObservation& obs : problem->observations) {
+    if (obs.grid < 0 || static_cast<size_t>(obs.grid) >= num_grids) {
+      *error = "a pixel observation names a grid that does not exist";
+      return false;
+    }
+    const PixelSpline::Support support = spline.SupportAt(obs.pixel);
+    std::vector<double*> blocks{poses[obs.grid].data(), poses[obs.grid].data() + 4};
+    for (int j = 0; j < 4; ++j) {
+      for (int i = 0; i < 4; ++i) {
+        const int index = spline.Index(support.col0 + i, support.row0 + j);
+        blocks.push_back(spline.control[index].data());
+        control_used[index] = true;
+      }
+    }
+    data.push_back(ceres_problem.AddResidualBlock(
+        SplineReprojectionCost::Create(support, obs.x_in_board),
+        options.huber_scale > 0.0 ? new ceres::HuberLoss(options.huber_scale) : nullptr, blocks));
+    if (!grid_seen[obs.grid]) {
+      grid_seen[obs.grid] = true;
+      ceres_problem.SetManifold(blocks[0], &rotation_manifold);
+      if (problem->grid_constant[obs.grid] || obs.grid == problem->reference_grid) {
+        ceres_problem.SetParameterBlockConstant(blocks[0]);
+        any_constant_grid = true;
+      }
+      if (problem->grid_constant[obs.grid]) ceres_problem.SetParameterBlockConstant(blocks[1]);
+    }
+  }
+  if (data.empty()) {
+    *error = "the spline bundle adjustment has no observations";
+    return false;
+  }
+  if (!any_constant_grid) {
+    *error = "the spline bundle adjustment needs a constant grid to fix the rotation";
+    return false;
+  }
+  if (problem->spline_constant) {
+    for (size_t i = 0; i < control_used.size(); ++i) {
+      if (control_used[i]) ceres_problem.SetParameterBlockConstant(spline.control[i].data());
+    }
+  } else if (problem->curvature_penalty > 0.0) {
+    // Control points without data are tied to the others only through the penalty; with it they
+    // all take part, so the whole spline stays smooth.
+    const double weight = std::sqrt(problem->curvature_penalty);
+    auto add_term = [&](const auto& indices, const auto& coefficients) {
+      constexpr int kN = static_cast<int>(std::tuple_size_v<std::decay_t<decltype(indices)>>);
+      std::vector<double*> blocks;
+      for (int index : indices) blocks.push_back(spline.control[index].data());
+      ceres_problem.AddResidualBlock(CurvatureCost<kN>::Create(coefficients, weight), nullptr,
+                                     blocks);
+    };
+    ForEachCurvatureTerm(spline, add_term);
+  }
+  if (!SolveAndSummarise(options, ceres::SPARSE_NORMAL_CHOLESKY, &ceres_problem, data, summary,
+                         error)) {
+    return false;
+  }
+  for (size_t g = 0; g < num_grids; ++g) {
+    if (grid_seen[g]) problem->cam_from_board[g] = FromBlock(poses[g]);
+  }
+  return true;
+}
+
+}  // namespace raycal

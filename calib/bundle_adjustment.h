@@ -1,0 +1,112 @@
+// Bundle adjustment for the generic camera (Ramalingam, Sturm, Lodha 2005, section 2.3), with Ceres.
+//
+// Two problems:
+//  * AdjustCentralRays, the paper's central bundle adjustment: the optical centre C, one direction
+//    D_i per calibrated ray (2 degrees of freedom, ceres::SphereManifold<3>) and the pose of every
+//    grid but the constant ones (rotation on ceres::EigenQuaternionManifold, translation; one
+//    ProductManifold block per pose). Residual (CentralResidual): the paper's point-to-ray vector
+//    v - (v . D) D in metres (its energy E), v = x - C for the grid point x = ref_from_board * P
+//    (the default), or the chord v / |v| - D (radians for small angles). The chord is only allowed
+//    with a constant centre: with a free centre and free rays it is degenerate (a far centre makes
+//    every angle small).
+//  * AdjustDirectionSpline, the final refinement of the model: the control points of the direction
+//    interpolant (calib/generic_camera.h) and the grid poses, on every detected point. Residual:
+//    the first-order reprojection error in pixels, dp = (J^T J)^-1 J^T (t - d) with d the pixel's
+//    ray direction, t = normalise(cam_from_board * P) and J = dd/dpixel, plus (|s| - 1) times
+//    kSplineNormWeight (s is defined up to scale; this keeps |s| near 1) and the interpolant's
+//    curvature penalty. In pixels, so that moving every board away (which shrinks all angles) does
+//    not lower the cost.
+//
+// Frames: poses map board to the problem's frame (`ref` for rays, `cam` for the spline), metres.
+#ifndef RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
+#define RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "calib/generic_camera.h"
+
+namespace raycal {
+
+struct BundleAdjustmentOptions {
+  // Robust loss: 0 = plain least squares; otherwise a Huber loss with this scale, in the
+  // residual's units (metres for CentralResidual::kPointToRay, radians for kAngle, pixels for
+  // the spline).
+  double huber_scale = 0.0;
+  int max_iterations = 50;
+  // Residuals above this many times the final RMS are reported as outliers.
+  double outlier_factor = 4.0;
+  double function_tolerance = 1e-10;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct BundleAdjustmentSummary {
+  int iterations = 0;
+  bool converged = false;
+  int num_residuals = 0;
+  double initial_rms = 0.0;  // residual units (see the problem)
+  double final_rms = 0.0;
+  // Indices into the problem's observations whose residual norm exceeds outlier_factor * final_rms.
+  std::vector<int> outliers;
+
+  std::string BriefReport() const;
+};
+
+// A grid point seen by a calibrated ray.
+struct RayObservation {
+  int ray = 0;
+  int grid = 0;
+  Eigen::Vector3d x_in_board = Eigen::Vector3d::Zero();
+};
+
+enum class CentralResidual { kPointToRay, kAngle };
+
+struct CentralRayProblem {
+  CentralResidual residual = CentralResidual::kPointToRay;
+  Eigen::Vector3d centre_in_ref = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> directions_in_ref;  // unit
+  std::vector<Eigen::Isometry3d> ref_from_board;   // one per grid
+  // Per grid: held fixed. The frame needs a constant grid, or constant rays and centre.
+  std::vector<bool> grid_constant;
+  // With a free centre only kPointToRay is allowed (see above).
+  std::vector<bool> ray_constant;                  // per ray: held fixed (local adjustment)
+  bool centre_constant = false;
+  std::vector<RayObservation> observations;
+};
+
+// Refines the problem in place. Grids without observations are left alone. Returns false with a
+// sentence for an inconsistent problem (sizes, indices, no constant grid) or a solver failure.
+bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem* problem,
+                       BundleAdjustmentSummary* summary, std::string* error);
+
+// A detected grid point for the spline refinement.
+struct PixelObservation {
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  int grid = 0;
+  Eigen::Vector3d x_in_board = Eigen::Vector3d::Zero();
+};
+
+struct DirectionSplineProblem {
+  PixelSpline directions;
+  double curvature_penalty = 0.0;
+  std::vector<Eigen::Isometry3d> cam_from_board;  // one per grid
+  std::vector<bool> grid_constant;                // per grid: pose held fixed
+  // The grid whose rotation is held fixed (its translation stays free, so the optical centre is
+  // refined): the rotation gauge. -1 when a constant grid or a constant spline fixes it.
+  int reference_grid = -1;
+  bool spline_constant = false;                   // true: refit poses only (held-out images)
+  std::vector<PixelObservation> observations;
+};
+
+inline constexpr double kSplineNormWeight = 1.0;
+
+bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSplineProblem* problem,
+                           BundleAdjustmentSummary* summary, std::string* error);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_

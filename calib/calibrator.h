@@ -1,0 +1,135 @@
+// The incremental generic calibrator (Ramalingam, Sturm, Lodha 2005, sections 2.1 to 2.3), central
+// model. Method, options and statistics: docs/calibration.md.
+//
+// Pipeline, run as far as the images allow after each AddImage (or only in Finish, see
+// CalibratorOptions::defer_to_finish):
+//  1. Every image's detected points are turned into board coordinates at the nodes of a pixel
+//     lattice (calib/board_interpolation.h); a lattice node seen by a used grid is a calibrated ray.
+//  2. Initial calibration from the grids overlapping a reference grid (calib/central_init.h), rays
+//     through the optical centre and the centroid of their grid points, central bundle adjustment.
+//  3. Repeatedly the pending grid sharing the most rays with the calibrated region: its pose from
+//     those rays (calib/ray_pose.h, RANSAC), its new rays, a local bundle adjustment of that pose and
+//     those rays. Grids without enough shared rays wait; grids whose pose fails are rejected.
+//  4. Finish: a global bundle adjustment, then the model (calib/generic_camera.h): camera frame at
+//     the optical centre with z along the mean ray, the interpolant's stiffness chosen by k-fold
+//     validation over images, and a joint refinement of interpolant and poses on every detected point.
+//
+// Threads: AddImage, RemoveLastImage and Finish must be called from one thread at a time (they
+// serialise on a lock); Progress and CalibratedMask may be called from any thread at any time and
+// return a snapshot of the state after the last completed step, without waiting for a running one.
+#ifndef RAYCAL_CALIB_CALIBRATOR_H_
+#define RAYCAL_CALIB_CALIBRATOR_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "calib/board.h"
+#include "calib/bundle_adjustment.h"
+#include "calib/central_init.h"
+#include "calib/generic_camera.h"
+#include "calib/match.h"
+#include "calib/ray_pose.h"
+#include "calib/statistics.h"
+
+namespace raycal {
+
+struct CalibratorOptions {
+  CameraKind kind = CameraKind::kCentral;  // only kCentral is implemented (IsValid says so)
+  // Lattice spacing of the calibrated rays, pixels; 0 = min(width, height) / 64, at least 2. It is
+  // also the cell size of the model's validity mask.
+  int ray_spacing_px = 0;
+  // A pending grid needs this many lattice rays inside the calibrated region to be posed.
+  int min_shared_rays = 12;
+  // Fraction of its shared rays that a posed grid's RANSAC inliers must reach; otherwise the grid
+  // is rejected as inconsistent with the calibration.
+  double min_inlier_fraction = 0.5;
+  // Global bundle adjustment after every this many added grids (local adjustment after each).
+  int global_adjustment_every = 4;
+  // Only store images in AddImage; run the whole pipeline in Finish (batch calibration, where the
+  // reference grid is chosen among all images).
+  bool defer_to_finish = false;
+  // Interpolant stiffness candidates, tried by k-fold validation over images: knot spacings as
+  // fractions of max(width, height) (kept if at least min_knot_spacing_px and the spline has fewer
+  // control points than data points / 2), and curvature penalties (calib/generic_camera.h).
+  std::vector<double> knot_spacing_fractions = {1.0 / 3, 1.0 / 6, 1.0 / 12, 1.0 / 24, 1.0 / 48};
+  double min_knot_spacing_px = 8.0;
+  std::vector<double> curvature_penalties = {1e-4, 1e-2, 1.0, 1e2};
+  int validation_folds = 4;
+  // A final joint refinement of interpolant and poses on the detected points.
+  bool refine_interpolant = true;
+
+  CentralInitOptions init;
+  // Pose of added grids; its inlier angle is raised to 4 times the current RMS ray angle when
+  // that is larger (the calibrated rays are only as good as the data so far).
+  RayPoseOptions pose;
+  BundleAdjustmentOptions ray_adjustment;     // residuals in radians (CentralResidual::kAngle)
+  BundleAdjustmentOptions spline_adjustment;  // residuals in radians
+
+  bool IsValid(std::string* error) const;
+};
+
+enum class ImageState { kPending, kUsed, kRejected };
+
+struct CalibrationProgress {
+  int images_added = 0;
+  int images_used = 0;
+  int images_rejected = 0;
+  std::vector<ImageState> state;    // per image
+  std::vector<std::string> reason;  // per image: why pending or rejected (empty when used)
+  bool initialized = false;
+  // What the calibrator waits for or why its last step failed; empty when all is well.
+  std::string message;
+  double calibrated_fraction = 0.0;  // of the image area
+  int num_rays = 0;
+  // RMS point-to-ray distance of the last bundle adjustment, and an estimate in pixels (the angle
+  // divided by the lattice's mean angle per pixel).
+  double rms_mm = 0.0;
+  double rms_px = 0.0;
+};
+
+struct CalibrationReport {
+  CalibrationStatistics statistics;
+  // Per image: camera-frame pose of its board (meaningful for used images only).
+  std::vector<Eigen::Isometry3d> cam_from_board;
+  std::vector<ImageState> state;
+  BundleAdjustmentSummary final_ray_adjustment;
+  BundleAdjustmentSummary spline_adjustment;
+};
+
+class IncrementalCalibrator {
+ public:
+  // width x height: the image size, pixels. Options are checked in AddImage/Finish (IsValid).
+  IncrementalCalibrator(const Board& board, int width, int height,
+                        const CalibratorOptions& options = {});
+  ~IncrementalCalibrator();
+  IncrementalCalibrator(const IncrementalCalibrator&) = delete;
+  IncrementalCalibrator& operator=(const IncrementalCalibrator&) = delete;
+
+  // Adds an image's matches (detected points, Match::point_id set) and runs the next steps when it
+  // can. Returns the image's index.
+  int AddImage(const ImageMatches& image);
+  // Removes the last added image and redoes the calibration of the others (undo at the rig).
+  void RemoveLastImage();
+
+  CalibrationProgress Progress() const;
+  // Cells of cell_px x cell_px pixels, row-major (ceil(width / cell_px) per row), 1 = calibrated.
+  std::vector<uint8_t> CalibratedMask(int cell_px) const;
+
+  // Runs the remaining steps and builds the model. Returns false with a sentence in *error when
+  // no model can be made: invalid options, fewer than three grids overlapping a reference, grids
+  // all parallel, a failed adjustment. Unusable images do not fail it; the report says why each
+  // was left out.
+  bool Finish(GenericCamera* camera, CalibrationReport* report, std::string* error);
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_CALIBRATOR_H_

@@ -1,0 +1,201 @@
+#include "calib/calibrator.h"
+
+#include <atomic>
+#include <cmath>
+#include <random>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "calib/ground_truth_error.h"
+#include "calib/synthetic/synthetic_rig.h"
+
+namespace raycal {
+namespace {
+
+constexpr double kNoisePx = 0.3;
+
+struct Rig {
+  std::unique_ptr<AnalyticCamera> camera;
+  Board board;
+  std::vector<SyntheticView> views;
+  std::vector<ImageMatches> noisy;  // the views' matches with Gaussian pixel noise
+};
+
+Rig MakeRig(const std::string& camera_name, int num_images, double noise_px, uint64_t seed = 1) {
+  Rig rig;
+  std::string error;
+  rig.camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
+  EXPECT_NE(rig.camera, nullptr) << error;
+  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &rig.board, &error)) << error;
+  SyntheticRigOptions options;
+  options.num_images = num_images;
+  options.seed = seed;
+  EXPECT_TRUE(MakeSyntheticViews(*rig.camera, rig.board, options, &rig.views, &error)) << error;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  for (const SyntheticView& view : rig.views) {
+    ImageMatches image = view.matches;
+    for (Match& m : image.matches) m.pixel += Eigen::Vector2d(noise(rng), noise(rng));
+    rig.noisy.push_back(image);
+  }
+  return rig;
+}
+
+bool Calibrate(const Rig& rig, const CalibratorOptions& options, GenericCamera* camera,
+               CalibrationReport* report, std::string* error) {
+  IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(), options);
+  for (const ImageMatches& image : rig.noisy) calibrator.AddImage(image);
+  return calibrator.Finish(camera, report, error);
+}
+
+// The angle a pixel of noise subtends at the image centre: the noise floor's scale.
+double RadiansPerPixelAtCentre(const AnalyticCamera& camera) {
+  const Eigen::Vector2d c((camera.Width() - 1) / 2.0, (camera.Height() - 1) / 2.0);
+  Ray a, b;
+  EXPECT_TRUE(camera.Unproject(c, &a) && camera.Unproject(c + Eigen::Vector2d(1.0, 0.0), &b));
+  return std::acos(std::clamp(a.direction.dot(b.direction), -1.0, 1.0));
+}
+
+class CentralCalibrationTest : public testing::TestWithParam<std::string> {};
+
+// The targets of issue 4 on the synthetic rig: the whole union of board regions calibrated and
+// rays close to the truth (within three times the angle of the pixel noise at the image centre).
+TEST_P(CentralCalibrationTest, CalibratesTheUnionOfBoardsCloseToTheTruth) {
+  const Rig rig = MakeRig(GetParam(), 16, kNoisePx);
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  const CalibrationStatistics& stats = report.statistics;
+  std::cout << stats.Table().substr(0, 400);
+  for (const ImageStatistics& image : stats.images) {
+    if (image.role != "used") std::cout << image.name << ": " << image.reason << "\n";
+  }
+  // At most one image may be left out (with its reason); the union of the used ones is calibrated.
+  EXPECT_GE(stats.num_images_used, 15);
+  std::vector<ImageMatches> used;
+  for (size_t i = 0; i < rig.noisy.size(); ++i) {
+    if (stats.images[i].role == "used") used.push_back(rig.noisy[i]);
+  }
+  const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, used);
+  const double noise_rad = kNoisePx * RadiansPerPixelAtCentre(*rig.camera);
+  std::cout << GetParam() << ": union calibrated " << truth.union_calibrated_fraction
+            << ", ray RMS error " << truth.rms_angle_rad * 1e3 << " mrad (max "
+            << truth.max_angle_rad * 1e3 << "), noise " << noise_rad * 1e3 << " mrad\n";
+  EXPECT_GE(truth.union_calibrated_fraction, 0.995);
+  EXPECT_LT(truth.rms_angle_rad, 3.0 * noise_rad);
+  // The fit reproduces the detections to about the noise.
+  EXPECT_LT(stats.rms_reprojection_px, 1.5 * kNoisePx);
+  EXPECT_GT(stats.rms_reprojection_px, 0.5 * kNoisePx);
+  EXPECT_GT(stats.scene_size_m, 0.0);
+  EXPECT_GT(stats.num_rays, 100);
+}
+
+INSTANTIATE_TEST_SUITE_P(Cameras, CentralCalibrationTest,
+                         testing::Values("pinhole", "fisheye", "hypercata"));
+
+TEST(CalibratorTest, ExactDataGiveExactRays) {
+  const Rig rig = MakeRig("pinhole", 8, 0.0);
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, CalibratorOptions{}, &camera, &report, &error)) << error;
+  const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+  EXPECT_LT(truth.rms_angle_rad, 0.05 * RadiansPerPixelAtCentre(*rig.camera));
+  EXPECT_LT(report.statistics.rms_reprojection_px, 0.05);
+}
+
+TEST(CalibratorTest, FewerThanThreeGridsIsExplained) {
+  const Rig rig = MakeRig("pinhole", 4, kNoisePx);
+  IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height());
+  calibrator.AddImage(rig.noisy[0]);
+  calibrator.AddImage(rig.noisy[1]);
+  EXPECT_FALSE(calibrator.Progress().initialized);
+  EXPECT_NE(calibrator.Progress().message.find("three"), std::string::npos);
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  EXPECT_FALSE(calibrator.Finish(&camera, &report, &error));
+  EXPECT_NE(error.find("three"), std::string::npos) << error;
+}
+
+TEST(CalibratorTest, GridsWithoutOverlapAreReportedWithTheReason) {
+  const Rig rig = MakeRig("pinhole", 10, kNoisePx);
+  CalibratorOptions options;
+  options.min_shared_rays = 1000000;  // nothing can join after the initial calibration
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  int unused = 0;
+  for (const ImageStatistics& image : report.statistics.images) {
+    if (image.role == "used") continue;
+    ++unused;
+    EXPECT_NE(image.reason.find("overlap"), std::string::npos) << image.reason;
+  }
+  EXPECT_GT(unused, 0);
+  EXPECT_EQ(unused + report.statistics.num_images_used, 10);
+}
+
+TEST(CalibratorTest, IncrementalProgressUndoAndConcurrentReaders) {
+  const Rig rig = MakeRig("fisheye", 10, kNoisePx);
+  IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height());
+  std::atomic<bool> done{false};
+  std::atomic<int> reads{0};
+  std::thread reader([&] {
+    while (!done) {
+      const CalibrationProgress progress = calibrator.Progress();
+      const std::vector<uint8_t> mask = calibrator.CalibratedMask(32);
+      EXPECT_LE(progress.images_used, progress.images_added);
+      EXPECT_FALSE(mask.empty());
+      ++reads;
+    }
+  });
+  double last_fraction = 0.0;
+  for (const ImageMatches& image : rig.noisy) {
+    calibrator.AddImage(image);
+    const CalibrationProgress progress = calibrator.Progress();
+    EXPECT_GE(progress.calibrated_fraction, last_fraction);
+    last_fraction = progress.calibrated_fraction;
+  }
+  done = true;
+  reader.join();
+  EXPECT_GT(reads.load(), 0);
+  const CalibrationProgress full = calibrator.Progress();
+  EXPECT_TRUE(full.initialized) << full.message;
+  EXPECT_EQ(full.images_added, 10);
+  EXPECT_GE(full.images_used, 8);
+  EXPECT_GT(full.calibrated_fraction, 0.1);
+  EXPECT_GT(full.rms_px, 0.0);
+  EXPECT_LT(full.rms_px, 3.0 * kNoisePx);
+  const std::vector<uint8_t> mask = calibrator.CalibratedMask(16);
+  const int cols = (rig.camera->Width() + 15) / 16, rows = (rig.camera->Height() + 15) / 16;
+  ASSERT_EQ(mask.size(), static_cast<size_t>(cols * rows));
+
+  calibrator.RemoveLastImage();
+  const CalibrationProgress undone = calibrator.Progress();
+  EXPECT_EQ(undone.images_added, 9);
+  EXPECT_LE(undone.calibrated_fraction, full.calibrated_fraction);
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(calibrator.Finish(&camera, &report, &error)) << error;
+  EXPECT_EQ(report.statistics.num_images, 9);
+}
+
+TEST(CalibratorTest, OtherModelKindsAreRefusedClearly) {
+  const Rig rig = MakeRig("pinhole", 4, kNoisePx);
+  CalibratorOptions options;
+  options.kind = CameraKind::kNonCentral;
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  EXPECT_FALSE(Calibrate(rig, options, &camera, &report, &error));
+  EXPECT_NE(error.find("not available"), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace raycal

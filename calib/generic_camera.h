@@ -1,0 +1,169 @@
+// The generic camera model: one projection ray per pixel (Ramalingam, Sturm, Lodha 2005), stored
+// as calibrated ray samples plus a smooth interpolant over the pixel plane.
+//
+// Frames and units: rays are in the camera frame, metres. For a central camera the optical centre
+// is the origin and the z axis is the mean viewing direction of the calibrated rays. Pixels (u, v)
+// have integer values at pixel centres (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
+//
+// The interpolant (DirectionField) is a uniform bicubic B-spline over the pixel plane whose control
+// points are 3-vectors; a pixel's ray direction is the normalised spline value. Its knot spacing
+// (pixels between knots) and curvature penalty set its stiffness; both are chosen by held-out
+// validation when calibrating (calib/calibrator.h, docs/calibration.md). A non-central camera has a
+// second spline of the same layout for ray origins.
+#ifndef RAYCAL_CALIB_GENERIC_CAMERA_H_
+#define RAYCAL_CALIB_GENERIC_CAMERA_H_
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/ray.h"
+
+namespace raycal {
+
+enum class CameraKind { kCentral, kAxial, kNonCentral };
+
+// "central", "axial", "noncentral"; ParseCameraKind returns false for anything else.
+std::string CameraKindName(CameraKind kind);
+bool ParseCameraKind(const std::string& name, CameraKind* kind);
+
+// A uniform bicubic B-spline s(u, v) in R^3 over the pixel plane. Span i along u covers
+// u in [-0.5 + i * knot_spacing_px, -0.5 + (i + 1) * knot_spacing_px) and is weighted by control
+// columns i .. i + 3 (likewise rows along v). The spans cover the image: cols = ceil(W / spacing)
+// + 3, rows = ceil(H / spacing) + 3. Outside the image the boundary spans' polynomials are extended.
+struct PixelSpline {
+  double knot_spacing_px = 0.0;
+  int cols = 0;
+  int rows = 0;
+  std::vector<Eigen::Vector3d> control;  // row-major, rows * cols
+
+  // A spline laid out over a width x height image, control points zero.
+  static PixelSpline Layout(int width, int height, double knot_spacing_px);
+  bool empty() const { return control.empty(); }
+
+  // The 4x4 control points that influence `pixel` and their weights (sum 1): control index of the
+  // first one and the tensor-product weights w[j * 4 + i] for control (col0 + i, row0 + j).
+  struct Support {
+    int col0 = 0;
+    int row0 = 0;
+    std::array<double, 16> weight{};
+    std::array<double, 16> d_weight_d_u{};
+    std::array<double, 16> d_weight_d_v{};
+  };
+  Support SupportAt(const Eigen::Vector2d& pixel) const;
+  int Index(int col, int row) const { return row * cols + col; }
+
+  Eigen::Vector3d Evaluate(const Eigen::Vector2d& pixel) const;
+  // The value and its derivatives along u and v (per pixel).
+  Eigen::Vector3d Evaluate(const Eigen::Vector2d& pixel, Eigen::Vector3d* d_s_d_u,
+                           Eigen::Vector3d* d_s_d_v) const;
+};
+
+// One calibrated ray: the ray computed from the grid points seen at `pixel` (the paper's rays),
+// camera frame.
+struct RaySample {
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  Ray ray;
+  int num_points = 0;  // grid points that defined it (one per grid seeing the pixel)
+};
+
+// Which pixels are calibrated: cells of cell_px x cell_px pixels, row-major, 1 = calibrated. Cell
+// (cx, cy) covers pixels u in [cx * cell_px - 0.5, (cx + 1) * cell_px - 0.5), likewise v.
+struct ValidityMask {
+  int cell_px = 8;
+  int cols = 0;
+  int rows = 0;
+  std::vector<uint8_t> cells;
+
+  bool Contains(const Eigen::Vector2d& pixel) const;
+  double CalibratedFraction() const;
+};
+
+struct GenericCamera {
+  int width = 0;   // pixels
+  int height = 0;  // pixels
+  CameraKind kind = CameraKind::kCentral;
+  std::vector<RaySample> samples;
+  ValidityMask mask;
+  // Interpolant: directions (normalised on evaluation) and, for non-central kinds, origins in
+  // metres. Empty origins = every ray through the camera origin.
+  PixelSpline directions;
+  PixelSpline origins;
+  // The curvature penalty the interpolant was fitted with (docs/calibration.md); kept for reports.
+  double curvature_penalty = 0.0;
+
+  // The ray of `pixel` from the interpolant. False where the pixel is outside the image or the
+  // validity mask (the ray would be extrapolated) or the spline value vanishes.
+  bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const;
+
+  // The pixel whose ray passes through x_in_cam (metres): Gauss-Newton on the interpolant from the
+  // sample whose ray is closest in angle. False when no pixel inside the validity mask sees the
+  // point (outside the calibrated field of view, behind the rays, or the search fails to converge).
+  struct ProjectOptions {
+    int max_iterations = 30;
+    // Converged when the angle between the pixel's ray and the point is below this, radians.
+    double tolerance_rad = 1e-9;
+  };
+  bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const {
+    return Project(x_in_cam, ProjectOptions{}, pixel);
+  }
+  bool Project(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
+               Eigen::Vector2d* pixel) const;
+
+  // Checks the sizes of every part against each other. False with a sentence in *error.
+  bool IsValid(std::string* error) const;
+};
+
+// ---- Fitting the interpolant ------------------------------------------------------------------
+
+// A direction observation: the unit direction (camera frame) towards a point seen at `pixel`.
+struct DirectionObservation {
+  Eigen::Vector2d pixel;
+  Eigen::Vector3d direction;
+};
+
+// The curvature penalty of a spline laid out with `knot_spacing_px`: for every control point, its
+// second differences along u and v and its mixed difference (times sqrt 2), each divided by
+// knot_spacing_px, are penalty residuals (weight sqrt(curvature_penalty) in least squares). That
+// is a discrete approximation of curvature_penalty * integral of |s_uu|^2 + 2|s_uv|^2 + |s_vv|^2
+// over the pixel plane (s in radians per pixel squared), so one value means the same stiffness for
+// every knot spacing. Calls visit(indices, coefficients) per residual (same residual in x, y, z).
+template <typename Visit>
+void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit);
+
+// Linear least-squares fit of the control points to `observations`: minimises
+// sum |s(pixel) - direction|^2 + curvature_penalty * curvature (above), one sparse solve. A tiny
+// ridge keeps control points far from the data defined. Returns false if the system is singular.
+bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
+                        double curvature_penalty, PixelSpline* spline, std::string* error);
+
+template <typename Visit>
+void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit) {
+  const double inv_h = 1.0 / spline.knot_spacing_px;
+  const double mixed = std::sqrt(2.0) * inv_h;
+  for (int r = 0; r < spline.rows; ++r) {
+    for (int c = 0; c < spline.cols; ++c) {
+      if (c + 2 < spline.cols) {
+        visit(std::array<int, 3>{spline.Index(c, r), spline.Index(c + 1, r), spline.Index(c + 2, r)},
+              std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
+      }
+      if (r + 2 < spline.rows) {
+        visit(std::array<int, 3>{spline.Index(c, r), spline.Index(c, r + 1), spline.Index(c, r + 2)},
+              std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
+      }
+      if (c + 1 < spline.cols && r + 1 < spline.rows) {
+        visit(std::array<int, 4>{spline.Index(c, r), spline.Index(c + 1, r), spline.Index(c, r + 1),
+                                 spline.Index(c + 1, r + 1)},
+              std::array<double, 4>{mixed, -mixed, -mixed, mixed});
+      }
+    }
+  }
+}
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_GENERIC_CAMERA_H_

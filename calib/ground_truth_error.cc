@@ -1,0 +1,56 @@
+#include "calib/ground_truth_error.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+
+#include "calib/board_interpolation.h"
+
+namespace raycal {
+
+GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCamera& truth,
+                                  const Board& board, const std::vector<ImageMatches>& images,
+                                  double step_px) {
+  std::vector<BoardInterpolator> interpolators;
+  for (const ImageMatches& image : images) interpolators.emplace_back(board, image);
+  GroundTruthError result;
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> pairs;  // (model, truth)
+  for (double v = 0.0; v < model.height; v += step_px) {
+    for (double u = 0.0; u < model.width; u += step_px) {
+      const Eigen::Vector2d pixel(u, v);
+      Eigen::Vector2d x;
+      const bool in_union = std::any_of(interpolators.begin(), interpolators.end(),
+                                        [&](const BoardInterpolator& b) { return b.Interpolate(pixel, &x); });
+      if (!in_union) continue;
+      ++result.union_pixels;
+      Ray ray, true_ray;
+      if (!model.Unproject(pixel, &ray)) continue;
+      ++result.calibrated_pixels;
+      if (truth.Unproject(pixel, &true_ray)) pairs.emplace_back(ray.direction, true_ray.direction);
+    }
+  }
+  if (result.union_pixels > 0) {
+    result.union_calibrated_fraction = static_cast<double>(result.calibrated_pixels) / result.union_pixels;
+  }
+  if (pairs.empty()) return result;
+  // Kabsch: the rotation truth_from_model that best aligns the model's directions with the truth's.
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (const auto& [m, t] : pairs) h += m * t.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d truth_from_model = svd.matrixV() * d * svd.matrixU().transpose();
+  double sum = 0.0;
+  for (const auto& [m, t] : pairs) {
+    const Eigen::Vector3d a = truth_from_model * m;
+    const double angle = std::atan2(a.cross(t).norm(), a.dot(t));
+    sum += angle * angle;
+    result.max_angle_rad = std::max(result.max_angle_rad, angle);
+  }
+  result.rms_angle_rad = std::sqrt(sum / pairs.size());
+  return result;
+}
+
+}  // namespace raycal

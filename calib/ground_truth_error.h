@@ -1,0 +1,36 @@
+// Accuracy of a calibrated GenericCamera against the analytic camera it was calibrated from (the
+// synthetic rig's ground truth), for tests, benchmarks and evaluation commands. Never used by the
+// calibrator itself.
+#ifndef RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
+#define RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/board.h"
+#include "calib/generic_camera.h"
+#include "calib/match.h"
+#include "calib/synthetic/analytic_camera.h"
+
+namespace raycal {
+
+struct GroundTruthError {
+  int union_pixels = 0;       // sampled pixels inside the image of at least one board
+  int calibrated_pixels = 0;  // of those, pixels the model unprojects
+  double union_calibrated_fraction = 0.0;
+  // Angle between the model's ray and the true ray over the calibrated union pixels, after the
+  // best rotation between the two camera frames (the model's frame is defined up to that).
+  double rms_angle_rad = 0.0;
+  double max_angle_rad = 0.0;
+};
+
+// Samples pixels every step_px over the image. Board images are those of `images` (detected
+// points, interpolated as calib/board_interpolation.h does).
+GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCamera& truth,
+                                  const Board& board, const std::vector<ImageMatches>& images,
+                                  double step_px = 4.0);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_

@@ -1,0 +1,120 @@
+#include "calib/model_io.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "calib/atomic_file.h"
+
+namespace raycal {
+namespace {
+
+GenericCamera SmallCamera() {
+  GenericCamera camera;
+  camera.width = 64;
+  camera.height = 48;
+  camera.directions = PixelSpline::Layout(64, 48, 16.0);
+  std::vector<DirectionObservation> obs;
+  for (double v = 0; v < 48; v += 3) {
+    for (double u = 0; u < 64; u += 3) {
+      obs.push_back({{u, v}, Eigen::Vector3d((u - 31.5) / 50.0, (v - 23.5) / 50.0, 1.0).normalized()});
+    }
+  }
+  std::string error;
+  EXPECT_TRUE(FitDirectionSpline(obs, 1e-3, &camera.directions, &error)) << error;
+  camera.curvature_penalty = 1e-3;
+  camera.mask.cell_px = 8;
+  camera.mask.cols = 8;
+  camera.mask.rows = 6;
+  camera.mask.cells.assign(48, 1);
+  camera.mask.cells[0] = 0;
+  for (int i = 0; i < 48; ++i) {
+    RaySample s;
+    s.pixel = {(i % 8) * 8 + 3.5, (i / 8) * 8 + 3.5};
+    camera.Unproject(s.pixel, &s.ray);
+    s.num_points = 2;
+    if (camera.mask.cells[i]) camera.samples.push_back(s);
+  }
+  return camera;
+}
+
+std::string TempPath(const std::string& name) {
+  const std::string dir = testing::TempDir() + "raycal_model_io_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  return dir + "/" + name;
+}
+
+TEST(ModelIoTest, RoundTripKeepsTheCamera) {
+  const GenericCamera camera = SmallCamera();
+  CalibrationStatistics stats;
+  stats.num_images = 3;
+  stats.images.push_back({"0000.png", "used", "", 54, 1e-4, 1e-4, 0.2, 0});
+  ModelProvenance provenance{"some/set", "checkerboard:9x6:0.03", {"0000.png"}, "test"};
+  const std::string path = TempPath("model.json");
+  std::string error;
+  ASSERT_TRUE(WriteModel(path, camera, stats, provenance, &error)) << error;
+  GenericCamera read;
+  ModelProvenance read_provenance;
+  ASSERT_TRUE(ReadModel(path, &read, &read_provenance, &error)) << error;
+  EXPECT_EQ(read.width, 64);
+  EXPECT_EQ(read.kind, CameraKind::kCentral);
+  EXPECT_EQ(read.samples.size(), camera.samples.size());
+  EXPECT_EQ(read.mask.cells, camera.mask.cells);
+  EXPECT_EQ(read_provenance.board_spec, "checkerboard:9x6:0.03");
+  for (double u : {5.0, 20.5, 63.0}) {
+    Ray a, b;
+    ASSERT_EQ(camera.Unproject({u, 30.0}, &a), read.Unproject({u, 30.0}, &b));
+    EXPECT_LT((a.direction - b.direction).norm(), 1e-15);
+  }
+}
+
+TEST(ModelIoTest, BadFilesAreExplained) {
+  std::string error;
+  GenericCamera camera;
+  EXPECT_FALSE(ReadModel(TempPath("missing.json"), &camera, nullptr, &error));
+  const std::string path = TempPath("bad.json");
+  ASSERT_TRUE(WriteFileAtomically(path, "{ not json", &error));
+  EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
+  EXPECT_NE(error.find("not JSON"), std::string::npos) << error;
+  ASSERT_TRUE(WriteFileAtomically(path, R"({"format": "raycal-model", "version": 99})", &error));
+  EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
+  EXPECT_NE(error.find("version"), std::string::npos) << error;
+  std::string text = ModelToJson(SmallCamera(), {}, {});
+  text.replace(text.find("\"image_width\": 64"), 17, "\"image_width\": 640");
+  ASSERT_TRUE(WriteFileAtomically(path, text, &error));
+  EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
+  EXPECT_NE(error.find("image size"), std::string::npos) << error;
+}
+
+TEST(ModelIoTest, PythonReadsItWithOpenCvFileStorage) {
+  // Debian's interpreter, where python3-opencv installs cv2 (a python3 earlier on PATH, such as a
+  // pyenv one, usually lacks it).
+  const std::string python = "/usr/bin/python3";
+  if (std::system((python + " -c 'import cv2' > /dev/null 2>&1").c_str()) != 0) {
+    GTEST_SKIP() << python << " with cv2 (Debian package python3-opencv) is not installed";
+  }
+  const GenericCamera camera = SmallCamera();
+  const std::string path = TempPath("for_python.json");
+  std::string error;
+  ASSERT_TRUE(WriteModel(path, camera, {}, {}, &error)) << error;
+  const std::string script = TempPath("read.py");
+  ASSERT_TRUE(WriteFileAtomically(script,
+                                  "import sys, cv2\n"
+                                  "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
+                                  "rays = fs.getNode('rays').mat()\n"
+                                  "mask = fs.getNode('validity_mask').getNode('cells').mat()\n"
+                                  "ctrl = fs.getNode('interpolant').getNode('directions').mat()\n"
+                                  "assert int(fs.getNode('image_width').real()) == 64\n"
+                                  "assert fs.getNode('kind').string() == 'central'\n"
+                                  "assert rays.shape == (47, 9), rays.shape\n"
+                                  "assert mask.shape == (6, 8) and mask[0, 0] == 0 and mask[0, 1] == 1\n"
+                                  "assert ctrl.shape[1] == 3\n",
+                                  &error));
+  EXPECT_EQ(std::system((python + " " + script + " " + path).c_str()), 0);
+}
+
+}  // namespace
+}  // namespace raycal

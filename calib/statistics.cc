@@ -1,0 +1,155 @@
+#include "calib/statistics.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "calib/bundle_adjustment.h"
+#include "calib/ray_pose.h"
+
+namespace raycal {
+
+ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& image,
+                              const Eigen::Isometry3d& cam_from_board) {
+  ImageStatistics stats;
+  stats.name = image.name;
+  double sum_distance = 0.0, sum_angle = 0.0, sum_px = 0.0;
+  int num_rays = 0, num_projected = 0;
+  for (const Match& match : image.matches) {
+    ++stats.num_points;
+    const Eigen::Vector3d x_in_cam = cam_from_board * Eigen::Vector3d(match.x_in_board.x(),
+                                                                      match.x_in_board.y(), 0.0);
+    Ray ray;
+    if (camera.Unproject(match.pixel, &ray)) {
+      const double distance = ray.DistanceTo(x_in_cam);
+      const Eigen::Vector3d to_point = (x_in_cam - ray.origin).normalized();
+      const double angle = std::atan2(to_point.cross(ray.direction).norm(), to_point.dot(ray.direction));
+      sum_distance += distance * distance;
+      sum_angle += angle * angle;
+      ++num_rays;
+    }
+    Eigen::Vector2d pixel;
+    if (camera.Project(x_in_cam, &pixel)) {
+      sum_px += (pixel - match.pixel).squaredNorm();
+      ++num_projected;
+    } else {
+      ++stats.num_not_projected;
+    }
+  }
+  if (num_rays > 0) {
+    stats.rms_distance_m = std::sqrt(sum_distance / num_rays);
+    stats.rms_angle_rad = std::sqrt(sum_angle / num_rays);
+  }
+  if (num_projected > 0) stats.rms_reprojection_px = std::sqrt(sum_px / num_projected);
+  return stats;
+}
+
+bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
+                          ImageStatistics* statistics, Eigen::Isometry3d* cam_from_board,
+                          std::string* error) {
+  std::vector<Ray> rays;
+  std::vector<Eigen::Vector3d> x_in_board;
+  for (const Match& match : image.matches) {
+    Ray ray;
+    if (!camera.Unproject(match.pixel, &ray)) continue;
+    rays.push_back(ray);
+    x_in_board.emplace_back(match.x_in_board.x(), match.x_in_board.y(), 0.0);
+  }
+  if (rays.size() < 6) {
+    *error = "held-out image " + image.name + " has only " + std::to_string(rays.size()) +
+             " points inside the calibrated region (need 6)";
+    return false;
+  }
+  std::vector<int> inliers;
+  std::string pose_error;
+  if (!EstimatePoseFromRays(rays, x_in_board, RayPoseOptions{}, cam_from_board, &inliers,
+                            &pose_error)) {
+    *error = "no pose found for held-out image " + image.name + ": " + pose_error;
+    return false;
+  }
+  // Refine on every calibrated point with the interpolant held fixed.
+  DirectionSplineProblem problem;
+  problem.directions = camera.directions;
+  problem.cam_from_board = {*cam_from_board};
+  problem.grid_constant = {false};
+  problem.spline_constant = true;
+  for (const Match& match : image.matches) {
+    if (!camera.mask.Contains(match.pixel)) continue;
+    problem.observations.push_back(
+        {match.pixel, 0, Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0.0)});
+  }
+  BundleAdjustmentSummary summary;
+  if (!AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, error)) return false;
+  *cam_from_board = problem.cam_from_board[0];
+  *statistics = EvaluateImage(camera, image, *cam_from_board);
+  statistics->role = "held out";
+  return true;
+}
+
+void SummariseImages(CalibrationStatistics* statistics) {
+  double sum_distance = 0.0, sum_angle = 0.0, sum_px = 0.0, sum_held_out_px = 0.0;
+  int n_rays = 0, n_px = 0, n_held_out_px = 0;
+  statistics->num_images = static_cast<int>(statistics->images.size());
+  statistics->num_images_used = 0;
+  statistics->num_points = 0;
+  statistics->num_held_out = 0;
+  for (const ImageStatistics& image : statistics->images) {
+    const int n_image_rays = image.num_points - image.num_not_projected;
+    const int n_image_px = image.num_points - image.num_not_projected;
+    if (image.role == "used") {
+      ++statistics->num_images_used;
+      statistics->num_points += image.num_points;
+      sum_distance += image.rms_distance_m * image.rms_distance_m * n_image_rays;
+      sum_angle += image.rms_angle_rad * image.rms_angle_rad * n_image_rays;
+      n_rays += n_image_rays;
+      if (n_image_px > 0) {
+        sum_px += image.rms_reprojection_px * image.rms_reprojection_px * n_image_px;
+        n_px += n_image_px;
+      }
+    } else if (image.role == "held out") {
+      ++statistics->num_held_out;
+      if (n_image_px > 0) {
+        sum_held_out_px += image.rms_reprojection_px * image.rms_reprojection_px * n_image_px;
+        n_held_out_px += n_image_px;
+      }
+    }
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  statistics->rms_distance_m = n_rays > 0 ? std::sqrt(sum_distance / n_rays) : 0.0;
+  statistics->rms_angle_rad = n_rays > 0 ? std::sqrt(sum_angle / n_rays) : 0.0;
+  statistics->rms_reprojection_px = n_px > 0 ? std::sqrt(sum_px / n_px) : nan;
+  statistics->held_out_rms_px = n_held_out_px > 0 ? std::sqrt(sum_held_out_px / n_held_out_px) : nan;
+}
+
+std::string CalibrationStatistics::Table() const {
+  std::ostringstream out;
+  char line[256];
+  out << "images  used  rays    points  RMS %scene  RMS mm    RMS px    RMS mrad\n";
+  std::snprintf(line, sizeof(line), "%-7d %-5d %-7d %-7d %-11.5f %-9.4f %-9.4f %-9.4f\n",
+                num_images, num_images_used, num_rays, num_points, RmsDistancePercent(),
+                1e3 * rms_distance_m, rms_reprojection_px, 1e3 * rms_angle_rad);
+  out << line;
+  std::snprintf(line, sizeof(line),
+                "scene size %.4f m, calibrated %.1f%% of the image, %d outliers, interpolant: "
+                "knots every %.1f px, curvature penalty %g (validation RMS %.4f mrad)\n",
+                scene_size_m, 100.0 * calibrated_fraction, num_outliers, knot_spacing_px,
+                curvature_penalty, 1e3 * validation_rms_rad);
+  out << line;
+  if (num_held_out > 0) {
+    std::snprintf(line, sizeof(line), "held out: %d images, reprojection RMS %.4f px\n",
+                  num_held_out, held_out_rms_px);
+    out << line;
+  }
+  out << "\nimage                          role      points  RMS mm    RMS px    not projected\n";
+  for (const ImageStatistics& image : images) {
+    std::snprintf(line, sizeof(line), "%-30s %-9s %-7d %-9.4f %-9.4f %d", image.name.c_str(),
+                  image.role.c_str(), image.num_points, 1e3 * image.rms_distance_m,
+                  image.rms_reprojection_px, image.num_not_projected);
+    out << line;
+    if (!image.reason.empty()) out << "  (" << image.reason << ")";
+    out << "\n";
+  }
+  return out.str();
+}
+
+}  // namespace raycal

@@ -1,0 +1,76 @@
+// Calibration statistics in the style of the paper's Table 3 (Ramalingam, Sturm, Lodha 2005):
+// images, rays, points, RMS of the ray-to-point distances in percent of the scene size (largest
+// distance between grid points) and in millimetres; plus the reprojection error in pixels, per
+// image and for held-out images (poses refitted with the model fixed).
+#ifndef RAYCAL_CALIB_STATISTICS_H_
+#define RAYCAL_CALIB_STATISTICS_H_
+
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "calib/generic_camera.h"
+#include "calib/match.h"
+
+namespace raycal {
+
+struct ImageStatistics {
+  std::string name;
+  // "used", "held out", or "unused" (then `reason` says why).
+  std::string role = "unused";
+  std::string reason;
+  int num_points = 0;
+  double rms_distance_m = 0.0;  // point-to-ray distance, metres
+  double rms_angle_rad = 0.0;   // angle between ray and point
+  // Reprojection RMS over the points the model projects (Project); NaN when none projects.
+  double rms_reprojection_px = std::numeric_limits<double>::quiet_NaN();
+  int num_not_projected = 0;  // points outside the calibrated field of view
+};
+
+struct CalibrationStatistics {
+  int num_images = 0;
+  int num_images_used = 0;
+  int num_rays = 0;    // calibrated ray samples of the model
+  int num_points = 0;  // detected grid points of the used images
+  double scene_size_m = 0.0;  // largest distance between grid points of the used images
+  double rms_distance_m = 0.0;
+  double rms_angle_rad = 0.0;
+  double rms_reprojection_px = std::numeric_limits<double>::quiet_NaN();
+  int num_outliers = 0;  // final bundle adjustment outliers (BundleAdjustmentOptions)
+  double calibrated_fraction = 0.0;  // of the image area
+  // Interpolant stiffness chosen by k-fold validation and its held-out RMS angle.
+  double knot_spacing_px = 0.0;
+  double curvature_penalty = 0.0;
+  double validation_rms_rad = 0.0;
+  int num_held_out = 0;
+  double held_out_rms_px = std::numeric_limits<double>::quiet_NaN();
+  std::vector<ImageStatistics> images;  // one per input image, held-out ones included
+
+  double RmsDistancePercent() const {
+    return scene_size_m > 0.0 ? 100.0 * rms_distance_m / scene_size_m : 0.0;
+  }
+  // The summary table and the per-image table, plain text.
+  std::string Table() const;
+};
+
+// Statistics of one image whose pose is known: each detected point's distance and angle to the
+// ray of its pixel, and its reprojection. Points whose pixel is not calibrated count as not
+// projected and are left out of the distances.
+ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& image,
+                              const Eigen::Isometry3d& cam_from_board);
+
+// Held-out evaluation: estimates the pose of `image` from the model's rays (RANSAC,
+// calib/ray_pose.h), refines it with the model fixed (angular residual), then evaluates it.
+// Returns false with a sentence when fewer than 6 of its points are calibrated or no pose is found.
+bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
+                          ImageStatistics* statistics, Eigen::Isometry3d* cam_from_board,
+                          std::string* error);
+
+// Fills the totals of *statistics (points, RMS values) from its used images.
+void SummariseImages(CalibrationStatistics* statistics);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_STATISTICS_H_

@@ -1,0 +1,336 @@
+#include "drivers/libcamera/libcamera_source.h"
+
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <optional>
+#include <span>
+
+#include "drivers/v4l2/fourcc_conversion.h"
+
+namespace raycal {
+namespace {
+
+struct FormatMapping {
+  const char* name;     // libcamera's
+  uint32_t drm_fourcc;  // libcamera's code
+  uint32_t v4l2_fourcc;  // the same memory layout in V4L2 terms, for ConvertFourccFrame
+};
+
+// In the order an unnamed format is chosen: lossless luma first. Note that DRM names RGB888 the
+// layout V4L2 calls BGR24 (B first in memory), and the other way round.
+constexpr FormatMapping kFormats[] = {
+    {"R8", MakeFourcc('R', '8', ' ', ' '), MakeFourcc('G', 'R', 'E', 'Y')},
+    {"YUYV", MakeFourcc('Y', 'U', 'Y', 'V'), MakeFourcc('Y', 'U', 'Y', 'V')},
+    {"NV12", MakeFourcc('N', 'V', '1', '2'), MakeFourcc('N', 'V', '1', '2')},
+    {"BGR888", MakeFourcc('B', 'G', '2', '4'), MakeFourcc('R', 'G', 'B', '3')},
+    {"RGB888", MakeFourcc('R', 'G', '2', '4'), MakeFourcc('B', 'G', 'R', '3')},
+    {"SRGGB8", MakeFourcc('R', 'G', 'G', 'B'), MakeFourcc('R', 'G', 'G', 'B')},
+    {"SGRBG8", MakeFourcc('G', 'R', 'B', 'G'), MakeFourcc('G', 'R', 'B', 'G')},
+    {"SGBRG8", MakeFourcc('G', 'B', 'R', 'G'), MakeFourcc('G', 'B', 'R', 'G')},
+    {"SBGGR8", MakeFourcc('B', 'A', '8', '1'), MakeFourcc('B', 'A', '8', '1')},
+    {"MJPEG", MakeFourcc('M', 'J', 'P', 'G'), MakeFourcc('M', 'J', 'P', 'G')},
+};
+
+const FormatMapping* FindFormat(uint32_t drm_fourcc) {
+  for (const FormatMapping& format : kFormats)
+    if (format.drm_fourcc == drm_fourcc) return &format;
+  return nullptr;
+}
+
+std::string FormatNames() {
+  std::string names;
+  for (const FormatMapping& format : kFormats) names += (names.empty() ? "" : ", ") + std::string(format.name);
+  return names;
+}
+
+class LibcameraSource : public FrameSource {
+ public:
+  LibcameraSource(std::shared_ptr<CameraSystem> system, std::unique_ptr<CameraDevice> device,
+                  SourceUri uri, OutputColor output, CameraRole role, size_t queue_depth)
+      : system_(std::move(system)), device_(std::move(device)), uri_(std::move(uri)),
+        output_(output), role_(role), queue_depth_(queue_depth) {}
+
+  ~LibcameraSource() override {
+    if (streaming_ && device_) device_->Stop();
+  }
+
+  Status Configure(const StreamConfig& config) override {
+    if (streaming_) return Status(StatusCode::kWrongState, "Configure while streaming; call Stop first");
+    if (config.software_trigger) {
+      return Status(StatusCode::kUnsupported,
+                    "libcamera cameras free-run; there is no software trigger on " + uri_.path);
+    }
+    CameraControls controls;
+    if (Status status = ControlsFor(config, &controls); !status.ok()) return status;
+    CameraStreamRequest request;
+    request.role = role_;
+    request.width = config.width;
+    request.height = config.height;
+    if (!config.pixel_format.empty()) {
+      const uint32_t fourcc = LibcameraFormatFromName(config.pixel_format);
+      if (fourcc == 0) {
+        return Status(StatusCode::kUnsupported, "pixel format '" + config.pixel_format +
+                                                    "' is not one raycal converts; use one of " +
+                                                    FormatNames());
+      }
+      request.drm_fourcc = fourcc;
+    }
+    if (Status status = ConfigureDevice(request); !status.ok()) return status;
+    request_ = request;
+    controls_ = controls;
+    configured_ = true;
+    return Status::Ok();
+  }
+
+  Status Start() override {
+    if (!configured_) return Status(StatusCode::kWrongState, "Start before Configure");
+    if (streaming_) return Status(StatusCode::kWrongState, "Start while streaming; call Stop first");
+    if (lost_) {
+      // The old camera object is dead; a returning camera is a new one under the same id.
+      device_.reset();
+      if (Status status = system_->Acquire(uri_.path, &device_); !status.ok()) return status;
+      if (Status status = device_->Configure(request_, &format_); !status.ok()) return status;
+    }
+    {
+      std::lock_guard lock(mutex_);
+      frames_.clear();
+      stats_ = {};
+      last_sequence_.reset();
+      lost_ = false;
+    }
+    Status status = device_->Start(
+        controls_, [this](const CompletedBuffer& buffer) { OnComplete(buffer); },
+        [this] { OnDisconnect(); });
+    if (!status.ok()) return status;
+    streaming_ = true;
+    return Status::Ok();
+  }
+
+  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
+    if (!streaming_) return Status(StatusCode::kWrongState, "NextFrame before Start");
+    std::unique_lock lock(mutex_);
+    if (!ready_.wait_for(lock, timeout, [this] { return !frames_.empty() || lost_; })) {
+      return Status(StatusCode::kTimeout, "no frame from libcamera:" + uri_.path + " within " +
+                                              std::to_string(timeout.count()) + " ms");
+    }
+    if (frames_.empty()) {
+      return Status(StatusCode::kDeviceLost, "the camera libcamera:" + uri_.path +
+                                                 " went away; reconnect it and Start again");
+    }
+    Completed completed = std::move(frames_.front());
+    frames_.pop_front();
+    if (completed.status.ok()) *frame = std::move(completed.frame);
+    return completed.status;
+  }
+
+  Status Stop() override {
+    if (!streaming_) return Status(StatusCode::kWrongState, "Stop before Start");
+    streaming_ = false;
+    // A lost camera has stopped on its own; its adapter still frees the buffers.
+    Status status = device_->Stop();
+    std::lock_guard lock(mutex_);
+    frames_.clear();
+    return lost_ ? Status::Ok() : status;
+  }
+
+  SourceInfo Info() const override {
+    SourceInfo info;
+    info.driver = "libcamera";
+    info.device_id = uri_.path;
+    info.uri = uri_.ToString();
+    info.width = format_.width;
+    info.height = format_.height;
+    info.pixel_format = format_.drm_fourcc ? LibcameraFormatName(format_.drm_fourcc) : "";
+    if (controls_.exposure_us) info.exposure_us = *controls_.exposure_us;
+    if (controls_.analogue_gain) info.gain_db = 20.0 * std::log10(*controls_.analogue_gain);
+    return info;
+  }
+
+  SourceStats Stats() const override {
+    std::lock_guard lock(mutex_);
+    return stats_;
+  }
+
+ private:
+  struct Completed {
+    Frame frame;
+    Status status;
+  };
+
+  Status ControlsFor(const StreamConfig& config, CameraControls* controls) const {
+    const bool exposure_auto = !std::isnan(config.exposure_us) && config.exposure_us < 0;
+    const bool exposure_fixed = !std::isnan(config.exposure_us) && config.exposure_us >= 0;
+    const bool gain_auto = !std::isnan(config.gain_db) && config.gain_db < 0;
+    const bool gain_fixed = !std::isnan(config.gain_db) && config.gain_db >= 0;
+    if ((exposure_auto && gain_fixed) || (gain_auto && exposure_fixed)) {
+      return Status(StatusCode::kUnsupported,
+                    "libcamera 0.0.3 switches exposure and gain to automatic together (AeEnable); "
+                    "fix both or make both automatic");
+    }
+    if (exposure_auto || gain_auto) controls->auto_exposure = true;
+    if (exposure_fixed || gain_fixed) controls->auto_exposure = false;
+    if (exposure_fixed) controls->exposure_us = static_cast<int32_t>(std::lround(config.exposure_us));
+    if (gain_fixed) controls->analogue_gain = static_cast<float>(std::pow(10.0, config.gain_db / 20.0));
+    if (config.frames_per_second > 0)
+      controls->frame_duration_us = std::llround(1e6 / config.frames_per_second);
+    return Status::Ok();
+  }
+
+  // Applies `request`; without a named format, falls back through the converted formats in
+  // preference order when the camera's own choice is not one of them.
+  Status ConfigureDevice(const CameraStreamRequest& request) {
+    CameraStreamFormat applied;
+    Status status = device_->Configure(request, &applied);
+    if (status.ok() && FindFormat(applied.drm_fourcc)) {
+      format_ = applied;
+      return Status::Ok();
+    }
+    if (request.drm_fourcc) return status;
+    for (const FormatMapping& format : kFormats) {
+      CameraStreamRequest alternative = request;
+      alternative.drm_fourcc = format.drm_fourcc;
+      if (device_->Configure(alternative, &applied).ok()) {
+        format_ = applied;
+        return Status::Ok();
+      }
+    }
+    return Status(StatusCode::kUnsupported, "libcamera:" + uri_.path +
+                                                " offers no format raycal converts (" +
+                                                FormatNames() + ")");
+  }
+
+  // On libcamera's thread.
+  void OnComplete(const CompletedBuffer& buffer) {
+    Completed completed;
+    if (!buffer.complete) {
+      completed.status = Status(StatusCode::kIncompleteFrame,
+                                "libcamera flagged frame " + std::to_string(buffer.sequence) + " as failed");
+    } else {
+      completed.status = Convert(buffer, &completed.frame.image);
+      completed.frame.sequence = buffer.sequence;
+      completed.frame.timestamp_ns = buffer.timestamp_ns;
+    }
+    device_->Requeue(buffer.cookie);  // the pixels are copied: the camera may refill it
+
+    std::lock_guard lock(mutex_);
+    if (last_sequence_ && buffer.sequence > *last_sequence_ + 1)
+      stats_.failed += buffer.sequence - *last_sequence_ - 1;
+    last_sequence_ = buffer.sequence;
+    if (completed.status.ok()) ++stats_.completed;
+    else ++stats_.failed;
+    frames_.push_back(std::move(completed));
+    if (frames_.size() > queue_depth_) {
+      frames_.pop_front();  // the consumer is behind: keep the newest
+      ++stats_.failed;
+    }
+    ready_.notify_one();
+  }
+
+  void OnDisconnect() {
+    std::lock_guard lock(mutex_);
+    lost_ = true;
+    ready_.notify_one();
+  }
+
+  Status Convert(const CompletedBuffer& buffer, cv::Mat* image) const {
+    if (buffer.planes.empty())
+      return Status(StatusCode::kIncompleteFrame, "libcamera delivered a buffer without planes");
+    std::span<const uint8_t> data = buffer.planes[0];
+    std::vector<uint8_t> joined;  // multi-planar formats (NV12) convert from one block
+    if (buffer.planes.size() > 1) {
+      for (std::span<const uint8_t> plane : buffer.planes) joined.insert(joined.end(), plane.begin(), plane.end());
+      data = joined;
+    }
+    return ConvertFourccFrame(FindFormat(format_.drm_fourcc)->v4l2_fourcc, data.data(), data.size(),
+                              format_.width, format_.height, format_.stride, output_, image);
+  }
+
+  const std::shared_ptr<CameraSystem> system_;
+  std::unique_ptr<CameraDevice> device_;
+  const SourceUri uri_;
+  const OutputColor output_;
+  const CameraRole role_;
+  const size_t queue_depth_;
+
+  // The consumer's thread only.
+  bool configured_ = false;
+  bool streaming_ = false;
+  CameraStreamRequest request_;
+  CameraControls controls_;
+  CameraStreamFormat format_;  // fixed while streaming, read by OnComplete
+
+  mutable std::mutex mutex_;  // guards what libcamera's thread shares with the consumer
+  std::condition_variable ready_;
+  std::deque<Completed> frames_;
+  SourceStats stats_;
+  std::optional<uint64_t> last_sequence_;
+  bool lost_ = false;
+};
+
+}  // namespace
+
+std::string LibcameraFormatName(uint32_t drm_fourcc) {
+  const FormatMapping* format = FindFormat(drm_fourcc);
+  return format ? format->name : FourccName(drm_fourcc);
+}
+
+uint32_t LibcameraFormatFromName(const std::string& name) {
+  for (const FormatMapping& format : kFormats)
+    if (name == format.name) return format.drm_fourcc;
+  return 0;
+}
+
+Status OpenLibcameraSource(const SourceUri& uri, std::shared_ptr<CameraSystem> system,
+                           std::unique_ptr<FrameSource>* source) {
+  OutputColor output = OutputColor::kMono;
+  CameraRole role = CameraRole::kViewfinder;
+  size_t queue_depth = 4;
+  for (const auto& [key, value] : uri.params) {
+    if (key == "output" && (value == "mono" || value == "bgr")) {
+      output = value == "mono" ? OutputColor::kMono : OutputColor::kBgr;
+    } else if (key == "role" && (value == "viewfinder" || value == "raw")) {
+      role = value == "raw" ? CameraRole::kRaw : CameraRole::kViewfinder;
+    } else if (key == "queue" && value.size() <= 2 && !value.empty() &&
+               value.find_first_not_of("0123456789") == std::string::npos &&
+               std::stoi(value) >= 1 && std::stoi(value) <= 16) {
+      queue_depth = static_cast<size_t>(std::stoi(value));
+    } else {
+      return Status(StatusCode::kInvalidArgument,
+                    "'" + key + "=" + value + "' in '" + uri.ToString() +
+                        "' is not a libcamera parameter; use output=mono|bgr, "
+                        "role=viewfinder|raw, queue=1..16");
+    }
+  }
+  std::unique_ptr<CameraDevice> device;
+  if (Status status = system->Acquire(uri.path, &device); !status.ok()) return status;
+  *source = std::make_unique<LibcameraSource>(std::move(system), std::move(device), uri, output,
+                                              role, queue_depth);
+  return Status::Ok();
+}
+
+Status OpenLibcameraSource(const SourceUri& uri, std::unique_ptr<FrameSource>* source) {
+  std::shared_ptr<CameraSystem> system;
+  if (Status status = GetLibcameraSystem(&system); !status.ok()) return status;
+  return OpenLibcameraSource(uri, std::move(system), source);
+}
+
+Status ListLibcameraDevices(CameraSystem& system, std::vector<DeviceInfo>* devices) {
+  for (const CameraDescription& camera : system.Cameras()) {
+    DeviceInfo device;
+    device.uri = "libcamera:" + camera.id;
+    device.description = camera.model.empty() ? "libcamera camera" : camera.model;
+    device.formats = camera.formats;
+    devices->push_back(std::move(device));
+  }
+  return Status::Ok();
+}
+
+Status ListLibcameraDevices(std::vector<DeviceInfo>* devices) {
+  std::shared_ptr<CameraSystem> system;
+  if (Status status = GetLibcameraSystem(&system); !status.ok()) return status;
+  return ListLibcameraDevices(*system, devices);
+}
+
+}  // namespace raycal

@@ -1,0 +1,107 @@
+#include "drivers/replay/image_folder.h"
+
+#include <algorithm>
+#include <cctype>
+#include <exception>
+#include <filesystem>
+#include <system_error>
+
+#include <opencv2/core/check.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace raycal {
+namespace {
+
+bool IsDigit(char c) { return std::isdigit(static_cast<unsigned char>(c)) != 0; }
+
+size_t DigitRunEnd(const std::string& s, size_t begin) {
+  while (begin < s.size() && IsDigit(s[begin])) ++begin;
+  return begin;
+}
+
+}  // namespace
+
+bool IsImageFileName(const std::string& name) {
+  std::string extension = std::filesystem::path(name).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension == ".png" || extension == ".jpg" || extension == ".jpeg" ||
+         extension == ".pgm";
+}
+
+bool FileNameLess(const std::string& a, const std::string& b) {
+  size_t i = 0;
+  size_t j = 0;
+  while (i < a.size() && j < b.size()) {
+    if (IsDigit(a[i]) && IsDigit(b[j])) {
+      const size_t a_end = DigitRunEnd(a, i);
+      const size_t b_end = DigitRunEnd(b, j);
+      while (i + 1 < a_end && a[i] == '0') ++i;
+      while (j + 1 < b_end && b[j] == '0') ++j;
+      if (a_end - i != b_end - j) return a_end - i < b_end - j;
+      if (const int c = a.compare(i, a_end - i, b, j, b_end - j); c != 0) return c < 0;
+      i = a_end;
+      j = b_end;
+    } else {
+      if (a[i] != b[j]) return static_cast<unsigned char>(a[i]) < static_cast<unsigned char>(b[j]);
+      ++i;
+      ++j;
+    }
+  }
+  if (i == a.size() && j == b.size()) return a < b;
+  return i == a.size();
+}
+
+Status ListImageFiles(const std::string& dir, std::vector<std::string>* names) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec)) {
+    return Status(StatusCode::kNotFound, "'" + dir + "' is not a folder");
+  }
+  std::vector<std::string> found;
+  std::filesystem::directory_iterator it(dir, ec);
+  for (; !ec && it != std::filesystem::directory_iterator(); it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    std::error_code type_ec;
+    if (IsImageFileName(name) && it->is_regular_file(type_ec)) found.push_back(name);
+  }
+  if (ec) {
+    return Status(StatusCode::kIoError, "cannot list folder '" + dir + "': " + ec.message());
+  }
+  std::sort(found.begin(), found.end(), FileNameLess);
+  *names = std::move(found);
+  return Status::Ok();
+}
+
+Status ReadFrameImage(const std::string& path, cv::Mat* image) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    return Status(StatusCode::kNotFound, "image '" + path + "' does not exist");
+  }
+  cv::Mat raw;
+  // OpenCV's decoders report most damage by returning an empty image, a few by throwing; both
+  // become the same Status, as no exception may leave a driver.
+  try {
+    raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const std::exception&) {
+    raw.release();
+  }
+  if (raw.empty()) {
+    return Status(StatusCode::kIoError, "image '" + path +
+                                            "' is unreadable or corrupt (not a whole PNG, JPEG "
+                                            "or PGM file); replace or delete it");
+  }
+  const int type = raw.type();
+  if (type == CV_8UC1 || type == CV_16UC1 || type == CV_8UC3) {
+    *image = raw;
+  } else if (type == CV_8UC4) {
+    cv::cvtColor(raw, *image, cv::COLOR_BGRA2BGR);
+  } else {
+    return Status(StatusCode::kUnsupported,
+                  "image '" + path + "' has pixels of type " + cv::typeToString(type) +
+                      "; raycal reads 8-bit grey, 16-bit grey and 8-bit colour: convert it");
+  }
+  return Status::Ok();
+}
+
+}  // namespace raycal

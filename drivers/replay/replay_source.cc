@@ -1,0 +1,219 @@
+#include "drivers/replay/replay_source.h"
+
+#include <charconv>
+#include <cmath>
+#include <string>
+#include <system_error>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "drivers/replay/image_folder.h"
+
+namespace raycal {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Timestamps of an unpaced replay advance as if recorded at this rate, frames per second.
+constexpr double kUnpacedTimestampRate = 30.0;
+
+const char* PixelFormatName(int type) {
+  switch (type) {
+    case CV_8UC1: return "Mono8";
+    case CV_16UC1: return "Mono16";
+    default: return "BGR8";  // ReadFrameImage delivers no other type
+  }
+}
+
+std::string SizeText(int width, int height) {
+  return std::to_string(width) + "x" + std::to_string(height);
+}
+
+class ReplaySource final : public FrameSource {
+ public:
+  ReplaySource(std::vector<std::string> files, double fps, bool loop, SourceInfo info, int type)
+      : files_(std::move(files)), fps_(fps), loop_(loop), info_(std::move(info)), type_(type) {}
+
+  Status Configure(const StreamConfig& config) override {
+    if (state_ == State::kStreaming) {
+      return Status(StatusCode::kWrongState, "Configure() while streaming: call Stop() first");
+    }
+    const bool size_given = config.width != 0 || config.height != 0;
+    if (size_given && (config.width != info_.width || config.height != info_.height)) {
+      return Status(StatusCode::kUnsupported,
+                    "the replay of '" + info_.device_id + "' cannot deliver " +
+                        SizeText(config.width, config.height) + ": its frames are " +
+                        SizeText(info_.width, info_.height));
+    }
+    if (!config.pixel_format.empty() && config.pixel_format != info_.pixel_format) {
+      return Status(StatusCode::kUnsupported,
+                    "the replay of '" + info_.device_id + "' cannot deliver pixel format " +
+                        config.pixel_format + ": its frames are " + info_.pixel_format);
+    }
+    if (!std::isnan(config.exposure_us) || !std::isnan(config.gain_db)) {
+      return Status(StatusCode::kUnsupported,
+                    "a replay cannot set exposure or gain: its frames are recorded");
+    }
+    if (config.software_trigger) {
+      return Status(StatusCode::kUnsupported, "a replay has no software trigger");
+    }
+    if (!(config.frames_per_second >= 0.0) || !std::isfinite(config.frames_per_second)) {
+      return Status(StatusCode::kInvalidArgument, "frames per second must be 0 or more");
+    }
+    if (config.frames_per_second > 0.0) fps_ = config.frames_per_second;
+    state_ = State::kConfigured;
+    return Status::Ok();
+  }
+
+  Status Start() override {
+    if (state_ != State::kConfigured) {
+      return Status(StatusCode::kWrongState, state_ == State::kStreaming
+                                                 ? "Start() while streaming"
+                                                 : "Start() before Configure()");
+    }
+    next_file_ = 0;
+    sequence_ = 0;
+    stats_ = {};
+    start_time_ = Clock::now();
+    state_ = State::kStreaming;
+    return Status::Ok();
+  }
+
+  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
+    if (state_ != State::kStreaming) {
+      return Status(StatusCode::kWrongState, "NextFrame() before Start()");
+    }
+    if (next_file_ == files_.size()) {
+      if (!loop_) {
+        return Status(StatusCode::kEndOfStream,
+                      "the replay of '" + info_.device_id + "' has delivered its last frame");
+      }
+      next_file_ = 0;
+    }
+    if (fps_ > 0.0) {
+      const Clock::time_point due =
+          start_time_ + std::chrono::duration_cast<Clock::duration>(
+                            std::chrono::duration<double>(static_cast<double>(sequence_) / fps_));
+      if (due - Clock::now() > timeout) {
+        std::this_thread::sleep_for(timeout);
+        return Status(StatusCode::kTimeout, "no frame within " + std::to_string(timeout.count()) +
+                                                " ms: the replay runs at " + std::to_string(fps_) +
+                                                " frames/s");
+      }
+      std::this_thread::sleep_until(due);
+    }
+    const std::string path = info_.device_id + "/" + files_[next_file_++];
+    const uint64_t sequence = sequence_++;
+    cv::Mat image;
+    if (Status status = ReadFrameImage(path, &image); !status.ok()) {
+      ++stats_.failed;
+      return Status(StatusCode::kIoError, status.message() + "; skipped");
+    }
+    if (image.cols != info_.width || image.rows != info_.height || image.type() != type_) {
+      ++stats_.failed;
+      return Status(StatusCode::kIoError,
+                    "frame '" + path + "' is " + SizeText(image.cols, image.rows) + " " +
+                        PixelFormatName(image.type()) + ", but the recording is " +
+                        SizeText(info_.width, info_.height) + " " + info_.pixel_format +
+                        "; skipped");
+    }
+    const double rate = fps_ > 0.0 ? fps_ : kUnpacedTimestampRate;
+    frame->image = std::move(image);
+    frame->sequence = sequence;
+    frame->timestamp_ns = std::llround(static_cast<double>(sequence) * 1e9 / rate);
+    ++stats_.completed;
+    return Status::Ok();
+  }
+
+  Status Stop() override {
+    if (state_ != State::kStreaming) {
+      return Status(StatusCode::kWrongState, "Stop() without Start()");
+    }
+    state_ = State::kConfigured;
+    return Status::Ok();
+  }
+
+  SourceInfo Info() const override { return info_; }
+  SourceStats Stats() const override { return stats_; }
+
+ private:
+  enum class State { kOpened, kConfigured, kStreaming };
+
+  const std::vector<std::string> files_;
+  double fps_;
+  const bool loop_;
+  const SourceInfo info_;
+  const int type_;  // OpenCV type of every frame, from the first readable one
+
+  State state_ = State::kOpened;
+  size_t next_file_ = 0;
+  uint64_t sequence_ = 0;
+  Clock::time_point start_time_;
+  SourceStats stats_;
+};
+
+Status ParseParams(const SourceUri& uri, double* fps, bool* loop) {
+  const std::string text = uri.ToString();
+  for (const auto& [key, value] : uri.params) {
+    if (key == "fps") {
+      const char* end = value.data() + value.size();
+      const auto [ptr, ec] = std::from_chars(value.data(), end, *fps);
+      if (ec != std::errc() || ptr != end || !std::isfinite(*fps) || *fps < 0.0) {
+        return Status(StatusCode::kInvalidArgument,
+                      "source '" + text + "': fps=" + value +
+                          " is not a number of frames per second (0 or more)");
+      }
+    } else if (key == "loop") {
+      if (value != "0" && value != "1") {
+        return Status(StatusCode::kInvalidArgument,
+                      "source '" + text + "': loop=" + value + " must be 0 or 1");
+      }
+      *loop = value == "1";
+    } else {
+      return Status(StatusCode::kInvalidArgument, "source '" + text + "': unknown option '" +
+                                                      key + "'; replay takes fps=N and loop=1");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status OpenReplaySource(const SourceUri& uri, std::unique_ptr<FrameSource>* source) {
+  double fps = 0.0;
+  bool loop = false;
+  if (Status status = ParseParams(uri, &fps, &loop); !status.ok()) return status;
+
+  std::vector<std::string> files;
+  if (Status status = ListImageFiles(uri.path, &files); !status.ok()) {
+    return Status(status.code(), "cannot replay: " + status.message());
+  }
+  if (files.empty()) {
+    return Status(StatusCode::kNotFound,
+                  "cannot replay: folder '" + uri.path + "' holds no PNG, JPEG or PGM image");
+  }
+  cv::Mat first;
+  Status first_status;
+  for (const std::string& file : files) {
+    first_status = ReadFrameImage(uri.path + "/" + file, &first);
+    if (first_status.ok()) break;
+  }
+  if (!first_status.ok()) {
+    return Status(first_status.code(), "cannot replay '" + uri.path +
+                                           "': no image can be read; the last: " +
+                                           first_status.message());
+  }
+  SourceInfo info;
+  info.driver = "replay";
+  info.device_id = uri.path;
+  info.uri = uri.ToString();
+  info.width = first.cols;
+  info.height = first.rows;
+  info.pixel_format = PixelFormatName(first.type());
+  *source = std::make_unique<ReplaySource>(std::move(files), fps, loop, std::move(info),
+                                           first.type());
+  return Status::Ok();
+}
+
+}  // namespace raycal

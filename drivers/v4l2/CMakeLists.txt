@@ -1,0 +1,22 @@
+# The V4L2 backend, and the fourcc conversions it shares with the libcamera backend.
+if(RAYCAL_WITH_V4L2 OR RAYCAL_WITH_LIBCAMERA)
+  target_sources(raycal_drivers PRIVATE fourcc_conversion.cc)
+  raycal_add_test(drivers fourcc_conversion SOURCES fourcc_conversion_test.cc
+    DEPS raycal_drivers opencv_imgcodecs opencv_imgproc)
+endif()
+
+if(NOT RAYCAL_WITH_V4L2)
+  return()
+endif()
+target_sources(raycal_drivers PRIVATE v4l2_io.cc v4l2_source.cc)
+target_compile_definitions(raycal_drivers PRIVATE RAYCAL_WITH_V4L2=1)
+
+# The fake kernel device, for tests and the benchmark only.
+add_library(raycal_fake_v4l2 STATIC fake_v4l2_device.cc)
+target_link_libraries(raycal_fake_v4l2 PUBLIC raycal_drivers PRIVATE opencv_imgcodecs opencv_imgproc)
+
+raycal_add_test(drivers fake_v4l2_device SOURCES fake_v4l2_device_test.cc DEPS raycal_fake_v4l2)
+raycal_add_test(drivers v4l2_source SOURCES v4l2_source_test.cc
+  DEPS raycal_fake_v4l2 opencv_imgcodecs opencv_imgproc)
+raycal_add_test(drivers v4l2_hardware SOURCES v4l2_hardware_test.cc DEPS raycal_drivers)
+raycal_add_benchmark(v4l2 SOURCES v4l2_benchmark.cc DEPS raycal_fake_v4l2)

@@ -1,0 +1,126 @@
+// `raycal capture --headless` end to end on replays of captured sets: the board from the replayed
+// set's manifest, the handoff (model, coverage image, summary), and Ctrl-C in the middle of a
+// never-ending replay leaving a valid set.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "acquire/captured_set.h"
+#include "tests/capture_test_scene.h"
+#include "tools/command.h"
+
+namespace raycal {
+namespace {
+
+using testing::DefaultScene;
+using testing::PinholeScene;
+using testing::TemporaryPath;
+
+int RunCommand(std::vector<std::string> args) {
+  for (const Command& command : Commands())
+    if (args[0] == command.name) {
+      std::vector<char*> argv;
+      for (std::string& arg : args) argv.push_back(arg.data());
+      return command.run(static_cast<int>(argv.size()), argv.data());
+    }
+  ADD_FAILURE() << "no command " << args[0];
+  return -1;
+}
+
+// A captured set of `scene` frames at varied poses, recording its board.
+std::string WriteInputSet(const PinholeScene& scene, const std::string& name) {
+  const std::string dir = TemporaryPath(name);
+  std::string error;
+  SourceInfo source;
+  source.driver = "test";
+  auto writer = CapturedSetWriter::Create(dir, source, scene.board.ToSpec(), &error);
+  EXPECT_NE(writer, nullptr) << error;
+  for (size_t i = 0; i < 9; ++i) {
+    const auto& p = testing::VariedPoses()[i];
+    FrameRecord record;
+    record.accept_reason = "test scene";
+    EXPECT_TRUE(writer->AddFrame(scene.Render(scene.Pose(p[0], p[1], p[2], p[3], p[4])), record, &error)) << error;
+  }
+  return dir;
+}
+
+TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "command_input");
+  const std::string output = TemporaryPath("command_output");
+  // No --board: the replayed set records it.
+  ASSERT_EQ(RunCommand({"capture", "--source", "replay:" + input, "-o", output, "--headless"}), 0);
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
+  EXPECT_EQ(set.board_spec, scene.board.ToSpec());
+  EXPECT_EQ(set.frames.size(), 9u);
+  for (const FrameRecord& frame : set.frames) EXPECT_EQ(frame.accept_reason.rfind("auto: still shot", 0), 0u);
+  EXPECT_TRUE(std::filesystem::exists(output + "/model.json"));
+  EXPECT_TRUE(std::filesystem::exists(output + "/coverage.png"));
+  EXPECT_TRUE(std::filesystem::exists(output + "/capture.json"));
+  std::filesystem::remove_all(input);
+  std::filesystem::remove_all(output);
+}
+
+TEST(CaptureCommandTest, ClearErrors) {
+  const std::string plain = TemporaryPath("plain_folder");
+  std::filesystem::create_directories(plain);
+  const PinholeScene scene = DefaultScene();
+  // No board recorded anywhere.
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "-o", plain + "_out", "--headless"}), 1);
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board", "checkerboard:9x6:0.03", "-o",
+                        plain + "_out", "--headless"}),
+            1);  // an empty folder is no source
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board", "chess:9", "-o", plain + "_out"}), 1);
+  EXPECT_EQ(RunCommand({"capture", "--board", "checkerboard:9x6:0.03"}), 2);  // usage
+  EXPECT_FALSE(std::filesystem::exists(plain + "_out/session.json"));
+  std::filesystem::remove_all(plain);
+}
+
+TEST(CaptureCommandTest, SigintLeavesAValidSetAndHandsOff) {
+  const char* binary_dir = std::getenv("RAYCAL_BINARY_DIR");
+  if (binary_dir == nullptr) GTEST_SKIP() << "RAYCAL_BINARY_DIR is not set (run through ctest)";
+  const std::string raycal = std::string(binary_dir) + "/bin/raycal";
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "sigint_input");
+  const std::string output = TemporaryPath("sigint_output");
+  // A looping replay never ends by itself.
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    const std::string source = "replay:" + input + "?fps=20&loop=1";
+    execl(raycal.c_str(), "raycal", "capture", "--source", source.c_str(), "-o", output.c_str(), "--headless",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait for the first accepted frames, at most a minute (slow sanitizer builds).
+  CapturedSet set;
+  std::string error;
+  for (int i = 0; i < 600; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (ReadCapturedSet(output, &set, &error) && set.frames.size() >= 3) break;
+  }
+  kill(child, SIGINT);
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
+  EXPECT_GE(set.frames.size(), 3u);
+  // Interrupted is a normal end: the session hands off; the calibration may or may not succeed on
+  // the frames taken by then, but the set stays valid either way.
+  EXPECT_TRUE(WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 1) << WEXITSTATUS(status);
+  EXPECT_TRUE(std::filesystem::exists(output + "/capture.json"));
+  std::filesystem::remove_all(input);
+  std::filesystem::remove_all(output);
+}
+
+}  // namespace
+}  // namespace raycal

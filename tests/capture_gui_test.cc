@@ -1,0 +1,170 @@
+// The capture window under Xvfb: it opens, shows the overlay (checked on a screenshot of the
+// screen for the overlay's colours), and answers the keys: A (automatic acceptance on), U (undo),
+// SPACE (accept) and Q (finish). Skips when Xvfb, xdotool or ImageMagick's import is missing.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "acquire/capture_session.h"
+#include "acquire/captured_set.h"
+#include "tests/capture_test_scene.h"
+
+namespace raycal {
+namespace {
+
+using testing::DefaultScene;
+using testing::PinholeScene;
+using testing::TemporaryPath;
+
+bool HaveProgram(const std::string& name) {
+  return std::system(("command -v " + name + " > /dev/null 2>&1").c_str()) == 0;
+}
+
+pid_t Spawn(const std::vector<std::string>& args, const std::string& display) {
+  const pid_t pid = fork();
+  if (pid != 0) return pid;
+  if (!display.empty()) setenv("DISPLAY", display.c_str(), 1);
+  std::vector<char*> argv;
+  for (const std::string& arg : args) argv.push_back(const_cast<char*>(arg.c_str()));
+  argv.push_back(nullptr);
+  execvp(argv[0], argv.data());
+  _exit(127);
+}
+
+bool WaitFor(const std::function<bool()>& done, int seconds) {
+  for (int i = 0; i < seconds * 10; ++i) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return done();
+}
+
+int CountPixels(const cv::Mat& bgr, const std::function<bool(const cv::Vec3b&)>& test) {
+  int count = 0;
+  for (int v = 0; v < bgr.rows; ++v)
+    for (int u = 0; u < bgr.cols; ++u) count += test(bgr.at<cv::Vec3b>(v, u)) ? 1 : 0;
+  return count;
+}
+
+class CaptureGuiTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (const char* program : {"Xvfb", "xdotool", "import"})
+      if (!HaveProgram(program)) GTEST_SKIP() << program << " is not installed (packages xvfb, xdotool, imagemagick)";
+    const char* binary_dir = std::getenv("RAYCAL_BINARY_DIR");
+    if (binary_dir == nullptr) GTEST_SKIP() << "RAYCAL_BINARY_DIR is not set (run through ctest)";
+    raycal_ = std::string(binary_dir) + "/bin/raycal";
+    // A free display number: no socket and no lock file.
+    for (int n = 91; n < 140 && display_.empty(); ++n)
+      if (!std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(n)) &&
+          !std::filesystem::exists("/tmp/.X" + std::to_string(n) + "-lock"))
+        display_ = ":" + std::to_string(n);
+    ASSERT_FALSE(display_.empty());
+    xvfb_ = Spawn({"Xvfb", display_, "-screen", "0", "1024x768x24", "-nolisten", "tcp"}, "");
+    const std::string socket = "/tmp/.X11-unix/X" + display_.substr(1);
+    ASSERT_TRUE(WaitFor([&] { return std::filesystem::exists(socket); }, 20)) << "Xvfb did not start";
+  }
+  void TearDown() override {
+    if (capture_ > 0) {
+      kill(capture_, SIGTERM);
+      waitpid(capture_, nullptr, 0);
+    }
+    if (xvfb_ > 0) {
+      kill(xvfb_, SIGTERM);
+      waitpid(xvfb_, nullptr, 0);
+    }
+    if (!input_.empty()) std::filesystem::remove_all(input_);
+    if (!output_.empty()) std::filesystem::remove_all(output_);
+  }
+  int X(const std::string& command) {
+    return std::system(("DISPLAY=" + display_ + " " + command + " > /dev/null 2>&1").c_str());
+  }
+  cv::Mat Screenshot() {
+    const std::string path = output_ + "_screen.png";
+    if (X("import -window root " + path) != 0) return cv::Mat();
+    cv::Mat shot = cv::imread(path, cv::IMREAD_COLOR);
+    std::filesystem::remove(path);
+    return shot;
+  }
+  size_t Accepted() {
+    CapturedSet set;
+    std::string error;
+    return ReadCapturedSet(output_, &set, &error) ? set.frames.size() : 0;
+  }
+
+  std::string raycal_, display_, input_, output_;
+  pid_t xvfb_ = -1, capture_ = -1;
+};
+
+TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
+  const PinholeScene scene = DefaultScene();
+  input_ = TemporaryPath("gui_input");
+  output_ = TemporaryPath("gui_output");
+  {
+    std::string error;
+    auto writer = CapturedSetWriter::Create(input_, SourceInfo(), scene.board.ToSpec(), &error);
+    ASSERT_NE(writer, nullptr) << error;
+    for (const double x : {-0.1, 0.0, 0.1})
+      ASSERT_TRUE(writer->AddFrame(scene.Render(scene.Pose(x, 0.0, 0.6, 20.0)), FrameRecord(), &error)) << error;
+  }
+  capture_ = Spawn({raycal_, "capture", "--source", "replay:" + input_ + "?fps=4&loop=1", "-o", output_,
+                    "--manual"},
+                   display_);
+  ASSERT_TRUE(WaitFor([&] { return X("xdotool search --name 'raycal capture'") == 0; }, 60))
+      << "the capture window did not open";
+  ASSERT_EQ(X("xdotool search --name 'raycal capture' windowfocus --sync"), 0);
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // a few frames drawn
+
+  // Manual mode: nothing accepted yet; the overlay shows detected points, the hint and the band.
+  EXPECT_EQ(Accepted(), 0u);
+  cv::Mat shot = Screenshot();
+  ASSERT_FALSE(shot.empty()) << "import could not take a screenshot";
+  auto is = [](cv::Vec3b want) {
+    return [want](const cv::Vec3b& p) {
+      return std::abs(p[0] - want[0]) < 30 && std::abs(p[1] - want[1]) < 30 && std::abs(p[2] - want[2]) < 30;
+    };
+  };
+  EXPECT_GT(CountPixels(shot, is({255, 0, 255})), 100) << "no hint circle (magenta)";
+  EXPECT_GT(CountPixels(shot, is({0, 255, 0})), 100) << "no joinable board points (green)";
+  EXPECT_GT(CountPixels(shot, is({30, 30, 30})), 5000) << "no status band";
+
+  // SPACE accepts the frame in view.
+  ASSERT_EQ(X("xdotool key space"), 0);
+  ASSERT_TRUE(WaitFor([&] { return Accepted() == 1; }, 30)) << "SPACE did not accept";
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  shot = Screenshot();
+  ASSERT_FALSE(shot.empty());
+  // Covered once: red tint (CoverageColour(1) blended half over the frame).
+  EXPECT_GT(CountPixels(shot, [](const cv::Vec3b& p) { return p[2] > p[1] + 50 && p[2] > p[0] + 50; }), 5000)
+      << "no coverage overlay (red)";
+
+  // A: automatic acceptance takes the other two poses of the loop; U takes one back.
+  ASSERT_EQ(X("xdotool key a"), 0);
+  ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30)) << "A did not turn automatic acceptance on";
+  ASSERT_EQ(X("xdotool key a"), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_EQ(X("xdotool key u"), 0);
+  ASSERT_TRUE(WaitFor([&] { return Accepted() == 2; }, 30)) << "U did not undo";
+
+  // Q finishes: the session ends and hands off.
+  ASSERT_EQ(X("xdotool key q"), 0);
+  int status = 0;
+  ASSERT_TRUE(WaitFor([&] { return waitpid(capture_, &status, WNOHANG) == capture_; }, 120))
+      << "Q did not finish the session";
+  capture_ = -1;
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_TRUE(std::filesystem::exists(output_ + "/capture.json"));
+  EXPECT_EQ(Accepted(), 2u);
+}
+
+}  // namespace
+}  // namespace raycal

@@ -1,0 +1,193 @@
+// `raycal serve-gige` as the peer of the aravis: backend: a recorded set on disk, served by the
+// real program in its own process, received through the real GigE Vision protocol on 127.0.0.1
+// inside this test's private network namespace, compared byte for byte with the PNGs.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <thread>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "drivers/aravis/private_network.h"
+#include "drivers/frame_source.h"
+
+namespace raycal {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+// A serve-gige process, ended by its PID when the test is done with it.
+class ServerProcess {
+ public:
+  ServerProcess(const std::string& set_dir, const std::vector<std::string>& extra) {
+    const std::string raycal = std::string(std::getenv("RAYCAL_BINARY_DIR")) + "/bin/raycal";
+    std::vector<std::string> args = {raycal, "serve-gige", set_dir, "--address", "127.0.0.1"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    pid_ = fork();
+    if (pid_ == 0) {
+      std::vector<char*> argv;
+      for (std::string& arg : args) argv.push_back(arg.data());
+      argv.push_back(nullptr);
+      execv(raycal.c_str(), argv.data());
+      _exit(127);
+    }
+  }
+  ~ServerProcess() { Kill(SIGKILL); }
+
+  // Sends `signal` and reaps the process; returns its wait status.
+  int Kill(int signal) {
+    if (pid_ <= 0) return 0;
+    kill(pid_, signal);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return status;
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+class GigeReplayTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    static std::string error;
+    static const bool in_private_network = EnterPrivateNetwork(&error);
+    if (!in_private_network) GTEST_SKIP() << "GigE Vision tests need a private network: " << error;
+    set_dir_ = fs::temp_directory_path() / ("raycal_gige_" + std::to_string(getpid()) + "_" +
+                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(set_dir_);
+  }
+  void TearDown() override {
+    server_.reset();
+    if (!set_dir_.empty()) fs::remove_all(set_dir_);
+  }
+
+  // Writes `count` random frames as NNNN.png and reads them back as the reference.
+  void WriteSet(int count, int width, int height, int type) {
+    cv::RNG rng(7);
+    for (int i = 0; i < count; ++i) {
+      cv::Mat frame(height, width, type);
+      rng.fill(frame, cv::RNG::UNIFORM, 0, type == CV_16UC1 ? 65536 : 256);
+      char name[16];
+      std::snprintf(name, sizeof name, "%04d.png", i);
+      ASSERT_TRUE(cv::imwrite((set_dir_ / name).string(), frame));
+      pngs_.push_back(cv::imread((set_dir_ / name).string(), cv::IMREAD_UNCHANGED));
+    }
+  }
+
+  // Opens aravis:127.0.0.1 once the server answers (it starts in its own time).
+  std::unique_ptr<FrameSource> OpenWhenServed() {
+    std::unique_ptr<FrameSource> source;
+    Status status;
+    const auto give_up = Clock::now() + std::chrono::seconds(20);
+    do {
+      status = OpenFrameSource("aravis:127.0.0.1", &source);
+      if (status.ok()) return source;
+      std::this_thread::sleep_for(milliseconds(100));
+    } while (Clock::now() < give_up);
+    ADD_FAILURE() << "serve-gige did not come up: " << status.ToString();
+    return nullptr;
+  }
+
+  // Starts serve-gige on the set and returns a started source receiving from it.
+  std::unique_ptr<FrameSource> ServeAndStart(const std::vector<std::string>& server_options) {
+    server_ = std::make_unique<ServerProcess>(set_dir_.string(), server_options);
+    std::unique_ptr<FrameSource> source = OpenWhenServed();
+    if (source == nullptr) return nullptr;
+    Status status = source->Configure({});
+    if (status.ok()) status = source->Start();
+    EXPECT_TRUE(status.ok()) << status.ToString();
+    return status.ok() ? std::move(source) : nullptr;
+  }
+
+  int PngIndex(const cv::Mat& image) const {
+    for (size_t i = 0; i < pngs_.size(); ++i) {
+      if (pngs_[i].size() == image.size() && pngs_[i].type() == image.type() &&
+          cv::norm(pngs_[i], image, cv::NORM_INF) == 0)
+        return static_cast<int>(i);
+    }
+    return -1;
+  }
+
+  // Receives two rounds of the set: every frame equal to its PNG, in the set's order.
+  void ExpectWholeSetTwice(FrameSource* source) {
+    int previous = -1;
+    std::vector<int> seen(pngs_.size(), 0);
+    for (size_t i = 0; i < 2 * pngs_.size(); ++i) {
+      Frame frame;
+      const Status status = source->NextFrame(&frame, milliseconds(5000));
+      ASSERT_TRUE(status.ok()) << status.ToString();
+      const int index = PngIndex(frame.image);
+      ASSERT_GE(index, 0) << "received frame " << i << " equals no PNG of the set";
+      if (previous >= 0) {
+        EXPECT_EQ(index, (previous + 1) % static_cast<int>(pngs_.size()));
+      }
+      previous = index;
+      ++seen[index];
+    }
+    for (int count : seen) EXPECT_EQ(count, 2);
+  }
+
+  fs::path set_dir_;
+  std::vector<cv::Mat> pngs_;
+  std::unique_ptr<ServerProcess> server_;
+};
+
+TEST_F(GigeReplayTest, RecordedMono8SetArrivesPixelExact) {
+  WriteSet(5, 640, 480, CV_8UC1);
+  auto source = ServeAndStart({"--fps", "50"});
+  ASSERT_NE(source, nullptr);
+  ExpectWholeSetTwice(source.get());
+  EXPECT_EQ(source->Stats().failed, 0u);
+  ASSERT_TRUE(source->Stop().ok());
+  source.reset();
+  // serve-gige ends cleanly on SIGTERM.
+  const int status = server_->Kill(SIGTERM);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "wait status " << status;
+}
+
+TEST_F(GigeReplayTest, RecordedMono16SetLargerThanTheSimulatorsSensorArrivesPixelExact) {
+  WriteSet(2, 2592, 1944, CV_16UC1);
+  auto source = ServeAndStart({"--fps", "10"});
+  ASSERT_NE(source, nullptr);
+  EXPECT_EQ(source->Info().pixel_format, "Mono16");
+  EXPECT_EQ(source->Info().width, 2592);
+  ExpectWholeSetTwice(source.get());
+}
+
+TEST_F(GigeReplayTest, KilledServerIsDeviceLostWithinTheHeartbeatBound) {
+  WriteSet(3, 320, 240, CV_8UC1);
+  auto source = ServeAndStart({"--fps", "50"});
+  ASSERT_NE(source, nullptr);
+  Frame kept;
+  ASSERT_TRUE(source->NextFrame(&kept, milliseconds(5000)).ok());
+  const int kept_index = PngIndex(kept.image);
+  ASSERT_GE(kept_index, 0);
+
+  server_->Kill(SIGKILL);
+  const auto killed_at = Clock::now();
+  Status status;
+  do {
+    Frame frame;
+    status = source->NextFrame(&frame, milliseconds(250));
+  } while (status.ok() || status.code() == StatusCode::kTimeout ||
+           status.code() == StatusCode::kIncompleteFrame);
+  EXPECT_EQ(status.code(), StatusCode::kDeviceLost) << status.ToString();
+  // The camera's heartbeat timeout is 3 s; 3 x that is the protocol bound asserted here.
+  EXPECT_LT(Clock::now() - killed_at, std::chrono::seconds(9));
+  EXPECT_EQ(PngIndex(kept.image), kept_index) << "a frame delivered before the loss changed";
+  EXPECT_TRUE(source->Stop().ok());
+}
+
+}  // namespace
+}  // namespace raycal

@@ -1,0 +1,203 @@
+// raycal capture: the guided capture session (acquire/capture_session.h, docs/capture.md).
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <iostream>
+
+#include "acquire/capture_session.h"
+#include "acquire/capture_view.h"
+#include "acquire/captured_set.h"
+#include "tools/command.h"
+
+namespace raycal {
+namespace {
+
+std::atomic<int> g_signal{0};
+
+extern "C" void OnStopSignal(int signal) { g_signal.store(signal); }
+
+// Installs SIGINT/SIGTERM handlers for the session's lifetime and restores the previous ones.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_signal.store(0);
+    struct sigaction action = {};
+    action.sa_handler = OnStopSignal;
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, &old_int_);
+    sigaction(SIGTERM, &action, &old_term_);
+  }
+  ~StopSignals() {
+    sigaction(SIGINT, &old_int_, nullptr);
+    sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  int received() const { return g_signal.load(); }
+
+ private:
+  struct sigaction old_int_ = {};
+  struct sigaction old_term_ = {};
+};
+
+// The board SPEC recorded by the captured set a replay source plays, or "".
+std::string BoardOfReplayedSet(const std::string& uri) {
+  SourceUri parsed;
+  if (!SourceUri::Parse(uri, &parsed).ok() || parsed.scheme != "replay") return "";
+  CapturedSet set;
+  std::string error;
+  if (!ReadCapturedSet(parsed.path, &set, &error)) return "";
+  return set.board_spec;
+}
+
+// The one-line progress display of headless runs: rewritten in place on a terminal, a line at
+// most every `every` otherwise (logs, tests).
+class ProgressLine {
+ public:
+  explicit ProgressLine(std::chrono::milliseconds every) : every_(every), tty_(isatty(STDERR_FILENO)) {}
+  void Show(const CaptureProgress& progress, bool force) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!force && now - last_ < every_) return;
+    last_ = now;
+    if (tty_)
+      std::cerr << "\r\033[K" << progress.OneLine() << std::flush;
+    else
+      std::cerr << progress.OneLine() << "\n";
+  }
+  void End() {
+    if (tty_) std::cerr << "\n";
+  }
+
+ private:
+  std::chrono::milliseconds every_;
+  bool tty_;
+  std::chrono::steady_clock::time_point last_{};
+};
+
+}  // namespace
+
+int RunCapture(int argc, char** argv) {
+  auto app = MakeApp("capture",
+                     "Guided capture session: shows the live frame with the detected board, the "
+                     "coverage of the image by accepted boards, the region calibrated so far and "
+                     "where to put the board next; accepts still, sharp, complete and new frames "
+                     "into the captured set SET_DIR; on finish (Q, Ctrl-C, or the end of a replay) "
+                     "calibrates and writes SET_DIR/model.json. Details: docs/capture.md.");
+  std::string uri, board_spec, set_dir;
+  bool headless = false, video = false, manual = false;
+  CaptureOptions options;
+  app->add_option("--source", uri, "frame source URI: replay:PATH[?fps=N&loop=1], v4l2:/dev/videoN, "
+                                   "libcamera:ID, aravis:ADDRESS")->required();
+  app->add_option("--board", board_spec, "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one a "
+                                         "replayed captured set records)");
+  app->add_option("-o,--output", set_dir, "the captured set to create (a new or empty folder)")->required();
+  app->add_flag("--headless", headless, "no window: accept automatically, progress on stderr, "
+                                        "SET_DIR/coverage.png rewritten as the capture goes");
+  app->add_flag("--video", video, "a replay is a recorded video: judge stillness by motion between "
+                                  "frames (default for replays: each frame is an independent still)");
+  app->add_flag("--manual", manual, "start with automatic acceptance off (window only; A toggles it)");
+  app->add_option("--target", options.coverage.target_count,
+                  "boards wanted over every pixel: 1 central, 2 non-central")->check(CLI::Range(1, 3))
+      ->capture_default_str();
+  app->add_option("--max-blur", options.max_edge_blur_px, "largest edge blur accepted, pixels")
+      ->capture_default_str();
+  app->add_option("--min-points", options.coverage.min_overlap_points,
+                  "points a board must share with the first grid or the calibrated region to join")
+      ->capture_default_str();
+  if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+
+  if (board_spec.empty()) board_spec = BoardOfReplayedSet(uri);
+  if (board_spec.empty())
+    return Fail("capture", "--board is required: the source is not a replay of a captured set that "
+                           "records its board");
+  Board board;
+  std::string error;
+  if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("capture", error);
+
+  std::unique_ptr<FrameSource> source;
+  Status status = OpenFrameSource(uri, &source);
+  if (status.ok()) status = source->Configure(StreamConfig());
+  if (status.ok()) status = source->Start();
+  if (!status.ok()) return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
+
+  options.independent_frames = source->Info().driver == "replay" && !video;
+  options.auto_accept = headless || !manual;
+  std::unique_ptr<CaptureSession> session =
+      CaptureSession::Create(source.get(), board, set_dir, options, nullptr, &error);
+  if (!session) return Fail("capture", error);
+  std::unique_ptr<CaptureView> view;
+  if (!headless) {
+    view = CaptureView::Open("raycal capture", &error);
+    if (!view) return Fail("capture", error);
+  }
+
+  ProgressLine progress_line(std::chrono::milliseconds(1000));
+  auto last_coverage_write = std::chrono::steady_clock::now();
+  int coverage_written_at = -1;
+  std::string ended_by = "the source ended";
+  bool failed = false;
+  // The handlers end the capture loop; the calibration after it can be cut short by a second
+  // Ctrl-C, which leaves the set as valid as ever.
+  for (StopSignals signals;;) {
+    if (signals.received() != 0) {
+      ended_by = signals.received() == SIGINT ? "interrupted (SIGINT)" : "stopped (SIGTERM)";
+      break;
+    }
+    FrameDecision decision;
+    const StepResult step = session->Step(&decision, &error);
+    if (step == StepResult::kEndOfStream) break;
+    if (step == StepResult::kError) {
+      failed = true;
+      break;
+    }
+    if (headless) {
+      const CaptureProgress progress = session->Progress();
+      progress_line.Show(progress, false);
+      const auto now = std::chrono::steady_clock::now();
+      if (progress.accepted != coverage_written_at && now - last_coverage_write > std::chrono::seconds(2)) {
+        if (!session->WriteCoverageImage(&error)) std::cerr << "raycal capture: warning: " << error << "\n";
+        coverage_written_at = progress.accepted;
+        last_coverage_write = now;
+      }
+      continue;
+    }
+    const ViewAction action = view->ShowAndPoll(*session, 1);
+    if (action == ViewAction::kFinish) {
+      ended_by = "finished by the operator";
+      break;
+    }
+    std::string key_error;
+    if (action == ViewAction::kAccept && !session->AcceptNow(&key_error))
+      std::cerr << "raycal capture: " << key_error << "\n";
+    if (action == ViewAction::kUndo && !session->UndoLast(&key_error))
+      std::cerr << "raycal capture: " << key_error << "\n";
+    if (action == ViewAction::kToggleAuto) session->SetAutoAccept(!session->auto_accept());
+  }
+  if (headless) {
+    progress_line.Show(session->Progress(), true);
+    progress_line.End();
+  }
+  view.reset();
+  source->Stop();
+  const int accepted = session->Progress().accepted;
+  if (failed) {
+    std::cerr << "raycal capture: error: " << error << ". Calibrate it with: raycal calibrate "
+              << set_dir << " -o " << set_dir << "/model.json\n";
+    return 1;
+  }
+  std::cerr << "raycal capture: " << ended_by << "; the captured set " << set_dir << " is complete with "
+            << accepted << " frames. Calibrating...\n";
+  CaptureResult result;
+  if (!session->Finish(&result, &error))
+    return Fail("capture", error + " (the captured set " + set_dir + " is valid)");
+  std::cout << "captured set: " << result.set_dir << " (" << result.frames << " frames)\n"
+            << "coverage: " << result.coverage_path << "\n"
+            << "summary: " << result.summary_path << "\n";
+  if (!result.calibrated)
+    return Fail("capture", "the calibration failed: " + result.calibration_note +
+                               " (the captured set " + set_dir + " is valid; add frames and run raycal calibrate)");
+  std::cout << "model: " << result.model_path << "\n" << result.statistics;
+  return 0;
+}
+
+}  // namespace raycal

@@ -1,0 +1,62 @@
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "drivers/frame_source.h"
+#include "tools/command.h"
+
+namespace raycal {
+
+int RunDevices(int argc, char** argv);
+
+namespace {
+
+int RunDevicesCommand(std::vector<std::string> args, std::string* out) {
+  std::vector<char*> argv;
+  for (std::string& arg : args) argv.push_back(arg.data());
+  testing::internal::CaptureStdout();
+  const int code = RunDevices(static_cast<int>(argv.size()), argv.data());
+  *out = testing::internal::GetCapturedStdout();
+  return code;
+}
+
+TEST(ListDevices, NetworkDiscoveryOnlyOnRequest) {
+  std::vector<std::string> warnings;
+  std::vector<BackendSearch> searches;
+  ListDevices(&warnings, {}, &searches);
+  bool saw_aravis = false, saw_v4l2 = false;
+  for (const BackendSearch& search : searches) {
+    if (search.scheme == "aravis") {
+      saw_aravis = true;
+      EXPECT_FALSE(search.searched);  // never broadcast by default
+      EXPECT_FALSE(search.why_not.empty());
+    }
+    if (search.scheme == "v4l2") saw_v4l2 = true;
+  }
+  EXPECT_TRUE(saw_aravis);
+  EXPECT_TRUE(saw_v4l2);
+}
+
+TEST(DevicesCommand, SaysWhatItSearchedAndThatGigeNeedsTheFlag) {
+  std::string out;
+  ASSERT_EQ(RunDevicesCommand({"devices"}, &out), 0);
+  std::vector<std::string> warnings;
+  if (!ListDevices(&warnings).empty()) GTEST_SKIP() << "this machine has cameras:\n" << out;
+  EXPECT_NE(out.find("No cameras found."), std::string::npos) << out;
+  EXPECT_NE(out.find("Searched: "), std::string::npos) << out;
+  EXPECT_NE(out.find("v4l2"), std::string::npos) << out;
+  EXPECT_NE(out.find("aravis ("), std::string::npos) << out;
+  EXPECT_NE(out.find("--gige"), std::string::npos) << out;
+}
+
+TEST(DevicesCommand, HelpWarnsThatGigeBroadcasts) {
+  std::string out;
+  ASSERT_EQ(RunDevicesCommand({"devices", "--help"}, &out), 0);
+  EXPECT_NE(out.find("--gige"), std::string::npos);
+  EXPECT_NE(out.find("BROADCASTS"), std::string::npos);
+  EXPECT_EQ(RunDevicesCommand({"devices", "--no-such-flag"}, &out), 2);
+}
+
+}  // namespace
+}  // namespace raycal

@@ -1,0 +1,464 @@
+// `raycal evaluate`: raycal's accuracy against OpenCV's parametric calibrations (issue 4's
+// targets). Method and measured tables: docs/evaluation.md.
+#include <fnmatch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <numbers>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/SVD>
+#include <opencv2/imgcodecs.hpp>
+
+#include "acquire/detection.h"
+#include "acquire/detector.h"
+#include "calib/board.h"
+#include "calib/board_interpolation.h"
+#include "calib/calibrator.h"
+#include "calib/ground_truth_error.h"
+#include "calib/statistics.h"
+#include "calib/synthetic/analytic_camera.h"
+#include "calib/synthetic/synthetic_rig.h"
+#include "tools/command.h"
+#include "tools/opencv_baseline.h"
+
+namespace raycal {
+namespace {
+
+constexpr double kDeg = 180.0 / std::numbers::pi;
+constexpr char kName[] = "evaluate";
+
+bool CalibrateRaycal(const Board& board, int width, int height,
+                     const std::vector<ImageMatches>& images, GenericCamera* camera,
+                     CalibrationReport* report, std::string* error) {
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  IncrementalCalibrator calibrator(board, width, height, options);
+  for (const ImageMatches& image : images) calibrator.AddImage(image);
+  return calibrator.Finish(camera, report, error);
+}
+
+// ---- synthetic ---------------------------------------------------------------------------------
+
+struct RayError {
+  double rms_angle_rad = std::numeric_limits<double>::quiet_NaN();
+  double rms_px = std::numeric_limits<double>::quiet_NaN();  // angle / the truth's angle per pixel
+  int num_pixels = 0;
+};
+
+// RMS angle between `model` rays and the truth's after the best rotation truth_from_model (Kabsch
+// over directions); pairs are (model, truth) unit directions, rad_per_px the truth's mean angle
+// between neighbouring pixels over the same pixels.
+RayError AlignedAngularError(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& pairs,
+                             double rad_per_px) {
+  RayError result;
+  result.num_pixels = static_cast<int>(pairs.size());
+  if (pairs.empty()) return result;
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (const auto& [m, t] : pairs) h += m * t.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d truth_from_model = svd.matrixV() * d * svd.matrixU().transpose();
+  double sum = 0.0;
+  for (const auto& [m, t] : pairs) {
+    const Eigen::Vector3d a = truth_from_model * m;
+    const double angle = std::atan2(a.cross(t).norm(), a.dot(t));
+    sum += angle * angle;
+  }
+  result.rms_angle_rad = std::sqrt(sum / pairs.size());
+  result.rms_px = result.rms_angle_rad / rad_per_px;
+  return result;
+}
+
+struct SyntheticResult {
+  std::string camera;
+  std::string opencv_model;
+  double union_fraction = 0.0;  // of the union of board regions, calibrated by raycal
+  RayError raycal, opencv;
+  int opencv_failed_pixels = 0;  // pixels of the set where OpenCV's model has no ray
+  std::string opencv_error;
+};
+
+OpenCvModel TrueFamily(const std::string& camera) {
+  if (camera == "fisheye") return OpenCvModel::kFisheye;
+  if (camera == "hypercata") return OpenCvModel::kOmnidir;
+  return OpenCvModel::kRational;
+}
+
+bool EvaluateSynthetic(const std::string& camera_name, int num_images, double noise_px,
+                       uint64_t seed, double step_px, SyntheticResult* result,
+                       std::string* error) {
+  std::unique_ptr<AnalyticCamera> truth = MakeAnalyticCamera(camera_name, 0, 0, error);
+  if (!truth) return false;
+  Board board;
+  if (!ParseBoardSpec("checkerboard:9x6:0.03", &board, error)) return false;
+  SyntheticRigOptions rig;
+  rig.num_images = num_images;
+  rig.seed = seed;
+  std::vector<SyntheticView> views;
+  if (!MakeSyntheticViews(*truth, board, rig, &views, error)) return false;
+  std::mt19937_64 random(seed);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  std::vector<ImageMatches> images;
+  for (SyntheticView& view : views) {
+    for (Match& m : view.matches.matches) m.pixel += Eigen::Vector2d(noise(random), noise(random));
+    images.push_back(view.matches);
+  }
+  const int width = truth->Width(), height = truth->Height();
+
+  GenericCamera model;
+  CalibrationReport report;
+  if (!CalibrateRaycal(board, width, height, images, &model, &report, error)) {
+    *error = "raycal failed on the synthetic " + camera_name + " camera: " + *error;
+    return false;
+  }
+  result->camera = camera_name;
+  const OpenCvModel family = TrueFamily(camera_name);
+  result->opencv_model = OpenCvModelName(family);
+  OpenCvCamera opencv;
+  const bool opencv_ok = FitOpenCvCamera(family, images, width, height, {}, &opencv,
+                                         &result->opencv_error);
+
+  // The pixel set: lattice pixels inside the union of board regions that raycal calibrated and
+  // the truth sees. Both models are measured on exactly these pixels.
+  std::vector<BoardInterpolator> boards;
+  for (const ImageMatches& image : images) boards.emplace_back(board, image);
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> raycal_pairs, opencv_pairs;
+  double sum_rad_per_px = 0.0;
+  for (double v = 0.0; v < height; v += step_px) {
+    for (double u = 0.0; u < width; u += step_px) {
+      const Eigen::Vector2d pixel(u, v);
+      Eigen::Vector2d x;
+      if (std::none_of(boards.begin(), boards.end(),
+                       [&](const BoardInterpolator& b) { return b.Interpolate(pixel, &x); })) {
+        continue;
+      }
+      Ray ray, true_ray, true_next;
+      if (!model.Unproject(pixel, &ray) || !truth->Unproject(pixel, &true_ray) ||
+          !truth->Unproject(pixel + Eigen::Vector2d(0.5, 0.0), &true_next)) {
+        continue;
+      }
+      raycal_pairs.emplace_back(ray.direction, true_ray.direction);
+      sum_rad_per_px += 2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction),
+                                                   -1.0, 1.0));
+      Eigen::Vector3d direction;
+      if (!opencv_ok) continue;
+      if (opencv.Unproject(pixel, &direction)) {
+        opencv_pairs.emplace_back(direction, true_ray.direction);
+      } else {
+        ++result->opencv_failed_pixels;
+      }
+    }
+  }
+  if (raycal_pairs.empty()) {
+    *error = "raycal calibrated no pixel inside the boards of the synthetic " + camera_name +
+             " camera.";
+    return false;
+  }
+  const double rad_per_px = sum_rad_per_px / raycal_pairs.size();
+  result->raycal = AlignedAngularError(raycal_pairs, rad_per_px);
+  result->opencv = AlignedAngularError(opencv_pairs, rad_per_px);
+  result->union_fraction =
+      CompareWithTruth(model, *truth, board, images, step_px).union_calibrated_fraction;
+  return true;
+}
+
+int RunSynthetic(const std::string& camera, int num_images, double noise_px, uint64_t seed,
+                 double step_px) {
+  std::vector<std::string> cameras = {camera};
+  if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata"};
+  std::printf("synthetic rig, %d images, noise %.3g px, seed %llu, lattice %.3g px\n", num_images,
+              noise_px, static_cast<unsigned long long>(seed), step_px);
+  std::printf("%-10s %-9s %9s %12s %10s %12s %10s %7s %8s\n", "camera", "opencv", "calibr.",
+              "raycal deg", "raycal px", "opencv deg", "opencv px", "ratio", "target");
+  bool all_met = true;
+  for (const std::string& name : cameras) {
+    SyntheticResult r;
+    std::string error;
+    if (!EvaluateSynthetic(name, num_images, noise_px, seed, step_px, &r, &error)) {
+      return Fail(kName, error);
+    }
+    const double ratio = r.raycal.rms_angle_rad / r.opencv.rms_angle_rad;
+    const bool met = ratio <= 1.5;
+    all_met = all_met && met;
+    std::printf("%-10s %-9s %8.1f%% %12.5f %10.4f %12.5f %10.4f %7.2f %8s\n", name.c_str(),
+                r.opencv_model.c_str(), 100.0 * r.union_fraction, r.raycal.rms_angle_rad * kDeg,
+                r.raycal.rms_px, r.opencv.rms_angle_rad * kDeg, r.opencv.rms_px, ratio,
+                met ? "met" : "MISSED");
+    if (!r.opencv_error.empty()) std::printf("  opencv: %s\n", r.opencv_error.c_str());
+    if (r.opencv_failed_pixels > 0) {
+      std::printf("  opencv has no ray at %d of %d pixels\n", r.opencv_failed_pixels,
+                  r.raycal.num_pixels);
+    }
+  }
+  std::printf("target raycal RMS <= 1.5 x OpenCV RMS: %s\n", all_met ? "met" : "missed");
+  return 0;
+}
+
+// ---- real --------------------------------------------------------------------------------------
+
+bool DetectSet(const std::string& dir, const std::string& pattern, const Board& board,
+               std::vector<ImageMatches>* images, int* width, int* height, std::string* error) {
+  std::vector<std::filesystem::path> files;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    const std::string ext = entry.path().extension().string();
+    if (fnmatch(pattern.c_str(), name.c_str(), 0) == 0 &&
+        (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif")) {
+      files.push_back(entry.path());
+    }
+  }
+  if (ec) {
+    *error = "cannot list " + dir + ": " + ec.message() + ".";
+    return false;
+  }
+  std::sort(files.begin(), files.end());
+  std::unique_ptr<Detector> detector = MakeDetector(board, {}, error);
+  if (!detector) return false;
+  *width = *height = 0;
+  for (const auto& file : files) {
+    const cv::Mat image = cv::imread(file.string(), cv::IMREAD_GRAYSCALE);
+    if (image.empty()) {
+      *error = "cannot read image " + file.string() + "; check that it is a valid image file.";
+      return false;
+    }
+    if (*width == 0) {
+      *width = image.cols;
+      *height = image.rows;
+    } else if (image.cols != *width || image.rows != *height) {
+      *error = "image " + file.string() + " is " + std::to_string(image.cols) + "x" +
+               std::to_string(image.rows) + ", the others are " + std::to_string(*width) + "x" +
+               std::to_string(*height) + "; a set must come from one camera.";
+      return false;
+    }
+    Detection detection;
+    if (!detector->Detect(image, &detection, error)) return false;
+    if (detection.points.size() < 6) {
+      std::printf("  %s: board not found, left out\n", file.filename().c_str());
+      continue;
+    }
+    images->push_back(ToImageMatches(board, detection, file.filename().string()));
+  }
+  if (images->size() < 4) {
+    *error = "only " + std::to_string(images->size()) + " images of " + dir + " matching '" +
+             pattern + "' show the board " + board.ToSpec() +
+             "; at least 4 are needed to train and hold out.";
+    return false;
+  }
+  return true;
+}
+
+// Accumulates per-image RMS values into one RMS over points.
+struct RmsSum {
+  double sum_sq = 0.0;
+  int count = 0;
+  void Add(double rms, int n) {
+    if (!std::isfinite(rms) || n <= 0) return;
+    sum_sq += rms * rms * n;
+    count += n;
+  }
+  double Rms() const {
+    return count > 0 ? std::sqrt(sum_sq / count) : std::numeric_limits<double>::quiet_NaN();
+  }
+};
+
+struct MethodRow {
+  std::string method;
+  std::vector<double> train_rms, held_out_rms;  // per fold
+  std::vector<std::string> notes;
+  RmsSum all_held_out;
+};
+
+int RunReal(const std::string& dir, const std::string& pattern, const std::string& board_spec,
+            int holdout, int folds, const std::string& model_opencv, double focal_guess_px) {
+  Board board;
+  std::string error;
+  if (!ParseBoardSpec(board_spec, &board, &error)) return Fail(kName, error);
+  std::vector<OpenCvModel> models;
+  if (model_opencv == "best" || model_opencv == "all") {
+    models = {OpenCvModel::kPinhole, OpenCvModel::kRational, OpenCvModel::kFisheye,
+              OpenCvModel::kOmnidir};
+  } else {
+    OpenCvModel m;
+    if (!ParseOpenCvModel(model_opencv, &m)) {
+      return Fail(kName, "unknown --model-opencv '" + model_opencv +
+                             "'; use pinhole, rational, fisheye, omnidir or best.");
+    }
+    models = {m};
+  }
+  std::vector<ImageMatches> images;
+  int width = 0, height = 0;
+  if (!DetectSet(dir, pattern, board, &images, &width, &height, &error)) return Fail(kName, error);
+  const int n = static_cast<int>(images.size());
+  // Fold of each image: K interleaved folds, or one split holding out `holdout` spread images.
+  std::vector<int> fold_of(n, -1);
+  int num_folds = folds;
+  if (holdout > 0) {
+    if (holdout >= n - 2) {
+      return Fail(kName, "--holdout " + std::to_string(holdout) + " leaves fewer than 3 of " +
+                             std::to_string(n) + " images to train on.");
+    }
+    num_folds = 1;
+    for (int j = 0; j < holdout; ++j) fold_of[static_cast<int>((j + 0.5) * n / holdout)] = 0;
+  } else {
+    if (folds < 2 || folds > n) {
+      return Fail(kName, "--folds must be between 2 and the number of images (" +
+                             std::to_string(n) + ").");
+    }
+    for (int i = 0; i < n; ++i) fold_of[i] = i % folds;
+  }
+  std::printf("%s (%s): %d images with the board, %dx%d, %d fold(s)\n", dir.c_str(),
+              pattern.c_str(), n, width, height, num_folds);
+
+  std::vector<MethodRow> rows(1 + models.size());
+  rows[0].method = "raycal";
+  for (size_t k = 0; k < models.size(); ++k) rows[k + 1].method = "opencv " + OpenCvModelName(models[k]);
+  OpenCvFitOptions fit_options;
+  fit_options.focal_guess_px = focal_guess_px;
+  for (int fold = 0; fold < num_folds; ++fold) {
+    std::vector<ImageMatches> train, held_out;
+    for (int i = 0; i < n; ++i) (fold_of[i] == fold ? held_out : train).push_back(images[i]);
+    // raycal.
+    {
+      MethodRow& row = rows[0];
+      GenericCamera model;
+      CalibrationReport report;
+      RmsSum held;
+      if (CalibrateRaycal(board, width, height, train, &model, &report, &error)) {
+        for (const ImageMatches& image : held_out) {
+          ImageStatistics stats;
+          Eigen::Isometry3d pose;
+          if (EvaluateHeldOutImage(model, image, &stats, &pose, &error)) {
+            held.Add(stats.rms_reprojection_px, stats.num_points - stats.num_not_projected);
+            if (stats.num_not_projected > 0) {
+              row.notes.push_back(image.name + ": " + std::to_string(stats.num_not_projected) +
+                                  " points outside the calibrated region");
+            }
+          } else {
+            row.notes.push_back(error);
+          }
+        }
+        row.train_rms.push_back(report.statistics.rms_reprojection_px);
+      } else {
+        row.train_rms.push_back(std::numeric_limits<double>::quiet_NaN());
+        row.notes.push_back("fold " + std::to_string(fold) + ": " + error);
+      }
+      row.held_out_rms.push_back(held.Rms());
+      row.all_held_out.sum_sq += held.sum_sq;
+      row.all_held_out.count += held.count;
+    }
+    for (size_t k = 0; k < models.size(); ++k) {
+      MethodRow& row = rows[k + 1];
+      OpenCvCamera camera;
+      RmsSum held;
+      if (FitOpenCvCamera(models[k], train, width, height, fit_options, &camera, &error)) {
+        for (const ImageMatches& image : held_out) {
+          double rms = 0.0;
+          int points = 0;
+          if (EvaluateOpenCvHeldOut(camera, image, &rms, &points, &error)) {
+            held.Add(rms, points);
+          } else {
+            row.notes.push_back(error);
+          }
+        }
+        row.train_rms.push_back(camera.train_rms_px);
+      } else {
+        row.train_rms.push_back(std::numeric_limits<double>::quiet_NaN());
+        row.notes.push_back("fold " + std::to_string(fold) + ": " + error);
+      }
+      row.held_out_rms.push_back(held.Rms());
+      row.all_held_out.sum_sq += held.sum_sq;
+      row.all_held_out.count += held.count;
+    }
+  }
+
+  std::printf("%-18s %5s %12s %15s\n", "method", "fold", "train px", "held-out px");
+  for (const MethodRow& row : rows) {
+    for (int fold = 0; fold < num_folds; ++fold) {
+      std::printf("%-18s %5d %12.4f %15.4f\n", row.method.c_str(), fold, row.train_rms[fold],
+                  row.held_out_rms[fold]);
+    }
+  }
+  std::printf("\n%-18s %15s %10s\n", "method", "held-out px", "points");
+  const MethodRow* best = nullptr;
+  for (size_t k = 0; k < rows.size(); ++k) {
+    const MethodRow& row = rows[k];
+    std::printf("%-18s %15.4f %10d\n", row.method.c_str(), row.all_held_out.Rms(),
+                row.all_held_out.count);
+    if (k > 0 && row.all_held_out.count > 0 &&
+        (best == nullptr || row.all_held_out.Rms() < best->all_held_out.Rms())) {
+      best = &row;
+    }
+  }
+  if (best != nullptr) {
+    std::printf("best OpenCV model: %s; raycal / best = %.2f\n", best->method.c_str(),
+                rows[0].all_held_out.Rms() / best->all_held_out.Rms());
+  }
+  for (const MethodRow& row : rows) {
+    for (const std::string& note : row.notes) {
+      std::printf("  note (%s): %s\n", row.method.c_str(), note.c_str());
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int RunEvaluate(int argc, char** argv) {
+  auto app = MakeApp(kName,
+                     "Measure raycal against OpenCV's parametric calibrations: on the synthetic "
+                     "rig against ground truth rays, on real image sets by held-out reprojection "
+                     "error (docs/evaluation.md).");
+  app->require_subcommand(1);
+  CLI::App* synthetic = app->add_subcommand(
+      "synthetic", "angular ray error against the truth, raycal vs the true family fitted by OpenCV");
+  std::string camera = "pinhole";
+  int num_images = 20;
+  double noise_px = 0.3;
+  uint64_t seed = 1;
+  double step_px = 4.0;
+  synthetic->add_option("--camera", camera, "pinhole, fisheye, hypercata or all")
+      ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "all"}))
+      ->capture_default_str();
+  synthetic->add_option("--images", num_images, "number of synthetic views")
+      ->check(CLI::Range(4, 1000))
+      ->capture_default_str();
+  synthetic->add_option("--noise", noise_px, "Gaussian pixel noise sigma, pixels")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  synthetic->add_option("--seed", seed, "seed of the poses and the noise")->capture_default_str();
+  synthetic->add_option("--step", step_px, "pixel lattice step of the error, pixels")
+      ->check(CLI::Range(1.0, 64.0))
+      ->capture_default_str();
+
+  CLI::App* real = app->add_subcommand(
+      "real", "held-out reprojection error on a folder of real images, raycal vs OpenCV");
+  std::string dir, pattern = "*", board_spec, model_opencv = "best";
+  int holdout = 0, folds = 4;
+  double focal_guess_px = 0.0;
+  real->add_option("SET_DIR", dir, "folder of images of one camera")->required();
+  real->add_option("--board", board_spec, "board SPEC, e.g. checkerboard:9x6:0.025")->required();
+  real->add_option("--glob", pattern, "only image files whose name matches this pattern")
+      ->capture_default_str();
+  real->add_option("--holdout", holdout, "one split: hold out N images spread over the set")
+      ->check(CLI::PositiveNumber);
+  real->add_option("--folds", folds, "K interleaved folds (ignored with --holdout)")
+      ->capture_default_str();
+  real->add_option("--model-opencv", model_opencv,
+                   "pinhole (5 terms), rational, fisheye, omnidir, or best (all of them)")
+      ->capture_default_str();
+  real->add_option("--focal-guess", focal_guess_px,
+                   "initial focal length for OpenCV's fisheye, pixels (0 = max(W, H) / pi)")
+      ->capture_default_str();
+  if (const int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+  if (synthetic->parsed()) return RunSynthetic(camera, num_images, noise_px, seed, step_px);
+  return RunReal(dir, pattern, board_spec, holdout, folds, model_opencv, focal_guess_px);
+}
+
+}  // namespace raycal

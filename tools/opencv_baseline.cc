@@ -1,0 +1,318 @@
+#include "tools/opencv_baseline.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/ccalib/omnidir.hpp>
+#include <opencv2/core/eigen.hpp>
+
+namespace raycal {
+namespace {
+
+using Points3 = std::vector<cv::Point3d>;
+using Points2 = std::vector<cv::Point2d>;
+
+void ToCv(const ImageMatches& image, Points3* object, Points2* pixels) {
+  object->clear();
+  pixels->clear();
+  for (const Match& m : image.matches) {
+    object->emplace_back(m.x_in_board.x(), m.x_in_board.y(), 0.0);
+    pixels->emplace_back(m.pixel.x(), m.pixel.y());
+  }
+}
+
+// The pixel's point on the normalised plane before distortion is removed: K^-1 (u, v, 1).
+Eigen::Vector2d Normalised(const cv::Mat& k, const Eigen::Vector2d& pixel) {
+  const double fx = k.at<double>(0, 0), s = k.at<double>(0, 1), cx = k.at<double>(0, 2);
+  const double fy = k.at<double>(1, 1), cy = k.at<double>(1, 2);
+  const double y = (pixel.y() - cy) / fy;
+  return {(pixel.x() - cx - s * y) / fx, y};
+}
+
+// Kannala-Brandt: theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), solved
+// for theta by Newton from theta = theta_d; refused where the polynomial stops increasing.
+bool FisheyeTheta(const cv::Mat& d, double theta_d, double* theta) {
+  const double k[4] = {d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3)};
+  double t = std::min(theta_d, std::numbers::pi);
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const double t2 = t * t;
+    const double f = t * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) - theta_d;
+    const double df = 1 + t2 * (3 * k[0] + t2 * (5 * k[1] + t2 * (7 * k[2] + t2 * 9 * k[3])));
+    if (df <= 0) return false;
+    const double step = f / df;
+    t -= step;
+    if (t < 0 || t > std::numbers::pi) return false;
+    if (std::abs(step) < 1e-12) {
+      *theta = t;
+      return true;
+    }
+  }
+  return false;
+}
+
+// Removes the radial-tangential distortion (k1, k2, p1, p2) of a normalised point by fixed-point
+// iteration, as OpenCV does; false when it does not settle.
+bool RemoveRadialTangential(const cv::Mat& d, const Eigen::Vector2d& distorted,
+                            Eigen::Vector2d* undistorted) {
+  const double k1 = d.at<double>(0), k2 = d.at<double>(1), p1 = d.at<double>(2),
+               p2 = d.at<double>(3);
+  Eigen::Vector2d x = distorted;
+  for (int iteration = 0; iteration < 100; ++iteration) {
+    const double r2 = x.squaredNorm();
+    const double radial = 1 + k1 * r2 + k2 * r2 * r2;
+    const Eigen::Vector2d tangential(2 * p1 * x.x() * x.y() + p2 * (r2 + 2 * x.x() * x.x()),
+                                     p1 * (r2 + 2 * x.y() * x.y()) + 2 * p2 * x.x() * x.y());
+    const Eigen::Vector2d next = (distorted - tangential) / radial;
+    if ((next - x).norm() < 1e-14) {
+      *undistorted = next;
+      return true;
+    }
+    x = next;
+  }
+  return false;
+}
+
+// Reprojection residuals of one image for a pose (angle-axis, translation); numeric derivatives
+// because the projection is OpenCV's own.
+struct PoseReprojection {
+  const OpenCvCamera* camera;
+  const ImageMatches* image;
+
+  bool operator()(const double* pose, double* residuals) const {
+    std::vector<Eigen::Vector3d> x_in_cam;
+    x_in_cam.reserve(image->matches.size());
+    for (const Match& m : image->matches) {
+      const double x_in_board[3] = {m.x_in_board.x(), m.x_in_board.y(), 0.0};
+      double x[3];
+      ceres::AngleAxisRotatePoint(pose, x_in_board, x);
+      x_in_cam.emplace_back(x[0] + pose[3], x[1] + pose[4], x[2] + pose[5]);
+    }
+    const std::vector<Eigen::Vector2d> pixels = camera->Project(x_in_cam);
+    for (size_t i = 0; i < pixels.size(); ++i) {
+      residuals[2 * i] = pixels[i].x() - image->matches[i].pixel.x();
+      residuals[2 * i + 1] = pixels[i].y() - image->matches[i].pixel.y();
+    }
+    return true;
+  }
+};
+
+}  // namespace
+
+std::string OpenCvModelName(OpenCvModel model) {
+  switch (model) {
+    case OpenCvModel::kPinhole: return "pinhole";
+    case OpenCvModel::kRational: return "rational";
+    case OpenCvModel::kFisheye: return "fisheye";
+    case OpenCvModel::kOmnidir: return "omnidir";
+  }
+  return "";
+}
+
+bool ParseOpenCvModel(const std::string& name, OpenCvModel* model) {
+  for (OpenCvModel m : {OpenCvModel::kPinhole, OpenCvModel::kRational, OpenCvModel::kFisheye,
+                        OpenCvModel::kOmnidir}) {
+    if (OpenCvModelName(m) == name) {
+      *model = m;
+      return true;
+    }
+  }
+  return false;
+}
+
+bool OpenCvCamera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* direction) const {
+  switch (model) {
+    case OpenCvModel::kPinhole:
+    case OpenCvModel::kRational: {
+      Points2 in = {cv::Point2d(pixel.x(), pixel.y())}, out;
+      cv::undistortPoints(in, out, camera_matrix, distortion, cv::noArray(), cv::noArray(),
+                          cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100,
+                                           1e-14));
+      if (!std::isfinite(out[0].x) || !std::isfinite(out[0].y)) return false;
+      *direction = Eigen::Vector3d(out[0].x, out[0].y, 1.0).normalized();
+      return true;
+    }
+    case OpenCvModel::kFisheye: {
+      const Eigen::Vector2d x = Normalised(camera_matrix, pixel);
+      const double theta_d = x.norm();
+      double theta = 0.0;
+      if (theta_d < 1e-12) {
+        *direction = Eigen::Vector3d::UnitZ();
+        return true;
+      }
+      if (!FisheyeTheta(distortion, theta_d, &theta)) return false;
+      const Eigen::Vector2d radial = std::sin(theta) * x / theta_d;
+      *direction = Eigen::Vector3d(radial.x(), radial.y(), std::cos(theta));
+      return true;
+    }
+    case OpenCvModel::kOmnidir: {
+      Eigen::Vector2d m;
+      if (!RemoveRadialTangential(distortion, Normalised(camera_matrix, pixel), &m)) return false;
+      // Mei: m = (X, Y) / (Z + xi) for the unit-sphere point (X, Y, Z); solved for the sphere point.
+      const double r2 = m.squaredNorm();
+      const double discriminant = 1 + (1 - xi * xi) * r2;
+      if (discriminant < 0) return false;
+      const double factor = (xi + std::sqrt(discriminant)) / (r2 + 1);
+      *direction = Eigen::Vector3d(factor * m.x(), factor * m.y(), factor - xi).normalized();
+      return true;
+    }
+  }
+  return false;
+}
+
+std::vector<Eigen::Vector2d> OpenCvCamera::Project(
+    const std::vector<Eigen::Vector3d>& x_in_cam) const {
+  Points3 object;
+  for (const Eigen::Vector3d& x : x_in_cam) object.emplace_back(x.x(), x.y(), x.z());
+  Points2 image;
+  const cv::Vec3d zero(0, 0, 0);
+  switch (model) {
+    case OpenCvModel::kPinhole:
+    case OpenCvModel::kRational:
+      cv::projectPoints(object, zero, zero, camera_matrix, distortion, image);
+      break;
+    case OpenCvModel::kFisheye:
+      cv::fisheye::projectPoints(object, image, zero, zero, camera_matrix, distortion);
+      break;
+    case OpenCvModel::kOmnidir: {
+      cv::Mat object_mat(1, static_cast<int>(object.size()), CV_64FC3, object.data());
+      cv::Mat image_mat;
+      cv::omnidir::projectPoints(object_mat, image_mat, zero, zero, camera_matrix, xi, distortion);
+      image.assign(image_mat.begin<cv::Point2d>(), image_mat.end<cv::Point2d>());
+      break;
+    }
+  }
+  std::vector<Eigen::Vector2d> pixels;
+  pixels.reserve(image.size());
+  for (const cv::Point2d& p : image) pixels.emplace_back(p.x, p.y);
+  return pixels;
+}
+
+bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images, int width,
+                     int height, const OpenCvFitOptions& options, OpenCvCamera* camera,
+                     std::string* error) {
+  std::vector<Points3> object;
+  std::vector<Points2> pixels;
+  for (const ImageMatches& image : images) {
+    if (image.matches.size() < 6) continue;
+    object.emplace_back();
+    pixels.emplace_back();
+    ToCv(image, &object.back(), &pixels.back());
+  }
+  if (object.size() < 3) {
+    *error = "OpenCV's " + OpenCvModelName(model) + " calibration needs at least 3 images with 6 "
+             "or more points; got " + std::to_string(object.size()) + ".";
+    return false;
+  }
+  OpenCvCamera result;
+  result.model = model;
+  result.width = width;
+  result.height = height;
+  result.num_train_images = static_cast<int>(object.size());
+  const cv::Size size(width, height);
+  const double focal = options.focal_guess_px > 0 ? options.focal_guess_px
+                                                  : std::max(width, height) / std::numbers::pi;
+  std::vector<cv::Mat> rvecs, tvecs;
+  const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-12);
+  try {
+    switch (model) {
+      case OpenCvModel::kPinhole:
+      case OpenCvModel::kRational: {
+        // calibrateCamera accepts single-precision points only.
+        std::vector<std::vector<cv::Point3f>> object_f(object.size());
+        std::vector<std::vector<cv::Point2f>> pixels_f(pixels.size());
+        for (size_t i = 0; i < object.size(); ++i) {
+          object_f[i].assign(object[i].begin(), object[i].end());
+          pixels_f[i].assign(pixels[i].begin(), pixels[i].end());
+        }
+        result.train_rms_px = cv::calibrateCamera(
+            object_f, pixels_f, size, result.camera_matrix, result.distortion, rvecs, tvecs,
+            model == OpenCvModel::kRational ? cv::CALIB_RATIONAL_MODEL : 0, criteria);
+        break;
+      }
+      case OpenCvModel::kFisheye:
+        result.camera_matrix = (cv::Mat_<double>(3, 3) << focal, 0, (width - 1) / 2.0, 0, focal,
+                                (height - 1) / 2.0, 0, 0, 1);
+        result.distortion = cv::Mat::zeros(1, 4, CV_64F);
+        result.train_rms_px = cv::fisheye::calibrate(
+            object, pixels, size, result.camera_matrix, result.distortion, rvecs, tvecs,
+            cv::fisheye::CALIB_USE_INTRINSIC_GUESS | cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC |
+                cv::fisheye::CALIB_FIX_SKEW,
+            criteria);
+        break;
+      case OpenCvModel::kOmnidir: {
+        std::vector<cv::Mat> object_mats, pixel_mats;
+        for (size_t i = 0; i < object.size(); ++i) {
+          object_mats.push_back(cv::Mat(object[i]).reshape(3, 1));
+          pixel_mats.push_back(cv::Mat(pixels[i]).reshape(2, 1));
+        }
+        cv::Mat xi, used;
+        result.train_rms_px = cv::omnidir::calibrate(
+            object_mats, pixel_mats, size, result.camera_matrix, xi, result.distortion, rvecs,
+            tvecs, cv::omnidir::CALIB_FIX_SKEW, criteria, used);
+        result.xi = xi.at<double>(0);
+        result.num_train_images = static_cast<int>(used.total());
+        break;
+      }
+    }
+  } catch (const cv::Exception& e) {
+    *error = "OpenCV's " + OpenCvModelName(model) + " calibration failed: " + e.msg;
+    return false;
+  }
+  result.camera_matrix.convertTo(result.camera_matrix, CV_64F);
+  result.distortion = result.distortion.reshape(1, 1);
+  result.distortion.convertTo(result.distortion, CV_64F);
+  if (!std::isfinite(result.train_rms_px)) {
+    *error = "OpenCV's " + OpenCvModelName(model) + " calibration did not converge.";
+    return false;
+  }
+  *camera = std::move(result);
+  return true;
+}
+
+bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
+                           double* rms_px, int* num_points, std::string* error) {
+  // Initial pose: solvePnP on the model's rays in front of the camera, as an ideal pinhole.
+  Points3 object;
+  Points2 normalised;
+  for (const Match& m : image.matches) {
+    Eigen::Vector3d direction;
+    if (!camera.Unproject(m.pixel, &direction) || direction.z() < 0.1) continue;
+    object.emplace_back(m.x_in_board.x(), m.x_in_board.y(), 0.0);
+    normalised.emplace_back(direction.x() / direction.z(), direction.y() / direction.z());
+  }
+  if (object.size() < 6) {
+    *error = "image " + image.name + " has " + std::to_string(object.size()) +
+             " points with a ray in front of the camera; at least 6 are needed for its pose.";
+    return false;
+  }
+  cv::Vec3d rvec, tvec;
+  if (!cv::solvePnP(object, normalised, cv::Matx33d::eye(), cv::noArray(), rvec, tvec)) {
+    *error = "no pose found for image " + image.name + ".";
+    return false;
+  }
+  double pose[6] = {rvec[0], rvec[1], rvec[2], tvec[0], tvec[1], tvec[2]};
+  ceres::Problem problem;
+  auto* cost = new ceres::NumericDiffCostFunction<PoseReprojection, ceres::CENTRAL, ceres::DYNAMIC,
+                                                  6>(new PoseReprojection{&camera, &image},
+                                                     ceres::TAKE_OWNERSHIP,
+                                                     2 * static_cast<int>(image.matches.size()));
+  problem.AddResidualBlock(cost, nullptr, pose);
+  ceres::Solver::Options options;
+  options.max_num_iterations = 50;
+  options.linear_solver_type = ceres::DENSE_QR;
+  ceres::Solver::Summary summary;
+  ceres::Solve(options, &problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    *error = "the pose refinement of image " + image.name + " failed: " + summary.message;
+    return false;
+  }
+  *num_points = static_cast<int>(image.matches.size());
+  *rms_px = std::sqrt(2.0 * summary.final_cost / image.matches.size());
+  return true;
+}
+
+}  // namespace raycal

@@ -1,0 +1,72 @@
+// OpenCV's parametric calibrations as the baseline that `raycal evaluate` measures raycal against:
+// the pinhole with 5 distortion terms, the rational model (8 terms), the Kannala-Brandt fisheye
+// (cv::fisheye) and Mei's unified omnidirectional model (cv::omnidir, opencv_contrib ccalib).
+//
+// Frames and units: the camera frame of the fitted model (z along its optical axis), metres;
+// pixels (u, v) with integer values at pixel centres, as OpenCV uses them.
+//
+// Rays: OpenCV's undistortPoints functions return points on the plane z = 1 and so cannot express
+// rays at or beyond 90 degrees off the axis. Unproject therefore inverts the models itself: the
+// fisheye's theta_d(theta) polynomial by Newton's method (valid beyond 90 degrees as long as the
+// polynomial is increasing), the omnidirectional model by lifting the undistorted point onto the
+// unit sphere; the pinhole models by cv::undistortPoints (they only see the front half-space).
+#ifndef RAYCAL_TOOLS_OPENCV_BASELINE_H_
+#define RAYCAL_TOOLS_OPENCV_BASELINE_H_
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <opencv2/core/mat.hpp>
+
+#include "calib/board.h"
+#include "calib/match.h"
+
+namespace raycal {
+
+enum class OpenCvModel { kPinhole, kRational, kFisheye, kOmnidir };
+
+// "pinhole", "rational", "fisheye", "omnidir".
+std::string OpenCvModelName(OpenCvModel model);
+bool ParseOpenCvModel(const std::string& name, OpenCvModel* model);
+
+struct OpenCvCamera {
+  OpenCvModel model = OpenCvModel::kPinhole;
+  int width = 0;   // pixels
+  int height = 0;  // pixels
+  cv::Mat camera_matrix;  // 3x3 CV_64F
+  cv::Mat distortion;     // CV_64F row: 5, 8 or 4 terms (fisheye), 4 terms (omnidir)
+  double xi = 0.0;        // omnidir only
+  double train_rms_px = 0.0;  // the RMS reprojection error the calibration function returned
+  int num_train_images = 0;   // images OpenCV kept (omnidir drops images it cannot initialise)
+
+  // The unit ray direction of `pixel` in the camera frame. False where the model has no ray there
+  // (the inversion does not converge or leaves the model's monotonic range).
+  bool Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* direction) const;
+  // Projections of camera-frame points (metres) by OpenCV's own projectPoints functions.
+  std::vector<Eigen::Vector2d> Project(const std::vector<Eigen::Vector3d>& x_in_cam) const;
+};
+
+struct OpenCvFitOptions {
+  // Initial focal length for cv::fisheye and cv::omnidir, pixels; 0 = max(width, height) / pi
+  // (an equidistant lens whose 180 degrees span the image's long side). cv::fisheye::calibrate
+  // fails without a guess.
+  double focal_guess_px = 0.0;
+};
+
+// Calibrates `model` on `images` (detected points, point ids set) of `board`. Returns false with a
+// sentence when OpenCV throws or fails (too few images, no convergence).
+bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images, int width,
+                     int height, const OpenCvFitOptions& options, OpenCvCamera* camera,
+                     std::string* error);
+
+// Held-out evaluation with the model fixed: the pose from the model's rays (cv::solvePnP on the
+// rays in front of the camera), refined by Levenberg-Marquardt (Ceres) on the reprojection error,
+// then the RMS reprojection error in pixels over the image's points. False with a sentence when
+// fewer than 6 points have a ray or the pose cannot be found.
+bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
+                           double* rms_px, int* num_points, std::string* error);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_TOOLS_OPENCV_BASELINE_H_

@@ -1,0 +1,106 @@
+// raycal render CAMERA OUT_DIR: the synthetic rig, a captured set with exact ground truth.
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+#include "acquire/render/renderer.h"
+#include "tools/command.h"
+
+namespace raycal {
+namespace {
+
+// A checkerboard whose squares stay large enough to detect in each camera's default image: wide
+// cameras squeeze a board of the same angular size into fewer pixels.
+std::string DefaultBoard(const std::string& camera) {
+  if (camera == "pinhole" || camera == "rig3") return "checkerboard:9x6:0.03";
+  return "checkerboard:7x5:0.04";
+}
+
+bool ParseSize(const std::string& text, int* width, int* height) {
+  char x = 0;
+  char rest = 0;
+  return std::sscanf(text.c_str(), "%d%c%d%c", width, &x, height, &rest) == 3 && x == 'x';
+}
+
+}  // namespace
+
+int RunRender(int argc, char** argv) {
+  auto app = MakeApp(
+      "render",
+      "Renders a synthetic calibration set with exact ground truth: the images as a captured set "
+      "in OUT_DIR and, under OUT_DIR/gt/, the camera, the board poses, the exact image positions "
+      "of the board points and the ray of every pixel (docs/ground-truth.md).");
+  std::string camera_name, out_dir, board_spec, plan = "chains", size;
+  int images = 20, supersample = 3;
+  uint64_t seed = 1;
+  double noise = 0.5, blur = 0.5, vignetting = 0.0;
+  bool no_rays = false;
+  app->add_option("CAMERA", camera_name,
+                  "pinhole (Brown-Conrady distortion), fisheye (equidistant, 195 degrees), "
+                  "hypercata (central catadioptric, 210 degrees), spherecata (non-central "
+                  "spherical mirror, 230 degrees) or rig3 (three pinholes side by side)")
+      ->required();
+  app->add_option("OUT_DIR", out_dir, "new or empty folder for the set")->required();
+  app->add_option("--board", board_spec,
+                  "board SPEC (default: checkerboard:9x6:0.03 for pinhole and rig3, "
+                  "checkerboard:7x5:0.04 for the wide cameras)");
+  app->add_option("--images", images, "number of images")->capture_default_str();
+  app->add_option("--seed", seed, "seed of the pose plan and the noise")->capture_default_str();
+  app->add_option("--noise", noise, "Gaussian noise sigma, grey levels")->capture_default_str();
+  app->add_option("--blur", blur, "Gaussian blur sigma, pixels")->capture_default_str();
+  app->add_option("--supersample", supersample, "K: K x K rays per pixel")->capture_default_str();
+  app->add_option("--vignetting", vignetting, "brightness lost at the image corners, 0..1")
+      ->capture_default_str();
+  app->add_option("--plan", plan,
+                  "chains: random poses over the field of view, each overlapping an earlier one; "
+                  "turntable: one axis, evenly spaced angles")
+      ->check(CLI::IsMember({"chains", "turntable"}))
+      ->capture_default_str();
+  app->add_option("--size", size, "image size WxH (default 640x480; rig3 1920x480)");
+  app->add_flag("--no-rays", no_rays, "skip gt/rays.npy (W x H x 48 bytes)");
+  if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+
+  int width = 0, height = 0;
+  if (!size.empty() && !ParseSize(size, &width, &height)) {
+    return Fail("render", "--size '" + size + "' is not WxH, for example 640x480");
+  }
+  std::string error;
+  const std::unique_ptr<AnalyticCamera> camera =
+      MakeAnalyticCamera(camera_name, width, height, &error);
+  if (camera == nullptr) return Fail("render", error);
+  Board board;
+  if (board_spec.empty()) board_spec = DefaultBoard(camera_name);
+  if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("render", error);
+
+  SyntheticRigOptions rig;
+  rig.num_images = images;
+  rig.seed = seed;
+  rig.plan = plan == "turntable" ? PosePlan::kTurntable : PosePlan::kOverlappingChains;
+  std::vector<SyntheticView> views;
+  const auto start = std::chrono::steady_clock::now();
+  if (!MakeSyntheticViews(*camera, board, rig, &views, &error)) return Fail("render", error);
+
+  RenderSetOptions options;
+  options.render.supersample = supersample;
+  options.render.noise_sigma = noise;
+  options.render.blur_sigma_px = blur;
+  options.render.vignetting = vignetting;
+  options.render.seed = seed;
+  options.write_rays = !no_rays;
+  options.progress = [](int done, int all) {
+    std::cerr << "\rraycal render: image " << done << "/" << all << std::flush;
+  };
+  if (!RenderCapturedSet(*camera, board, views, options, out_dir, &error)) {
+    std::cerr << "\n";
+    return Fail("render", error);
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::cerr << "\rraycal render: " << views.size() << " images of " << board.ToSpec() << " seen by "
+            << camera_name << " (" << camera->Width() << "x" << camera->Height() << ") in "
+            << seconds << " s\n";
+  std::cout << out_dir << "\n";
+  return 0;
+}
+
+}  // namespace raycal
