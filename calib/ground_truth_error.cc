@@ -34,23 +34,31 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
   if (result.union_pixels > 0) {
     result.union_calibrated_fraction = static_cast<double>(result.calibrated_pixels) / result.union_pixels;
   }
-  if (pairs.empty()) return result;
-  // Kabsch: the rotation truth_from_model that best aligns the model's directions with the truth's.
+  const AlignedAngles angles = AlignedAngularError(pairs);
+  result.rms_angle_rad = angles.rms_rad;
+  result.max_angle_rad = angles.max_rad;
+  return result;
+}
+
+AlignedAngles AlignedAngularError(
+    const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& model_truth_directions) {
+  AlignedAngles angles;
+  if (model_truth_directions.empty()) return angles;
   Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (const auto& [m, t] : pairs) h += m * t.transpose();
+  for (const auto& [m, t] : model_truth_directions) h += m * t.transpose();
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
   d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
   const Eigen::Matrix3d truth_from_model = svd.matrixV() * d * svd.matrixU().transpose();
   double sum = 0.0;
-  for (const auto& [m, t] : pairs) {
+  for (const auto& [m, t] : model_truth_directions) {
     const Eigen::Vector3d a = truth_from_model * m;
     const double angle = std::atan2(a.cross(t).norm(), a.dot(t));
     sum += angle * angle;
-    result.max_angle_rad = std::max(result.max_angle_rad, angle);
+    angles.max_rad = std::max(angles.max_rad, angle);
   }
-  result.rms_angle_rad = std::sqrt(sum / pairs.size());
-  return result;
+  angles.rms_rad = std::sqrt(sum / model_truth_directions.size());
+  return angles;
 }
 
 }  // namespace raycal

@@ -4,6 +4,7 @@
 #ifndef RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
 #define RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
 
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -24,6 +25,15 @@ struct GroundTruthError {
   double rms_angle_rad = 0.0;
   double max_angle_rad = 0.0;
 };
+
+// Angles between paired unit directions (model, truth) after the rotation truth_from_model that
+// best aligns the model's directions with the truth's (Kabsch); zero for no pairs. Radians.
+struct AlignedAngles {
+  double rms_rad = 0.0;
+  double max_rad = 0.0;
+};
+AlignedAngles AlignedAngularError(
+    const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& model_truth_directions);
 
 // Samples pixels every step_px over the image. Board images are those of `images` (detected
 // points, interpolated as calib/board_interpolation.h does).

@@ -53,24 +53,11 @@ struct RayError {
 // RMS angle between `model` rays and the truth's after the best rotation truth_from_model (Kabsch
 // over directions); pairs are (model, truth) unit directions, rad_per_px the truth's mean angle
 // between neighbouring pixels over the same pixels.
-RayError AlignedAngularError(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& pairs,
-                             double rad_per_px) {
+RayError RayErrorOf(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& pairs,
+                    double rad_per_px) {
   RayError result;
   result.num_pixels = static_cast<int>(pairs.size());
-  if (pairs.empty()) return result;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (const auto& [m, t] : pairs) h += m * t.transpose();
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
-  const Eigen::Matrix3d truth_from_model = svd.matrixV() * d * svd.matrixU().transpose();
-  double sum = 0.0;
-  for (const auto& [m, t] : pairs) {
-    const Eigen::Vector3d a = truth_from_model * m;
-    const double angle = std::atan2(a.cross(t).norm(), a.dot(t));
-    sum += angle * angle;
-  }
-  result.rms_angle_rad = std::sqrt(sum / pairs.size());
+  result.rms_angle_rad = AlignedAngularError(pairs).rms_rad;
   result.rms_px = result.rms_angle_rad / rad_per_px;
   return result;
 }
@@ -161,8 +148,8 @@ bool EvaluateSynthetic(const std::string& camera_name, int num_images, double no
     return false;
   }
   const double rad_per_px = sum_rad_per_px / raycal_pairs.size();
-  result->raycal = AlignedAngularError(raycal_pairs, rad_per_px);
-  result->opencv = AlignedAngularError(opencv_pairs, rad_per_px);
+  result->raycal = RayErrorOf(raycal_pairs, rad_per_px);
+  result->opencv = RayErrorOf(opencv_pairs, rad_per_px);
   result->union_fraction =
       CompareWithTruth(model, *truth, board, images, step_px).union_calibrated_fraction;
   return true;
