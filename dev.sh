@@ -23,6 +23,8 @@ PACKAGES=(
   opencv-doc
 )
 JOBS=${JOBS:-$(nproc)}
+# ccache hashes paths relative to the checkout, so clones in other folders (CI's) share the cache.
+export CCACHE_BASEDIR=$PWD
 
 as_root() { if [ "$(id -u)" = 0 ]; then "$@"; else sudo "$@"; fi; }
 

@@ -29,10 +29,12 @@ raycal_add_test(acquire coverage SOURCES coverage_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire captured_set SOURCES captured_set_test.cc DEPS raycal_acquire
   nlohmann_json::nlohmann_json)
 raycal_add_benchmark(captured_set SOURCES captured_set_benchmark.cc DEPS raycal_acquire)
+# Ray-casts supersampled images pixel by pixel: about 10 s in Release, near 170 s under ASan.
 raycal_add_test(acquire renderer SOURCES render/renderer_test.cc DEPS raycal_acquire
-  nlohmann_json::nlohmann_json opencv_aruco)
+  nlohmann_json::nlohmann_json opencv_aruco TIMEOUT 900)
 raycal_add_benchmark(detect SOURCES detect/detect_benchmark.cc DEPS raycal_acquire)
-raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acquire opencv_aruco)
+raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acquire opencv_aruco
+  TIMEOUT 600)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire dense_matching SOURCES dense_matching_test.cc DEPS raycal_acquire)
