@@ -37,6 +37,13 @@ find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+# CHOLMOD (SuiteSparse, also a dependency of Ceres): the supernodal sparse Cholesky of the
+# interpolant's linear fits (calib/generic_camera.cc).
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+add_library(raycal_cholmod INTERFACE)
+target_include_directories(raycal_cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(raycal_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 find_package(PkgConfig REQUIRED)
 find_package(GTest REQUIRED)
 if(RAYCAL_BUILD_BENCHMARKS)

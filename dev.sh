@@ -14,7 +14,7 @@ cd "$(dirname "$0")"
 PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache
   libopencv-dev libopencv-contrib-dev libeigen3-dev libceres-dev
-  libaravis-dev libusb-1.0-0-dev aravis-tools libcamera-dev linux-libc-dev
+  libsuitesparse-dev libaravis-dev libusb-1.0-0-dev aravis-tools libcamera-dev linux-libc-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libspdlog-dev
   python3-opencv python3-numpy xvfb xauth xdotool imagemagick iproute2 util-linux

@@ -2,6 +2,7 @@
 # image renderer of the synthetic rig and the capture session.
 raycal_add_library(raycal_acquire
   SOURCES
+    aruco_dictionary.cc
     captured_set.cc
     capture_session.cc
     capture_view.cc
@@ -11,8 +12,8 @@ raycal_add_library(raycal_acquire
     detection.cc
     detection_corrections.cc
     render/renderer.cc
+    render/ground_truth.cc
     render/render_set.cc
-    detect/board_image.cc
     detect/charuco_detector.cc
     detect/checkerboard_detector.cc
     detect/circle_grid_detector.cc
@@ -32,6 +33,8 @@ raycal_add_benchmark(captured_set SOURCES captured_set_benchmark.cc DEPS raycal_
 # Ray-casts supersampled images pixel by pixel: about 10 s in Release, near 170 s under ASan.
 raycal_add_test(acquire renderer SOURCES render/renderer_test.cc DEPS raycal_acquire
   nlohmann_json::nlohmann_json opencv_aruco TIMEOUT 900)
+raycal_add_benchmark(render SOURCES render/render_benchmark.cc DEPS raycal_acquire)
+raycal_add_test(acquire aruco_dictionary SOURCES aruco_dictionary_test.cc DEPS raycal_acquire opencv_aruco)
 raycal_add_benchmark(detect SOURCES detect/detect_benchmark.cc DEPS raycal_acquire)
 raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acquire opencv_aruco
   TIMEOUT 600)

@@ -16,7 +16,10 @@ raycal_add_library(raycal_calib
     model_io.cc
     ground_truth_error.cc
   PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json raycal_cholmod)
+
+# Synthetic scenes shared by calib/'s tests and benchmarks.
+raycal_add_library(raycal_calib_testing SOURCES testing/synthetic_scene.cc PUBLIC_DEPS raycal_calib)
 
 raycal_add_test(calib board SOURCES board_test.cc DEPS raycal_calib)
 raycal_add_test(calib board_interpolation SOURCES board_interpolation_test.cc DEPS raycal_calib)
@@ -25,9 +28,9 @@ raycal_add_test(calib analytic_camera SOURCES synthetic/analytic_camera_test.cc 
 raycal_add_test(calib synthetic_rig SOURCES synthetic/synthetic_rig_test.cc DEPS raycal_calib)
 raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_calib)
 raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS raycal_calib)
-raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib)
+raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
-raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib)
-raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib)
-raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib)
-raycal_add_benchmark(calibrate SOURCES calibrator_benchmark.cc DEPS raycal_calib)
+raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
+raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)
+raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib_testing)
+raycal_add_benchmark(calibrate SOURCES calibrator_benchmark.cc DEPS raycal_calib_testing)

@@ -98,7 +98,7 @@ class SplineReprojectionCost final : public ceres::CostFunction {
  public:
   SplineReprojectionCost(const PixelSpline::Support& support, const Eigen::Vector3d& x_in_board)
       : support_(support), x_in_board_(x_in_board) {
-    set_num_residuals(3);
+    set_num_residuals(2);
     mutable_parameter_block_sizes()->push_back(4);  // rotation (Eigen quaternion coefficients)
     mutable_parameter_block_sizes()->push_back(3);  // translation
     for (int i = 0; i < 16; ++i) mutable_parameter_block_sizes()->push_back(3);
@@ -128,11 +128,11 @@ class SplineReprojectionCost final : public ceres::CostFunction {
       jsu[k] = Jet(su[k], 10 + k);
       jsv[k] = Jet(sv[k], 13 + k);
     }
-    Jet r[3];
+    Jet r[2];
     if (!Residual(pose, js, jsu, jsv, r)) return false;
-    for (int k = 0; k < 3; ++k) residuals[k] = r[k].a;
+    for (int k = 0; k < 2; ++k) residuals[k] = r[k].a;
     if (jacobians == nullptr) return true;
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 2; ++k) {
       if (jacobians[0] != nullptr) {
         for (int i = 0; i < 4; ++i) jacobians[0][k * 4 + i] = r[k].v[i];
       }
@@ -142,7 +142,7 @@ class SplineReprojectionCost final : public ceres::CostFunction {
     }
     for (int i = 0; i < 16; ++i) {
       if (jacobians[2 + i] == nullptr) continue;
-      for (int k = 0; k < 3; ++k) {
+      for (int k = 0; k < 2; ++k) {
         for (int j = 0; j < 3; ++j) {
           jacobians[2 + i][k * 3 + j] = r[k].v[7 + j] * support_.weight[i] +
                                         r[k].v[10 + j] * support_.d_weight_d_u[i] +
@@ -175,7 +175,6 @@ class SplineReprojectionCost final : public ceres::CostFunction {
     const Eigen::Matrix<T, 2, 1> dp = inverse * (jacobian.transpose() * (t - d));
     residual[0] = dp[0];
     residual[1] = dp[1];
-    residual[2] = T(kSplineNormWeight) * (norm - T(1.0));
     return true;
   }
 
@@ -209,6 +208,61 @@ struct CurvatureCost {
   std::array<double, N> coefficients;
 };
 
+// The lifting residual of the direction spline (calib/generic_camera.h): weight times
+// (s_z + xi |s| - 1) at one observation's pixel.
+class SplineLiftingCost final : public ceres::CostFunction {
+ public:
+  SplineLiftingCost(const PixelSpline::Support& support, double xi, double weight)
+      : support_(support), xi_(xi), weight_(weight) {
+    set_num_residuals(1);
+    for (int i = 0; i < 16; ++i) mutable_parameter_block_sizes()->push_back(3);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    Eigen::Vector3d s = Eigen::Vector3d::Zero();
+    for (int i = 0; i < 16; ++i) {
+      s += support_.weight[i] * Eigen::Map<const Eigen::Vector3d>(parameters[i]);
+    }
+    const double norm = s.norm();
+    if (!(norm > 1e-12)) return false;
+    residuals[0] = weight_ * (s.z() + xi_ * norm - 1.0);
+    if (jacobians == nullptr) return true;
+    const Eigen::Vector3d gradient = weight_ * (Eigen::Vector3d::UnitZ() + xi_ * s / norm);
+    for (int i = 0; i < 16; ++i) {
+      if (jacobians[i] == nullptr) continue;
+      Eigen::Map<Eigen::Vector3d> jacobian(jacobians[i]);
+      jacobian = support_.weight[i] * gradient;
+    }
+    return true;
+  }
+
+ private:
+  PixelSpline::Support support_;
+  double xi_;
+  double weight_;
+};
+
+// Radians per pixel of the spline's directions, the RMS over the observations' pixels of the
+// singular values of dd/dpixel: converts the curvature penalty, defined against angular data, to
+// the pixel residuals of the refinement.
+double RadiansPerPixel(const PixelSpline& spline,
+                       const std::vector<PixelObservation>& observations) {
+  double sum = 0.0;
+  int n = 0;
+  for (const PixelObservation& obs : observations) {
+    Eigen::Vector3d su, sv;
+    const Eigen::Vector3d s = spline.Evaluate(obs.pixel, &su, &sv);
+    const double norm = s.norm();
+    if (!(norm > 1e-12)) continue;
+    const Eigen::Vector3d d = s / norm;
+    sum += 0.5 * ((su - d * d.dot(su)).squaredNorm() + (sv - d * d.dot(sv)).squaredNorm()) /
+           (norm * norm);
+    ++n;
+  }
+  return n > 0 ? std::sqrt(sum / n) : 0.0;
+}
+
 // Solves, then fills *summary from the data residual blocks.
 bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolverType solver_type,
                        ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& data,
@@ -217,9 +271,9 @@ bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolv
     double sum = 0.0;
     for (ceres::ResidualBlockId id : data) {
       double cost = 0.0;
-      double residual[3];
-      problem->EvaluateResidualBlock(id, false, &cost, residual, nullptr);
-      const double norm = Eigen::Map<const Eigen::Vector3d>(residual).norm();
+      Eigen::VectorXd residual(problem->GetCostFunctionForResidualBlock(id)->num_residuals());
+      problem->EvaluateResidualBlock(id, false, &cost, residual.data(), nullptr);
+      const double norm = residual.norm();
       if (norms != nullptr) norms->push_back(norm);
       sum += norm * norm;
     }
@@ -387,14 +441,31 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
     *error = "the spline bundle adjustment needs a constant grid to fix the rotation";
     return false;
   }
+  const double rad_per_px = RadiansPerPixel(spline, problem->observations);
   if (problem->spline_constant) {
     for (size_t i = 0; i < control_used.size(); ++i) {
       if (control_used[i]) ceres_problem.SetParameterBlockConstant(spline.control[i].data());
     }
-  } else if (problem->curvature_penalty > 0.0) {
+  } else if (rad_per_px > 0.0) {
+    // The lifting residuals, like the curvature penalty, are converted from the angular terms of
+    // FitDirectionSpline to the refinement's pixels.
+    for (const PixelObservation& obs : problem->observations) {
+      const PixelSpline::Support support = spline.SupportAt(obs.pixel);
+      std::vector<double*> blocks;
+      for (int j = 0; j < 4; ++j) {
+        for (int i = 0; i < 4; ++i) {
+          blocks.push_back(spline.control[spline.Index(support.col0 + i, support.row0 + j)].data());
+        }
+      }
+      ceres_problem.AddResidualBlock(
+          new SplineLiftingCost(support, problem->lifting_xi, kLiftingWeight / rad_per_px), nullptr,
+          blocks);
+    }
+  }
+  if (!problem->spline_constant && problem->curvature_penalty > 0.0 && rad_per_px > 0.0) {
     // Control points without data are tied to the others only through the penalty; with it they
     // all take part, so the whole spline stays smooth.
-    const double weight = std::sqrt(problem->curvature_penalty);
+    const double weight = std::sqrt(problem->curvature_penalty) / rad_per_px;
     auto add_term = [&](const auto& indices, const auto& coefficients) {
       constexpr int kN = static_cast<int>(std::tuple_size_v<std::decay_t<decltype(indices)>>);
       std::vector<double*> blocks;

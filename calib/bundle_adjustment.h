@@ -12,10 +12,11 @@
 //  * AdjustDirectionSpline, the final refinement of the model: the control points of the direction
 //    interpolant (calib/generic_camera.h) and the grid poses, on every detected point. Residual:
 //    the first-order reprojection error in pixels, dp = (J^T J)^-1 J^T (t - d) with d the pixel's
-//    ray direction, t = normalise(cam_from_board * P) and J = dd/dpixel, plus (|s| - 1) times
-//    kSplineNormWeight (s is defined up to scale; this keeps |s| near 1) and the interpolant's
-//    curvature penalty. In pixels, so that moving every board away (which shrinks all angles) does
-//    not lower the cost.
+//    ray direction, t = normalise(cam_from_board * P) and J = dd/dpixel, plus the interpolant's
+//    curvature penalty and its lifting residual s_z + xi |s| - 1 per observation (s is a direction
+//    up to scale; calib/generic_camera.h), both converted from angular to pixel data by the
+//    spline's mean radians per pixel, so that they weigh here as in FitDirectionSpline. In pixels,
+//    so that moving every board away (which shrinks all angles) does not lower the cost.
 //
 // Frames: poses map board to the problem's frame (`ref` for rays, `cam` for the spline), metres.
 #ifndef RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
@@ -93,6 +94,7 @@ struct PixelObservation {
 struct DirectionSplineProblem {
   PixelSpline directions;
   double curvature_penalty = 0.0;
+  double lifting_xi = 0.0;  // the spline's scale (calib/generic_camera.h, ChooseSphereLifting)
   std::vector<Eigen::Isometry3d> cam_from_board;  // one per grid
   std::vector<bool> grid_constant;                // per grid: pose held fixed
   // The grid whose rotation is held fixed (its translation stays free, so the optical centre is
@@ -101,8 +103,6 @@ struct DirectionSplineProblem {
   bool spline_constant = false;                   // true: refit poses only (held-out images)
   std::vector<PixelObservation> observations;
 };
-
-inline constexpr double kSplineNormWeight = 1.0;
 
 bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSplineProblem* problem,
                            BundleAdjustmentSummary* summary, std::string* error);

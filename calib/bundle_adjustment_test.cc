@@ -94,7 +94,7 @@ TEST(SplineAdjustmentTest, RefitsAPoseWithTheInterpolantFixed) {
     for (double u = 0; u < 200; u += 2) obs.push_back({{u, v}, direction({u, v})});
   }
   std::string error;
-  ASSERT_TRUE(FitDirectionSpline(obs, 0.0, &problem.directions, &error)) << error;
+  ASSERT_TRUE(FitDirectionSpline(obs, 0.0, 0.0, &problem.directions, &error)) << error;
   const Eigen::Isometry3d truth = Pose(0.2, -0.1, {-0.1, -0.08, 0.5});
   for (int i = 0; i < 6; ++i) {
     for (int j = 0; j < 5; ++j) {

@@ -22,9 +22,11 @@ bool CalibratorOptions::IsValid(std::string* error) const {
              "global_adjustment_every >= 1, validation_folds >= 2)";
     return false;
   }
-  if (knot_spacing_fractions.empty() || curvature_penalties.empty() ||
-      !(min_knot_spacing_px > 0.0)) {
-    *error = "the calibrator needs interpolant candidates and a positive min_knot_spacing_px";
+  if (knot_spacing_fractions.empty() || curvature_penalties.empty() || lifting_xis.empty() ||
+      !(min_knot_spacing_px > 0.0) ||
+      std::any_of(lifting_xis.begin(), lifting_xis.end(), [](double xi) { return !(xi >= 0.0); })) {
+    *error = "the calibrator needs interpolant candidates (liftings xi >= 0) and a positive "
+             "min_knot_spacing_px";
     return false;
   }
   return init.IsValid(error) && pose.IsValid(error) && ray_adjustment.IsValid(error) &&
@@ -420,6 +422,7 @@ class IncrementalCalibrator::Impl {
   struct Candidate {
     double knot_spacing_px = 0.0;
     double curvature_penalty = 0.0;
+    double lifting_xi = 0.0;
     double validation_rms_rad = std::numeric_limits<double>::infinity();
   };
 
@@ -443,7 +446,17 @@ class IncrementalCalibrator::Impl {
     std::vector<int> fold(grids_.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
     const double extent = std::max(width_, height_);
+    const std::vector<int> no_fold(grids_.size(), -1);
+    const std::vector<DirectionObservation> all =
+        Directions(observations, cam_from_board, no_fold, -2);
+    // The training set of each fold, made once.
+    std::vector<std::vector<DirectionObservation>> train(folds);
+    for (int f = 0; f < folds; ++f) train[f] = Directions(observations, cam_from_board, fold, f);
     Candidate best;
+    const auto lifting = std::find_if(options_.lifting_xis.begin(), options_.lifting_xis.end(),
+                                      [&](double xi) { return LiftingAdmissible(all, xi); });
+    if (lifting == options_.lifting_xis.end()) return best;
+    const double xi = *lifting;
     for (double fraction : options_.knot_spacing_fractions) {
       const double spacing = fraction * extent;
       const PixelSpline layout = PixelSpline::Layout(width_, height_, spacing);
@@ -452,26 +465,33 @@ class IncrementalCalibrator::Impl {
                         2 * layout.control.size() > observations.size())) {
         continue;
       }
-      for (double penalty : options_.curvature_penalties) {
-        double sum = 0.0;
-        size_t n = 0;
-        for (int f = 0; f < folds; ++f) {
+      // One system per fold, solved for every penalty.
+      const size_t num_penalties = options_.curvature_penalties.size();
+      std::vector<double> sum(num_penalties, 0.0);
+      std::vector<size_t> count(num_penalties, 0);
+      for (int f = 0; f < folds; ++f) {
+        DirectionSplineSystem system(train[f], xi, layout);
+        for (size_t k = 0; k < num_penalties; ++k) {
           PixelSpline spline = layout;
           std::string error;
-          if (!FitDirectionSpline(Directions(observations, cam_from_board, fold, f), penalty,
-                                  &spline, &error)) {
-            sum = std::numeric_limits<double>::infinity();
-            break;
+          if (!system.Solve(options_.curvature_penalties[k], &spline, &error)) {
+            sum[k] = std::numeric_limits<double>::infinity();
+            continue;
           }
           for (const PixelObservation& o : observations) {
             if (fold[o.grid] != f) continue;
             const Eigen::Vector3d s = spline.Evaluate(o.pixel).normalized();
-            sum += (s - (cam_from_board[o.grid] * o.x_in_board).normalized()).squaredNorm();
-            ++n;
+            sum[k] += (s - (cam_from_board[o.grid] * o.x_in_board).normalized()).squaredNorm();
+            ++count[k];
           }
         }
-        const double rms = n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::infinity();
-        if (rms < best.validation_rms_rad) best = {spacing, penalty, rms};
+      }
+      for (size_t k = 0; k < num_penalties; ++k) {
+        const double rms = count[k] > 0 ? std::sqrt(sum[k] / count[k])
+                                        : std::numeric_limits<double>::infinity();
+        if (rms < best.validation_rms_rad) {
+          best = {spacing, options_.curvature_penalties[k], xi, rms};
+        }
       }
     }
     return best;
@@ -499,15 +519,18 @@ class IncrementalCalibrator::Impl {
     }
     const Candidate chosen = SelectStiffness(observations, cam_from_board, used);
     if (!std::isfinite(chosen.validation_rms_rad)) {
-      *error = "no interpolant could be fitted to the calibrated rays";
+      *error = "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
+               "120 degrees, the liftings need one xi >= 1.5)";
       return false;
     }
     DirectionSplineProblem problem;
     problem.directions = PixelSpline::Layout(width_, height_, chosen.knot_spacing_px);
     problem.curvature_penalty = chosen.curvature_penalty;
+    problem.lifting_xi = chosen.lifting_xi;
     const std::vector<int> no_fold(grids_.size(), -1);
     if (!FitDirectionSpline(Directions(observations, cam_from_board, no_fold, -2),
-                            chosen.curvature_penalty, &problem.directions, error)) {
+                            chosen.curvature_penalty, chosen.lifting_xi, &problem.directions,
+                            error)) {
       return false;
     }
     if (options_.refine_interpolant) {
@@ -595,6 +618,7 @@ class IncrementalCalibrator::Impl {
     report->cam_from_board = cam_from_board;
     report->statistics.knot_spacing_px = chosen.knot_spacing_px;
     report->statistics.curvature_penalty = chosen.curvature_penalty;
+    report->statistics.lifting_xi = chosen.lifting_xi;
     report->statistics.validation_rms_rad = chosen.validation_rms_rad;
     return camera->IsValid(error);
   }

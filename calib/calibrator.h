@@ -52,12 +52,19 @@ struct CalibratorOptions {
   // Only store images in AddImage; run the whole pipeline in Finish (batch calibration, where the
   // reference grid is chosen among all images).
   bool defer_to_finish = false;
-  // Interpolant stiffness candidates, tried by k-fold validation over images: knot spacings as
-  // fractions of max(width, height) (kept if at least min_knot_spacing_px and the spline has fewer
-  // control points than data points / 2), and curvature penalties (calib/generic_camera.h).
+  // Interpolant candidates, tried by k-fold validation over images: knot spacings as fractions of
+  // max(width, height) (kept if at least min_knot_spacing_px and the spline has fewer control
+  // points than data points / 2) and curvature penalties (calib/generic_camera.h). The lifting of
+  // the spline's scale is the first of lifting_xis that is LiftingAdmissible for the observations,
+  // not validated: xi = 0 (the plane, exact for pinholes) whenever the field of view allows it,
+  // else xi = 2 (which straightens an equidistant fisheye's field). On the synthetic rig
+  // validation preferred xi = 2 for the pinhole, at twice the true error of xi = 0.
   std::vector<double> knot_spacing_fractions = {1.0 / 3, 1.0 / 6, 1.0 / 12, 1.0 / 24, 1.0 / 48};
   double min_knot_spacing_px = 8.0;
-  std::vector<double> curvature_penalties = {1e-4, 1e-2, 1.0, 1e2};
+  // Not 100: the joint refinement bends the poses under so stiff a penalty where the linear fit
+  // validated it (hypercata, 40 images: 1.32 degrees of ray error against 0.22 with 10).
+  std::vector<double> curvature_penalties = {1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1};
+  std::vector<double> lifting_xis = {0.0, 2.0};
   int validation_folds = 4;
   // A final joint refinement of interpolant and poses on the detected points.
   bool refine_interpolant = true;

@@ -2,43 +2,29 @@
 
 #include <atomic>
 #include <cmath>
-#include <random>
 #include <thread>
 
 #include <gtest/gtest.h>
 
 #include "calib/ground_truth_error.h"
-#include "calib/synthetic/synthetic_rig.h"
+#include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
 namespace {
 
 constexpr double kNoisePx = 0.3;
 
-struct Rig {
-  std::unique_ptr<AnalyticCamera> camera;
-  Board board;
-  std::vector<SyntheticView> views;
-  std::vector<ImageMatches> noisy;  // the views' matches with Gaussian pixel noise
-};
+using Rig = SyntheticScene;
 
 Rig MakeRig(const std::string& camera_name, int num_images, double noise_px, uint64_t seed = 1) {
   Rig rig;
   std::string error;
-  rig.camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
-  EXPECT_NE(rig.camera, nullptr) << error;
-  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &rig.board, &error)) << error;
   SyntheticRigOptions options;
   options.num_images = num_images;
   options.seed = seed;
-  EXPECT_TRUE(MakeSyntheticViews(*rig.camera, rig.board, options, &rig.views, &error)) << error;
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, noise_px);
-  for (const SyntheticView& view : rig.views) {
-    ImageMatches image = view.matches;
-    for (Match& m : image.matches) m.pixel += Eigen::Vector2d(noise(rng), noise(rng));
-    rig.noisy.push_back(image);
-  }
+  EXPECT_TRUE(
+      MakeSyntheticScene(camera_name, kTestBoardSpec, options, noise_px, seed, &rig, &error))
+      << error;
   return rig;
 }
 
@@ -97,8 +83,10 @@ TEST_P(CentralCalibrationTest, CalibratesTheUnionOfBoardsCloseToTheTruth) {
 INSTANTIATE_TEST_SUITE_P(Cameras, CentralCalibrationTest,
                          testing::Values("pinhole", "fisheye", "hypercata"));
 
+// With 8 images validation keeps the coarsest spline (213 px knots), whose error on exact data is
+// 0.06 px; 20 images allow 107 px knots and 0.008 px (`raycal evaluate synthetic --noise 0`).
 TEST(CalibratorTest, ExactDataGiveExactRays) {
-  const Rig rig = MakeRig("pinhole", 8, 0.0);
+  const Rig rig = MakeRig("pinhole", 20, 0.0);
   GenericCamera camera;
   CalibrationReport report;
   std::string error;

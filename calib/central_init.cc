@@ -3,12 +3,24 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <limits>
+#include <optional>
+#include <sstream>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <ceres/ceres.h>
 
 namespace raycal {
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// What to do when the boards' poses do not determine the centre.
+constexpr char kTiltAdvice[] =
+    "tilt the board by 20 to 40 degrees about different axes between images, keeping large overlaps "
+    "between them (sliding it along its normal or within its plane does not help)";
 
 // Transfer error of one shared pixel seen on grids k and y: the line from the centre through grid
 // k's (detected) point, cut with grid y's plane, minus grid y's (interpolated) point; metres on y.
@@ -47,6 +59,23 @@ struct PoseParameters {
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
 };
 
+// One solution of the solve: centre and poses in ref (metres), transfer errors, and how well the
+// centre is determined (CentralInit's fields of the same names).
+struct Candidate {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  std::vector<PoseParameters> poses;
+  double linear_rms_m = 0.0;
+  double polished_rms_m = 0.0;
+  double uncertainty_m = 0.0;
+  double distance_m = 0.0;
+  double largest_tilt_rad = 0.0;
+};
+
+// Distances of the polish's restarts from the reference board, in units of the RMS spread of the
+// shared points (normalised coordinates): from a board filling a wide field of view to a small,
+// distant one.
+constexpr double kRestartDepths[] = {0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0};
+
 // Over every ordered pair of grids in `grids` (the reference among them).
 double TransferRms(const Eigen::Vector3d& centre, const std::vector<int>& grids,
                    const std::vector<PoseParameters>& poses, const SharedPointTable& shared) {
@@ -68,32 +97,42 @@ double TransferRms(const Eigen::Vector3d& centre, const std::vector<int>& grids,
   return count > 0 ? std::sqrt(sum / count) : 0.0;
 }
 
-void Polish(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
-            size_t points_per_pair, int max_iterations, Eigen::Vector3d* centre,
-            std::vector<PoseParameters>* poses) {
-  ceres::Problem problem;
+// The transfer problem over every ordered pair of `grids` (at most points_per_pair points of each
+// pair, evenly spread), the reference pose fixed. Returns the number of residual blocks.
+int BuildTransferProblem(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
+                         size_t points_per_pair, Eigen::Vector3d* centre,
+                         std::vector<PoseParameters>* poses, ceres::Problem* problem) {
+  int blocks = 0;
   for (int k : grids) {
     for (int y : grids) {
       if (k == y) continue;
       const std::vector<SharedPoint>& pair = shared[k][y];
       const size_t stride = (pair.size() + points_per_pair - 1) / points_per_pair;
       for (size_t i = 0; i < pair.size(); i += stride) {
-        const SharedPoint& p = pair[i];
-        problem.AddResidualBlock(TransferResidual::Create(p), nullptr, centre->data(),
-                                 (*poses)[k].rotation.coeffs().data(), (*poses)[k].translation.data(),
-                                 (*poses)[y].rotation.coeffs().data(), (*poses)[y].translation.data());
+        problem->AddResidualBlock(TransferResidual::Create(pair[i]), nullptr, centre->data(),
+                                  (*poses)[k].rotation.coeffs().data(), (*poses)[k].translation.data(),
+                                  (*poses)[y].rotation.coeffs().data(), (*poses)[y].translation.data());
+        ++blocks;
       }
     }
   }
   for (int k : grids) {
     double* rotation = (*poses)[k].rotation.coeffs().data();
-    if (!problem.HasParameterBlock(rotation)) continue;
-    problem.SetManifold(rotation, new ceres::EigenQuaternionManifold);
+    if (!problem->HasParameterBlock(rotation)) continue;
+    problem->SetManifold(rotation, new ceres::EigenQuaternionManifold);
     if (k == reference) {
-      problem.SetParameterBlockConstant(rotation);
-      problem.SetParameterBlockConstant((*poses)[k].translation.data());
+      problem->SetParameterBlockConstant(rotation);
+      problem->SetParameterBlockConstant((*poses)[k].translation.data());
     }
   }
+  return blocks;
+}
+
+void Polish(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
+            size_t points_per_pair, int max_iterations, Eigen::Vector3d* centre,
+            std::vector<PoseParameters>* poses) {
+  ceres::Problem problem;
+  BuildTransferProblem(reference, grids, shared, points_per_pair, centre, poses, &problem);
   ceres::Solver::Options options;
   options.max_num_iterations = max_iterations;
   options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;  // each residual touches two grids
@@ -101,6 +140,31 @@ void Polish(int reference, const std::vector<int>& grids, const SharedPointTable
   options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);
+}
+
+// The centre's 1-sigma uncertainty (the longest axis of its covariance), metres: the transfer
+// problem's Gauss-Newton covariance at the solution, scaled by the residual variance. Infinity
+// when the Jacobian is rank-deficient (the poses do not determine the centre at all).
+double CentreUncertainty(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
+                         size_t points_per_pair, Eigen::Vector3d centre, std::vector<PoseParameters> poses) {
+  ceres::Problem problem;
+  const int blocks = BuildTransferProblem(reference, grids, shared, points_per_pair, &centre, &poses, &problem);
+  const int dof = 2 * blocks - (3 + 6 * (static_cast<int>(grids.size()) - 1));
+  double cost = 0.0;
+  problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+  if (dof <= 0) return std::numeric_limits<double>::infinity();
+  const double residual_variance = 2.0 * cost / dof;
+  ceres::Covariance::Options options;
+  options.num_threads = 1;
+  ceres::Covariance covariance(options);
+  const std::vector<std::pair<const double*, const double*>> block = {{centre.data(), centre.data()}};
+  Eigen::Matrix3d centre_covariance;
+  if (!covariance.Compute(block, &problem) ||
+      !covariance.GetCovarianceBlock(centre.data(), centre.data(), centre_covariance.data())) {
+    return std::numeric_limits<double>::infinity();
+  }
+  const double largest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(centre_covariance).eigenvalues()[2];
+  return std::sqrt(std::max(0.0, largest * residual_variance));
 }
 
 // Board coordinates normalised for conditioning: (x - mean) / scale, one scale for every grid so
@@ -144,6 +208,10 @@ bool CentralInitOptions::IsValid(std::string* error) const {
     *error = "min_tensor_conditioning must be in [0, 1)";
   } else if (!(min_centre_conditioning >= 0.0 && min_centre_conditioning < 1.0)) {
     *error = "min_centre_conditioning must be in [0, 1)";
+  } else if (!(min_tilt_rad >= 0.0 && min_tilt_rad < kPi / 2)) {
+    *error = "min_tilt_rad must be in [0, pi/2)";
+  } else if (!(max_centre_uncertainty > 0.0)) {
+    *error = "max_centre_uncertainty must be positive";
   } else if (polish_max_iterations < 1) {
     *error = "polish_max_iterations must be at least 1";
   } else if (polish_points_per_pair < 1) {
@@ -310,59 +378,148 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(rows, Eigen::ComputeFullV);
   const Eigen::Vector4d sv = svd.singularValues().head<4>();
   const Eigen::Vector4d null = svd.matrixV().col(3);
-  if (!(sv[0] > 0.0) || sv[2] < options.min_centre_conditioning * sv[0] ||
-      std::abs(null[3]) < 1e-12 * null.head<3>().norm()) {
-    *error = "the grids do not determine the optical centre (degenerate system): they are all "
-             "parallel to one another, or their poses vary too little; tilt the board differently "
-             "between images";
+  // Each grid's rows are products of its unit-norm tensors in normalised coordinates, so their
+  // singular values are comparable to 1 for tilted grids; a grid parallel to the reference gives
+  // zero rows, and grids parallel to one another give proportional rows.
+  if (!(sv[2] >= options.min_centre_conditioning) || std::abs(null[3]) < 1e-12 * null.head<3>().norm()) {
+    *error = "the boards are all parallel to one another (or their poses differ too little) and do not "
+             "determine the optical centre; " + std::string(kTiltAdvice);
     return false;
   }
   const Eigen::Vector4d solution = null / null[3];
   const double o3_squared = solution[0] - solution[1] * solution[1] - solution[2] * solution[2];
-  if (!(o3_squared > 0.0)) {
-    *error = "the grids give no real optical centre (it comes out in the reference board's plane); "
-             "the matches are too noisy or the boards too nearly parallel";
+  if (!(o3_squared > 0.0) && !options.polish) {
+    *error = "the boards give no real optical centre (it comes out in the reference board's plane): "
+             "they are too nearly parallel to one another for the noise of the matches; " +
+             std::string(kTiltAdvice);
     return false;
-  }
-  // The centre is on the side of the reference board that its printed face is seen from (z < 0).
-  const Eigen::Vector3d centre_normalised(solution[1], solution[2], -std::sqrt(o3_squared));
-
-  Eigen::Vector3d centre = norm.scale * centre_normalised;
-  centre.head<2>() += norm.mean[reference];
-  std::vector<PoseParameters> poses(n);
-  for (int y : used) {
-    const Eigen::Isometry3d pose_normalised = PoseFromTensors(tensors[y], centre_normalised, normalised[y]);
-    const Eigen::Matrix3d r = pose_normalised.linear();
-    Eigen::Vector3d t = norm.scale * pose_normalised.translation() -
-                        r * Eigen::Vector3d(norm.mean[y].x(), norm.mean[y].y(), 0.0);
-    t.head<2>() += norm.mean[reference];
-    poses[y] = {Eigen::Quaterniond(r), t};
   }
 
   std::vector<int> grids = used;
   grids.push_back(reference);
-  init->linear_rms_m = TransferRms(centre, grids, poses, table);
-  init->polished_rms_m = init->linear_rms_m;
-  if (options.polish) {
-    Eigen::Vector3d polished_centre = centre;
-    std::vector<PoseParameters> polished_poses = poses;
-    Polish(reference, grids, table, options.polish_points_per_pair, options.polish_max_iterations,
-           &polished_centre, &polished_poses);
-    const double rms = TransferRms(polished_centre, grids, polished_poses, table);
-    if (std::isfinite(rms) && rms <= init->linear_rms_m) {
-      centre = polished_centre;
-      poses = polished_poses;
-      init->polished_rms_m = rms;
+  // A candidate from a centre (normalised coordinates, z < 0: the side of the reference board that
+  // its printed face is seen from): each grid's pose from its tensors, in metres, then the polish.
+  auto solve_from = [&](const Eigen::Vector3d& centre_normalised) {
+    Candidate c;
+    c.centre = norm.scale * centre_normalised;
+    c.centre.head<2>() += norm.mean[reference];
+    c.poses.resize(n);
+    for (int y : used) {
+      const Eigen::Isometry3d pose_normalised = PoseFromTensors(tensors[y], centre_normalised, normalised[y]);
+      const Eigen::Matrix3d r = pose_normalised.linear();
+      Eigen::Vector3d t = norm.scale * pose_normalised.translation() -
+                          r * Eigen::Vector3d(norm.mean[y].x(), norm.mean[y].y(), 0.0);
+      t.head<2>() += norm.mean[reference];
+      c.poses[y] = {Eigen::Quaterniond(r), t};
+    }
+    c.linear_rms_m = TransferRms(c.centre, grids, c.poses, table);
+    c.polished_rms_m = c.linear_rms_m;
+    if (options.polish) {
+      Candidate polished = c;
+      Polish(reference, grids, table, options.polish_points_per_pair, options.polish_max_iterations,
+             &polished.centre, &polished.poses);
+      const double rms = TransferRms(polished.centre, grids, polished.poses, table);
+      if (std::isfinite(rms) && rms <= c.linear_rms_m) {
+        c.centre = polished.centre;
+        c.poses = polished.poses;
+        c.polished_rms_m = rms;
+      }
+    }
+    c.distance_m = (Eigen::Vector3d(norm.mean[reference].x(), norm.mean[reference].y(), 0.0) - c.centre).norm();
+    c.uncertainty_m = CentreUncertainty(reference, grids, table, options.polish_points_per_pair, c.centre, c.poses);
+    for (int k : grids) {
+      for (int y : grids) {
+        const Eigen::Vector3d normal_k = c.poses[k].rotation.normalized() * Eigen::Vector3d::UnitZ();
+        const Eigen::Vector3d normal_y = c.poses[y].rotation.normalized() * Eigen::Vector3d::UnitZ();
+        c.largest_tilt_rad = std::max(c.largest_tilt_rad, std::acos(std::clamp(normal_k.dot(normal_y), -1.0, 1.0)));
+      }
+    }
+    return c;
+  };
+  auto determined = [&](const Candidate& c) {
+    return c.uncertainty_m <= options.max_centre_uncertainty * c.distance_m && c.largest_tilt_rad >= options.min_tilt_rad;
+  };
+
+  // The lowest transfer error among the candidates whose centre is determined; failing that, the
+  // candidate closest to being determined, for the message.
+  std::optional<Candidate> best;
+  std::optional<Candidate> closest;
+  double largest_tilt_seen_rad = 0.0;  // the largest over every candidate, for the message
+  auto consider = [&](Candidate c) {
+    largest_tilt_seen_rad = std::max(largest_tilt_seen_rad, c.largest_tilt_rad);
+    if (determined(c) && (!best || c.polished_rms_m < best->polished_rms_m)) best = c;
+    if (!closest || c.uncertainty_m * closest->distance_m < closest->uncertainty_m * c.distance_m) {
+      closest = std::move(c);
+    }
+  };
+  if (o3_squared > 0.0) consider(solve_from({solution[1], solution[2], -std::sqrt(o3_squared)}));
+  double ambiguity_m = 0.0;  // distance between two centres that fit equally well
+  // A linear solution determined to better than a quarter of the threshold is taken as it is.
+  const bool confident = best && best->uncertainty_m <= 0.25 * options.max_centre_uncertainty * best->distance_m;
+  if (!confident && options.polish) {
+    // With few grids the linear solution has little redundancy: noise can push the centre out of
+    // the real domain (|O|^2 < O1^2 + O2^2) or far from the truth although the transfer error
+    // pins it down. The polish then restarts from centres at a series of distances from the
+    // reference board, below the linear solution's (O1, O2) and below the shared points' mean.
+    // The lowest error alone would not do: nearly coplanar boards with a centre near their plane
+    // fit about as well as the truth (a flat valley), so only determined candidates are kept, and
+    // the answer is rejected as ambiguous when another restart fits as well (its squared RMS within
+    // 9 / (number of residuals) of the best's, about 3 sigma of a chi-square) with a centre more
+    // than 3 sigma away.
+    std::vector<Candidate> restarts;
+    for (double depth : kRestartDepths) {
+      for (const Eigen::Vector2d& foot : {Eigen::Vector2d(solution[1], solution[2]), Eigen::Vector2d(0.0, 0.0)}) {
+        restarts.push_back(solve_from({foot.x(), foot.y(), -depth}));
+        consider(restarts.back());
+      }
+    }
+    int residuals = 0;
+    for (int k : grids)
+      for (int y : grids) residuals += 2 * static_cast<int>(table[k][y].size());
+    for (const Candidate& c : restarts) {
+      if (!best) break;
+      const double best_squared = best->polished_rms_m * best->polished_rms_m;
+      const bool fits_as_well = c.polished_rms_m * c.polished_rms_m <= best_squared * (1.0 + 9.0 / residuals);
+      if (fits_as_well && (c.centre - best->centre).norm() > 3.0 * best->uncertainty_m) {
+        ambiguity_m = (c.centre - best->centre).norm();
+        best.reset();
+      }
     }
   }
+  const bool ambiguous = ambiguity_m > 0.0;
+  if (!best) best = closest;
 
-  init->centre_in_ref = centre;
+  init->centre_in_ref = best->centre;
+  init->linear_rms_m = best->linear_rms_m;
+  init->polished_rms_m = best->polished_rms_m;
+  init->centre_uncertainty_m = best->uncertainty_m;
+  init->centre_distance_m = best->distance_m;
   init->ref_from_board[reference] = Eigen::Isometry3d::Identity();
   for (int y : used) {
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.linear() = poses[y].rotation.normalized().toRotationMatrix();
-    pose.translation() = poses[y].translation;
+    pose.linear() = best->poses[y].rotation.normalized().toRotationMatrix();
+    pose.translation() = best->poses[y].translation;
     init->ref_from_board[y] = pose;
+  }
+  init->largest_tilt_rad = best->largest_tilt_rad;
+  if (ambiguous || !determined(*best)) {
+    std::ostringstream message;
+    message << std::fixed << std::setprecision(0);
+    if (ambiguous) {
+      message << "the boards fit optical centres " << 1e3 * ambiguity_m << " mm apart equally well";
+    } else if (best->largest_tilt_rad < options.min_tilt_rad) {
+      message << "the planes of the boards come out within " << std::setprecision(1)
+              << largest_tilt_seen_rad * 180.0 / kPi << " degrees of one another, less than the " << options.min_tilt_rad * 180.0 / kPi
+              << " needed";
+    } else {
+      message << "the boards determine the optical centre only to " << 1e3 * init->centre_uncertainty_m
+              << " mm (1 sigma) at " << 1e3 * init->centre_distance_m << " mm from the reference board, more than "
+              << 100.0 * options.max_centre_uncertainty << "% of that distance";
+    }
+    message << ": they are too nearly parallel to one another, or share too few points, for the noise of "
+               "the matches; " << kTiltAdvice;
+    *error = message.str();
+    return false;
   }
   return true;
 }

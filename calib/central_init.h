@@ -34,10 +34,22 @@ struct CentralInitOptions {
   // the largest singular value of its linear system is below this (shared points nearly collinear
   // or repeated).
   double min_tensor_conditioning = 1e-9;
-  // The stacked orthonormality rows in (|O|^2, O1, O2, 1) are rank-deficient (grids all parallel,
-  // poses too alike) when the ratio of their third to their largest singular value is below this
-  // (the fourth vanishes on exact data).
+  // The stacked orthonormality rows in (|O|^2, O1, O2, 1) (each grid's from its unit-norm tensors
+  // in normalised board coordinates) are rank-deficient when their third singular value is below
+  // this (the fourth vanishes on exact data): every grid parallel to the reference gives zero
+  // rows, grids parallel to one another give proportional rows.
   double min_centre_conditioning = 1e-8;
+  // Fails with "too nearly parallel" when the centre's 1-sigma uncertainty (CentralInit::
+  // centre_uncertainty_m) exceeds this fraction of its distance from the reference grid. Measured
+  // with bench_calib_init (docs/central-init.md, "Numbers"): sets of the synthetic rig stay below
+  // 0.2 up to 1 px (hypercata, 3 to 5 grids; pinhole 0.03 at 0.3 px), board planes within 4
+  // degrees of one another have a median above 0.5.
+  double max_centre_uncertainty = 0.2;
+  // Fails with "too nearly parallel" when the largest angle between the planes of two used grids
+  // (CentralInit::largest_tilt_rad) is below this: nearly parallel boards leave a flat valley of
+  // centres that fit the matches about equally well, and a covariance taken at one point of it
+  // can look small (bench_calib_init's BM_NearlyParallel, docs/central-init.md).
+  double min_tilt_rad = 10.0 * 3.14159265358979323846 / 180.0;
   // Polish the linear solution by non-linear least squares (Ceres) of the transfer error: for every
   // pair of used grids (k, y) and pixel of grid k's matches inside grid y, the line from the centre
   // through grid k's point, cut with grid y's plane, against grid y's interpolated point (metres on
@@ -69,6 +81,13 @@ struct CentralInit {
   // CentralInitOptions::polish), metres on the boards, before and after the polish.
   double linear_rms_m = 0.0;
   double polished_rms_m = 0.0;
+  // How well the grids determine the centre: the 1-sigma uncertainty of centre_in_ref along its
+  // worst direction (Gauss-Newton covariance of the transfer problem, scaled by its residual
+  // variance), metres; the distance from the centre to the reference grid's points shared with the
+  // others, metres; and the largest angle between the planes of two used grids, radians.
+  double centre_uncertainty_m = 0.0;
+  double centre_distance_m = 0.0;
+  double largest_tilt_rad = 0.0;
 };
 
 // Chooses the reference grid (the one that shares at least min_shared_points with the most other
@@ -80,7 +99,12 @@ struct CentralInit {
 // Grids that cannot be used get their reason and nullopt. Returns false with a sentence in *error
 // when fewer than 3 grids (the reference and two others) share enough points with any reference,
 // when the grids are all parallel or the system is otherwise degenerate, or the solution is not
-// real (noise too large for the geometry).
+// real (noise too large for the geometry). When the linear centre is not real or not clearly
+// determined (uncertainty above a quarter of max_centre_uncertainty), the polish restarts from a
+// series of centres and keeps the lowest transfer error among the determined candidates (see
+// docs/central-init.md, section 6); it fails as "too nearly parallel" when no candidate is
+// determined, when two fit equally well with distinct centres, or when the planes of the used
+// grids differ by less than min_tilt_rad.
 bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grids,
                        const CentralInitOptions& options, CentralInit* init, std::string* error);
 

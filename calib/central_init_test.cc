@@ -1,38 +1,24 @@
 #include "calib/central_init.h"
 
 #include <algorithm>
-#include <random>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
-#include "calib/synthetic/analytic_camera.h"
-#include "calib/synthetic/synthetic_rig.h"
+#include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
 namespace {
 
-Board Checkerboard() {
-  Board board;
-  std::string error;
-  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error)) << error;
-  return board;
-}
+using Scene = SyntheticScene;
 
-struct Scene {
-  std::unique_ptr<AnalyticCamera> camera;
-  Board board = Checkerboard();
-  std::vector<SyntheticView> views;
-};
-
-Scene MakeScene(const std::string& camera_name, int num_images, uint64_t seed = 1) {
+Scene MakeScene(const std::string& camera_name, int num_images, uint64_t seed = 1, double noise_px = 0.0) {
   Scene scene;
   std::string error;
-  scene.camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
-  EXPECT_NE(scene.camera, nullptr) << error;
   SyntheticRigOptions options;
   options.num_images = num_images;
   options.seed = seed;
-  EXPECT_TRUE(MakeSyntheticViews(*scene.camera, scene.board, options, &scene.views, &error)) << error;
+  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, noise_px, 17, &scene, &error)) << error;
   return scene;
 }
 
@@ -73,10 +59,6 @@ MatchingTensors TrueTensors(const Eigen::Isometry3d& ref_from_board, const Eigen
       o.z() * t.x() - o.x() * t.z(), o.z() * r(1, 0) - o.y() * r(2, 0), o.z() * r(1, 1) - o.y() * r(2, 1),
       o.z() * t.y() - o.y() * t.z();
   return s;
-}
-
-double RotationErrorRad(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle();
 }
 
 // Exact shared points of every pair of grids.
@@ -210,14 +192,8 @@ class CentralInitNoiseTest : public testing::TestWithParam<std::tuple<std::strin
 
 TEST_P(CentralInitNoiseTest, ErrorsStayBounded) {
   const auto [camera_name, sigma_px] = GetParam();
-  const Scene scene = MakeScene(camera_name, 5);
-  std::vector<ImageMatches> grids;
-  std::mt19937 rng(17);
-  std::normal_distribution<double> noise(0.0, sigma_px);
-  for (const SyntheticView& view : scene.views) {
-    grids.push_back(view.matches);
-    for (Match& m : grids.back().matches) m.pixel += Eigen::Vector2d(noise(rng), noise(rng));
-  }
+  const Scene scene = MakeScene(camera_name, 5, 1, sigma_px);
+  const std::vector<ImageMatches>& grids = scene.noisy;
   CentralInit init;
   std::string error;
   ASSERT_TRUE(InitializeCentral(scene.board, grids, CentralInitOptions(), &init, &error)) << error;
@@ -241,6 +217,64 @@ TEST_P(CentralInitNoiseTest, ErrorsStayBounded) {
 INSTANTIATE_TEST_SUITE_P(CamerasAndNoise, CentralInitNoiseTest,
                          testing::Combine(testing::Values("pinhole", "fisheye", "hypercata"),
                                           testing::Values(0.1, 0.5)));
+
+// The board of opencv_charuco_tutorial: 4x6 inner corners.
+constexpr char kCharucoSpec[] = "charuco:5x7:0.04:0.02:DICT_6X6_250";
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
+// The failure of opencv_charuco_tutorial (a board on a table, the camera moved around it: planes
+// within 4 degrees of one another, 0.2 px): a flat valley of centres fits the matches, so the
+// solve fails and says why and what to do, with 3 and with 4 images.
+TEST(CentralInit, NearlyParallelBoardsFailWithTheCauseAndTheAdvice) {
+  for (int num_images : {3, 4}) {
+    for (uint64_t seed = 1; seed <= 4; ++seed) {
+      SyntheticScene scene;
+      std::string error;
+      ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, num_images, 4.0 * kDegree, 0.2, seed, &scene, &error))
+          << error;
+      CentralInit init;
+      EXPECT_FALSE(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error))
+          << num_images << " images, seed " << seed;
+      EXPECT_NE(error.find("too nearly parallel"), std::string::npos) << error;
+      EXPECT_NE(error.find("tilt the board by 20 to 40 degrees"), std::string::npos) << error;
+    }
+  }
+}
+
+// The same board and noise with planes up to 40 degrees apart: the centre is determined, its
+// uncertainty well below the threshold and consistent with its error.
+TEST(CentralInit, TiltedNoisyBoardsDetermineTheCentre) {
+  const CentralInitOptions options;
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    SyntheticScene scene;
+    std::string error;
+    ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, 4, 40.0 * kDegree, 0.2, seed, &scene, &error)) << error;
+    CentralInit init;
+    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, options, &init, &error)) << "seed " << seed << ": " << error;
+    EXPECT_LT(init.centre_uncertainty_m, 0.5 * options.max_centre_uncertainty * init.centre_distance_m) << "seed " << seed;
+    const double centre_error = (init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm();
+    EXPECT_LT(centre_error, 4.0 * init.centre_uncertainty_m) << "seed " << seed;
+    EXPECT_GE(init.largest_tilt_rad, options.min_tilt_rad);
+  }
+}
+
+// With few grids the linear centre can come out not real (|O|^2 < O1^2 + O2^2) on well-posed but
+// noisy sets; the restarts of the polish recover it. Two sets found so with bench-like probes.
+TEST(CentralInit, RestartsWhenTheLinearCentreIsNotReal) {
+  for (const auto& [camera_name, noise_px, seed] :
+       {std::tuple<std::string, double, uint64_t>{"fisheye", 1.0, 11}, {"hypercata", 0.5, 5}}) {
+    const Scene scene = MakeScene(camera_name, 5, seed, noise_px);
+    CentralInitOptions linear_only;
+    linear_only.polish = false;
+    CentralInit init;
+    std::string error;
+    ASSERT_FALSE(InitializeCentral(scene.board, scene.noisy, linear_only, &init, &error)) << camera_name;
+    ASSERT_NE(error.find("no real optical centre"), std::string::npos) << error;
+    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error)) << error;
+    const double distance = TrueCentreInRef(scene, init.reference).norm();
+    EXPECT_LT((init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm(), 0.1 * distance) << camera_name;
+  }
+}
 
 TEST(CentralInit, ChoosesTheMostOverlappingReference) {
   const Scene scene = MakeScene("pinhole", 8);

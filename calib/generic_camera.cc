@@ -6,7 +6,7 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
+#include <Eigen/CholmodSupport>
 
 namespace raycal {
 
@@ -259,54 +259,111 @@ bool GenericCamera::IsValid(std::string* error) const {
   return true;
 }
 
-bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
-                        double curvature_penalty, PixelSpline* spline, std::string* error) {
-  const int n = static_cast<int>(spline->control.size());
-  if (observations.empty()) {
+bool LiftingAdmissible(const std::vector<DirectionObservation>& observations, double xi) {
+  return std::all_of(observations.begin(), observations.end(), [xi](const DirectionObservation& o) {
+    return o.direction.normalized().z() + xi >= 0.5;
+  });
+}
+
+struct DirectionSplineSystem::Impl {
+  int num_observations = 0;
+  Eigen::SparseMatrix<double> data, curvature, identity;  // normal-equation parts
+  Eigen::VectorXd rhs;
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
+  bool pattern_analysed = false;
+};
+
+DirectionSplineSystem::DirectionSplineSystem(const std::vector<DirectionObservation>& observations,
+                                             double lifting_xi, const PixelSpline& layout)
+    : impl_(std::make_unique<Impl>()) {
+  // Unknown 3 * i + k is component k of control point i.
+  const int n = 3 * static_cast<int>(layout.control.size());
+  impl_->num_observations = static_cast<int>(observations.size());
+  // The data part as a sparse Jacobian, 3 rows per observation over its 16 control points:
+  // |(I - d d^T) s|^2 = (t1 . s)^2 + (t2 . s)^2 with t1, t2 orthonormal and perpendicular to d,
+  // and the lifting row w (a . s - 1) with a = e_z + xi d. Then data = J^T J, rhs = J^T (0, 0, w).
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(observations.size() * 3 * 48);
+  Eigen::VectorXd target = Eigen::VectorXd::Zero(3 * observations.size());
+  for (size_t o = 0; o < observations.size(); ++o) {
+    const Eigen::Vector3d d = observations[o].direction.normalized();
+    const Eigen::Vector3d t1 = d.unitOrthogonal();
+    const Eigen::Vector3d rows[3] = {t1, d.cross(t1),
+                                     kLiftingWeight * (Eigen::Vector3d::UnitZ() + lifting_xi * d)};
+    target[3 * o + 2] = kLiftingWeight;
+    const PixelSpline::Support support = layout.SupportAt(observations[o].pixel);
+    for (int j = 0; j < 4; ++j) {
+      for (int i = 0; i < 4; ++i) {
+        const int index = layout.Index(support.col0 + i, support.row0 + j);
+        const double weight = support.weight[j * 4 + i];
+        for (int r = 0; r < 3; ++r) {
+          for (int k = 0; k < 3; ++k) {
+            triplets.emplace_back(static_cast<int>(3 * o) + r, 3 * index + k, weight * rows[r][k]);
+          }
+        }
+      }
+    }
+  }
+  Eigen::SparseMatrix<double> jacobian(static_cast<int>(3 * observations.size()), n);
+  jacobian.setFromTriplets(triplets.begin(), triplets.end());
+  triplets.clear();
+  const Eigen::SparseMatrix<double> jacobian_t = jacobian.transpose();
+  impl_->data = jacobian_t * jacobian;
+  impl_->rhs = jacobian_t * target;
+  ForEachCurvatureTerm(layout, [&](const auto& indices, const auto& coefficients) {
+    for (size_t p = 0; p < indices.size(); ++p) {
+      for (size_t q = 0; q < indices.size(); ++q) {
+        for (int k = 0; k < 3; ++k) {
+          triplets.emplace_back(3 * indices[p] + k, 3 * indices[q] + k,
+                                coefficients[p] * coefficients[q]);
+        }
+      }
+    }
+  });
+  impl_->curvature.resize(n, n);
+  impl_->curvature.setFromTriplets(triplets.begin(), triplets.end());
+  impl_->identity.resize(n, n);
+  impl_->identity.setIdentity();
+}
+
+DirectionSplineSystem::~DirectionSplineSystem() = default;
+
+bool DirectionSplineSystem::Solve(double curvature_penalty, PixelSpline* spline,
+                                  std::string* error) {
+  if (impl_->num_observations == 0) {
     *error = "no observations to fit the interpolant to";
     return false;
   }
-  std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(observations.size() * 256 + static_cast<size_t>(n) * 40);
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, 3);
-  for (const DirectionObservation& obs : observations) {
-    const PixelSpline::Support support = spline->SupportAt(obs.pixel);
-    int index[16];
-    for (int j = 0; j < 4; ++j) {
-      for (int i = 0; i < 4; ++i) index[j * 4 + i] = spline->Index(support.col0 + i, support.row0 + j);
-    }
-    for (int a = 0; a < 16; ++a) {
-      rhs.row(index[a]) += support.weight[a] * obs.direction.transpose();
-      for (int b = 0; b < 16; ++b) {
-        triplets.emplace_back(index[a], index[b], support.weight[a] * support.weight[b]);
-      }
-    }
-  }
-  auto add_term = [&](const auto& indices, const auto& coefficients) {
-    for (size_t a = 0; a < indices.size(); ++a) {
-      for (size_t b = 0; b < indices.size(); ++b) {
-        triplets.emplace_back(indices[a], indices[b],
-                              curvature_penalty * coefficients[a] * coefficients[b]);
-      }
-    }
-  };
-  if (curvature_penalty > 0.0) ForEachCurvatureTerm(*spline, add_term);
-  Eigen::SparseMatrix<double> normal(n, n);
-  normal.setFromTriplets(triplets.begin(), triplets.end());
+  // A tiny ridge keeps control points far from the data defined. Every penalty gives the same
+  // pattern (the union of the three parts), so it is analysed once.
+  Eigen::SparseMatrix<double> normal = impl_->data + curvature_penalty * impl_->curvature;
   const double ridge = 1e-10 * std::max(1.0, normal.diagonal().mean());
-  for (int i = 0; i < n; ++i) normal.coeffRef(i, i) += ridge;
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(normal);
-  if (solver.info() != Eigen::Success) {
+  normal += ridge * impl_->identity;
+  if (!impl_->pattern_analysed) {
+    impl_->solver.analyzePattern(normal);
+    impl_->pattern_analysed = true;
+  }
+  impl_->solver.factorize(normal);
+  if (impl_->solver.info() != Eigen::Success) {
     *error = "the interpolant's least-squares system is singular";
     return false;
   }
-  const Eigen::MatrixXd solution = solver.solve(rhs);
-  if (solver.info() != Eigen::Success || !solution.allFinite()) {
+  const Eigen::VectorXd solution = impl_->solver.solve(impl_->rhs);
+  if (impl_->solver.info() != Eigen::Success || !solution.allFinite()) {
     *error = "the interpolant's least-squares system could not be solved";
     return false;
   }
-  for (int i = 0; i < n; ++i) spline->control[i] = solution.row(i).transpose();
+  for (size_t i = 0; i < spline->control.size(); ++i) {
+    spline->control[i] = solution.segment<3>(3 * i);
+  }
   return true;
+}
+
+bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
+                        double curvature_penalty, double lifting_xi, PixelSpline* spline,
+                        std::string* error) {
+  return DirectionSplineSystem(observations, lifting_xi, *spline)
+      .Solve(curvature_penalty, spline, error);
 }
 
 }  // namespace raycal

@@ -16,6 +16,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -135,11 +136,49 @@ struct DirectionObservation {
 template <typename Visit>
 void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit);
 
+// The spline value s is a direction up to scale. Its scale is not unit length but that of the
+// unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, camera frame
+// with z along the mean ray. For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
+// s is affine in the pixel (K^-1 (u, v, 1), zero curvature); xi = 1 is the paraboloid of a
+// para-catadioptric camera; larger xi straighten a fisheye's field. With a lifting that makes the
+// true field nearly affine, a stiff curvature penalty pulls towards the true camera family rather
+// than bending the field. The angle data term is independent of the scale.
+//
+// A lifting xi is admissible for observations whose directions all have d_z + xi >= 0.5 (the
+// lifting's scale 1 / (d_z + xi) stays at most 2): xi = 0 for fields of view up to 120 degrees,
+// xi = 2 for any.
+bool LiftingAdmissible(const std::vector<DirectionObservation>& observations, double xi);
+
+// The weight of the lifting residual s_z + xi |s| - 1 (FitDirectionSpline and the refinement)
+// relative to the angle residuals.
+inline constexpr double kLiftingWeight = 1.0;
+
 // Linear least-squares fit of the control points to `observations`: minimises
-// sum |s(pixel) - direction|^2 + curvature_penalty * curvature (above), one sparse solve. A tiny
-// ridge keeps control points far from the data defined. Returns false if the system is singular.
+// sum |(I - d d^T) s(pixel)|^2 (the sine of the angle between s and d, times |s|) +
+// kLiftingWeight^2 ((e_z + xi d) . s - 1)^2 (the lifting residual, |s| replaced by d . s) +
+// curvature_penalty * curvature (above), one sparse solve. A tiny ridge keeps control points far
+// from the data defined. Returns false if the system is singular.
 bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
-                        double curvature_penalty, PixelSpline* spline, std::string* error);
+                        double curvature_penalty, double lifting_xi, PixelSpline* spline,
+                        std::string* error);
+
+// FitDirectionSpline's system for one set of observations, lifting and spline layout, built once
+// and solved for any number of curvature penalties: the data and curvature parts are kept apart,
+// and the sparsity pattern, the same for every penalty, is analysed once. For the stiffness
+// validation, which tries every penalty on every fold.
+class DirectionSplineSystem {
+ public:
+  DirectionSplineSystem(const std::vector<DirectionObservation>& observations, double lifting_xi,
+                        const PixelSpline& layout);
+  ~DirectionSplineSystem();
+  // Sets *spline (laid out as `layout`) to the fit with curvature_penalty. False with a sentence
+  // when there are no observations or the system is singular.
+  bool Solve(double curvature_penalty, PixelSpline* spline, std::string* error);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 template <typename Visit>
 void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit) {

@@ -30,7 +30,7 @@ GenericCamera FittedPinhole(bool mask_left_third) {
     for (double u = 0; u < 640; u += 7) obs.push_back({{u, v}, PinholeDirection({u, v})});
   }
   std::string error;
-  EXPECT_TRUE(FitDirectionSpline(obs, 1e-6, &camera.directions, &error)) << error;
+  EXPECT_TRUE(FitDirectionSpline(obs, 1e-6, 0.0, &camera.directions, &error)) << error;
   camera.mask.cell_px = 10;
   camera.mask.cols = 64;
   camera.mask.rows = 48;
@@ -93,6 +93,64 @@ TEST(PixelSplineTest, FitFollowsASmoothDirectionField) {
     EXPECT_LT(ray.origin.norm(), 1e-15);
   }
   EXPECT_LT(worst, 2e-5);  // radians; the field is not a polynomial, so not exact
+}
+
+// The fit scales s onto the lifting s_z + xi |s| = 1. With xi = 0 a pinhole's field is affine,
+// so even the stiffest spline (zero curvature) reproduces it, where a unit-length s would be bent
+// by the penalty.
+TEST(PixelSplineTest, StiffFitStaysExactOnAPinholeField) {
+  std::vector<DirectionObservation> obs;
+  for (double v = 0; v < 480; v += 11) {
+    for (double u = 0; u < 640; u += 11) obs.push_back({{u, v}, PinholeDirection({u, v})});
+  }
+  EXPECT_TRUE(LiftingAdmissible(obs, 0.0));
+  for (double penalty : {1e-6, 1.0, 1e4}) {
+    PixelSpline spline = PixelSpline::Layout(640, 480, 80.0);
+    std::string error;
+    ASSERT_TRUE(FitDirectionSpline(obs, penalty, 0.0, &spline, &error)) << error;
+    double worst = 0.0, worst_lift = 0.0;
+    for (const DirectionObservation& o : obs) {
+      const Eigen::Vector3d s = spline.Evaluate(o.pixel);
+      worst = std::max(worst, Angle(s, o.direction));
+      worst_lift = std::max(worst_lift, std::abs(s.z() - 1.0));
+    }
+    EXPECT_LT(worst, 1e-7) << "penalty " << penalty;  // radians
+    EXPECT_LT(worst_lift, 1e-7) << "penalty " << penalty;
+  }
+}
+
+// An equidistant fisheye's field is curved on the plane; the lifting xi = 2 straightens it (the
+// cubic term of sin(theta) / (cos(theta) + xi) in theta vanishes), and then a stiff spline follows
+// it far better.
+TEST(PixelSplineTest, LiftingStraightensAFisheyeField) {
+  auto equidistant = [](const Eigen::Vector2d& p) {
+    const Eigen::Vector2d x = (p - Eigen::Vector2d(319.5, 239.5)) / 420.0;  // theta, radians
+    const double theta = std::max(x.norm(), 1e-12);
+    return Eigen::Vector3d(std::sin(theta) * x.x() / theta, std::sin(theta) * x.y() / theta,
+                           std::cos(theta));
+  };
+  std::vector<DirectionObservation> obs;
+  for (double v = 0; v < 480; v += 11) {
+    for (double u = 0; u < 640; u += 11) obs.push_back({{u, v}, equidistant({u, v})});
+  }
+  // 420 px per radian: the corners at 400 px are 55 degrees off axis.
+  const double xi = 2.0;
+  EXPECT_TRUE(LiftingAdmissible(obs, 0.0));
+  std::vector<DirectionObservation> beyond_90 = obs;
+  beyond_90.push_back({{0.0, 0.0}, Eigen::Vector3d(1.0, 0.0, -0.3)});
+  EXPECT_FALSE(LiftingAdmissible(beyond_90, 0.0));
+  EXPECT_TRUE(LiftingAdmissible(beyond_90, 2.0));
+  auto worst_angle = [&](double lifting_xi) {
+    PixelSpline spline = PixelSpline::Layout(640, 480, 80.0);
+    std::string error;
+    EXPECT_TRUE(FitDirectionSpline(obs, 1e2, lifting_xi, &spline, &error)) << error;
+    double worst = 0.0;
+    for (const DirectionObservation& o : obs) {
+      worst = std::max(worst, Angle(spline.Evaluate(o.pixel), o.direction));
+    }
+    return worst;
+  };
+  EXPECT_LT(3.0 * worst_angle(xi), worst_angle(0.0));
 }
 
 TEST(GenericCameraTest, ProjectInvertsUnproject) {

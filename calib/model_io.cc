@@ -43,6 +43,7 @@ json StatisticsToJson(const CalibrationStatistics& s) {
            {"calibrated_fraction", s.calibrated_fraction},
            {"knot_spacing_px", s.knot_spacing_px},
            {"curvature_penalty", s.curvature_penalty},
+           {"lifting_xi", s.lifting_xi},
            {"validation_rms_mrad", 1e3 * s.validation_rms_rad},
            {"num_held_out", s.num_held_out}};
   PutFinite(out, "rms_reprojection_px", s.rms_reprojection_px);

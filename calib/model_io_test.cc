@@ -24,7 +24,7 @@ GenericCamera SmallCamera() {
     }
   }
   std::string error;
-  EXPECT_TRUE(FitDirectionSpline(obs, 1e-3, &camera.directions, &error)) << error;
+  EXPECT_TRUE(FitDirectionSpline(obs, 1e-3, 0.0, &camera.directions, &error)) << error;
   camera.curvature_penalty = 1e-3;
   camera.mask.cell_px = 8;
   camera.mask.cols = 8;

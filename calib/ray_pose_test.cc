@@ -4,25 +4,12 @@
 
 #include <gtest/gtest.h>
 
-#include "calib/board.h"
-#include "calib/synthetic/analytic_camera.h"
-#include "calib/synthetic/synthetic_rig.h"
+#include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
 namespace {
 
-Board Checkerboard() {
-  Board board;
-  std::string error;
-  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error)) << error;
-  return board;
-}
-
 Eigen::Vector3d OnBoard(const Eigen::Vector2d& x) { return Eigen::Vector3d(x.x(), x.y(), 0.0); }
-
-double RotationErrorRad(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle();
-}
 
 // The rays that see a synthetic view's points (camera frame = ref frame) and the points.
 struct ViewRays {
@@ -33,19 +20,17 @@ struct ViewRays {
 
 std::vector<ViewRays> RaysOfViews(const std::string& camera_name, int num_images) {
   std::string error;
-  const auto camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
-  EXPECT_NE(camera, nullptr) << error;
   SyntheticRigOptions options;
   options.num_images = num_images;
-  std::vector<SyntheticView> views;
-  EXPECT_TRUE(MakeSyntheticViews(*camera, Checkerboard(), options, &views, &error)) << error;
+  SyntheticScene scene;
+  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, 0.0, 0, &scene, &error)) << error;
   std::vector<ViewRays> out;
-  for (const SyntheticView& view : views) {
+  for (const SyntheticView& view : scene.views) {
     ViewRays v;
     v.ref_from_board = view.cam_from_board;
     for (const Match& m : view.matches.matches) {
       Ray ray;
-      if (!camera->Unproject(m.pixel, &ray)) continue;
+      if (!scene.camera->Unproject(m.pixel, &ray)) continue;
       v.rays.push_back(ray);
       v.x_in_board.push_back(OnBoard(m.x_in_board));
     }
@@ -198,7 +183,8 @@ TEST(RayPoseRansac, ReportsBadInput) {
   EXPECT_NE(error.find("pair up"), std::string::npos) << error;
 
   // The first row of the board only: collinear.
-  const int cols = Checkerboard().PointCols();
+  int cols = 0;
+  while (view.x_in_board[cols].y() == view.x_in_board[0].y()) ++cols;
   EXPECT_FALSE(EstimatePoseFromRays({view.rays.begin(), view.rays.begin() + cols},
                                     {view.x_in_board.begin(), view.x_in_board.begin() + cols},
                                     RayPoseOptions(), &pose, &inliers, &error));

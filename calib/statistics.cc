@@ -131,9 +131,10 @@ std::string CalibrationStatistics::Table() const {
   out << line;
   std::snprintf(line, sizeof(line),
                 "scene size %.4f m, calibrated %.1f%% of the image, %d outliers, interpolant: "
-                "knots every %.1f px, curvature penalty %g (validation RMS %.4f mrad)\n",
+                "knots every %.1f px, curvature penalty %g, lifting xi %g (validation RMS %.4f "
+                "mrad)\n",
                 scene_size_m, 100.0 * calibrated_fraction, num_outliers, knot_spacing_px,
-                curvature_penalty, 1e3 * validation_rms_rad);
+                curvature_penalty, lifting_xi, 1e3 * validation_rms_rad);
   out << line;
   if (num_held_out > 0) {
     std::snprintf(line, sizeof(line), "held out: %d images, reprojection RMS %.4f px\n",

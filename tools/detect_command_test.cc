@@ -6,7 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "acquire/corners_vnl.h"
-#include "acquire/detect/board_image.h"
+#include "acquire/render/renderer.h"
 #include "calib/atomic_file.h"
 #include "calib/synthetic/analytic_camera.h"
 
@@ -32,9 +32,11 @@ TEST(DetectCommand, WritesCornersAndSkipsACorruptImage) {
   auto camera = MakeAnalyticCamera("pinhole", 0, 0, &error);
   Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
   cam_from_board.translation() = Eigen::Vector3d(-0.16, -0.1, 0.7);
-  BoardImageOptions options;
-  options.supersampling = 2;
-  ASSERT_TRUE(cv::imwrite((dir / "0000.png").string(), RenderBoardImage(*camera, board, cam_from_board, options)));
+  RenderOptions options;
+  options.supersample = 2;
+  const auto renderer = BoardRenderer::Create(*camera, board, options, &error);
+  ASSERT_TRUE(renderer) << error;
+  ASSERT_TRUE(cv::imwrite((dir / "0000.png").string(), renderer->Render(cam_from_board, 0)));
   ASSERT_TRUE(cv::imwrite((dir / "0001.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(128))));
   std::ofstream((dir / "0002.png").string()) << "not a png";
   const std::string corners = (dir / "corners.vnl").string();

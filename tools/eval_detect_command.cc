@@ -1,21 +1,25 @@
-// raycal eval-detect: measures the detectors against ground truth (synthetic images of the rig's
-// analytic cameras, acquire/detect/board_image.h) and against OpenCV's findChessboardCornersSB on
-// real image sets. Prints one table per part; the numbers quoted in the detection issue come from it.
+// raycal eval-detect: measures the detectors against ground truth (images rendered by the synthetic
+// rig's renderer, acquire/render/renderer.h, or a set written by `raycal render`) and against
+// OpenCV's findChessboardCornersSB on real image sets. Prints one markdown table per part; the
+// numbers of docs/evaluation.md's "Detection" section come from it.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
-#include <iostream>
+#include <functional>
 #include <map>
-#include <optional>
 #include <sstream>
+#include <string>
+#include <vector>
+
+#include <time.h>
 
 #include <opencv2/calib3d.hpp>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "acquire/detect/board_image.h"
 #include "acquire/detector.h"
+#include "acquire/render/ground_truth.h"
+#include "acquire/render/renderer.h"
 #include "calib/synthetic/analytic_camera.h"
 #include "calib/synthetic/synthetic_rig.h"
 #include "drivers/replay/image_folder.h"
@@ -33,92 +37,173 @@ std::vector<std::string> Split(const std::string& text) {
 }
 
 struct ErrorStats {
-  std::vector<double> errors;  // pixels
-  int images = 0, full_view_images = 0, found_full_view = 0, points = 0;
+  std::vector<double> errors_px;
+  int images = 0, full_view_images = 0, found_full_view = 0, complete_full_view = 0, unseen = 0;
   double seconds = 0;
-  void Print(const std::string& label) const {
-    std::vector<double> sorted = errors;
-    std::sort(sorted.begin(), sorted.end());
-    double sum = 0;
-    for (double e : sorted) sum += e * e;
-    const double rms = sorted.empty() ? NAN : std::sqrt(sum / sorted.size());
-    const double p95 = sorted.empty() ? NAN : sorted[std::min(sorted.size() - 1, sorted.size() * 95 / 100)];
-    const double max = sorted.empty() ? NAN : sorted.back();
-    std::printf("%-52s %5d %5.1f%% %6d %8.4f %8.4f %8.4f %8.1f\n", label.c_str(), images,
-                full_view_images > 0 ? 100.0 * found_full_view / full_view_images : NAN, points, rms, p95, max,
-                images > 0 ? 1000.0 * seconds / images : NAN);
-  }
 };
 
-double Seconds(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+void PrintSyntheticHeader() {
+  std::printf(
+      "\n# synthetic: detected points against the exact projections of the same board points (by "
+      "id, up to the board's lattice symmetries); full view = images whose truth sees every board "
+      "point; found / complete = those with the board found / with every point found; unseen = "
+      "detected points the truth does not see; CPU s/image = detection's CPU time on one "
+      "thread\n\n");
+  std::printf(
+      "| camera | board | condition | mode | images | full view | found | complete | points "
+      "| unseen | RMS px | p95 px | max px | CPU s/image |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
 }
 
-// Error of each detected point: distance to the nearest exact projection of a board point (the
-// detector's numbering may be any symmetry of the board; ordering is checked on the real sets).
-void Score(const Detection& detection, const ImageMatches& truth, ErrorStats* stats) {
-  for (const DetectedPoint& p : detection.points) {
-    double nearest = INFINITY;
-    for (const Match& m : truth.matches) nearest = std::min(nearest, (m.pixel - p.pixel).norm());
-    stats->errors.push_back(nearest);
-    ++stats->points;
+void PrintSyntheticRow(const std::string& label, const ErrorStats& stats) {
+  std::vector<double> sorted = stats.errors_px;
+  std::sort(sorted.begin(), sorted.end());
+  double sum = 0;
+  for (double e : sorted) sum += e * e;
+  const size_t n = sorted.size();
+  const double rms = n == 0 ? NAN : std::sqrt(sum / n);
+  const double p95 =
+      n == 0 ? NAN : sorted[static_cast<size_t>(std::ceil(0.95 * n)) - 1];  // nearest rank
+  const double max = n == 0 ? NAN : sorted.back();
+  auto percent = [&](int count) {
+    return stats.full_view_images > 0 ? 100.0 * count / stats.full_view_images : NAN;
+  };
+  std::printf("| %s | %d | %d | %.1f%% | %.1f%% | %zu | %d | %.4f | %.4f | %.4f | %.3f |\n",
+              label.c_str(), stats.images, stats.full_view_images, percent(stats.found_full_view),
+              percent(stats.complete_full_view), n, stats.unseen, rms, p95, max,
+              stats.images > 0 ? stats.seconds / stats.images : NAN);
+  std::fflush(stdout);
+}
+
+// CPU time of the calling thread, seconds: detection times that do not depend on the machine's
+// other load (the detectors run on this thread alone, OpenCV's thread pool being set to one).
+double ThreadCpuSeconds() {
+  timespec now{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &now);
+  return now.tv_sec + 1e-9 * now.tv_nsec;
+}
+
+// Detects the board in every frame (image_of(i) gives frame i's image) with the full and the live
+// detector and prints one row for each. Returns the exit code.
+int EvaluateFrames(const std::string& label, const Board& board,
+                   const std::vector<GroundTruthFrame>& frames,
+                   const std::function<bool(size_t, cv::Mat*, std::string*)>& image_of) {
+  std::string error;
+  DetectorOptions live_options;
+  live_options.live = true;
+  std::unique_ptr<Detector> full_detector = MakeDetector(board, {}, &error);
+  std::unique_ptr<Detector> live_detector =
+      full_detector ? MakeDetector(board, live_options, &error) : nullptr;
+  if (!full_detector || !live_detector) return Fail("eval-detect", error);
+  ErrorStats full, live;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    cv::Mat image;
+    if (!image_of(i, &image, &error)) return Fail("eval-detect", error);
+    const bool full_view = std::all_of(frames[i].points.begin(), frames[i].points.end(),
+                                       [](const GroundTruthPoint& p) { return p.visible; });
+    for (auto [detector, stats] :
+         {std::pair{full_detector.get(), &full}, std::pair{live_detector.get(), &live}}) {
+      Detection detection;
+      const double start = ThreadCpuSeconds();
+      if (!detector->Detect(image, &detection, &error))
+        return Fail("eval-detect", frames[i].file + ": " + error);
+      stats->seconds += ThreadCpuSeconds() - start;
+      ++stats->images;
+      stats->full_view_images += full_view;
+      stats->found_full_view += full_view && detection.found();
+      stats->complete_full_view +=
+          full_view && static_cast<int>(detection.points.size()) == board.NumPoints();
+      const DetectionScore score = ScoreDetection(board, frames[i], detection);
+      stats->errors_px.insert(stats->errors_px.end(), score.errors_px.begin(),
+                              score.errors_px.end());
+      stats->unseen += score.unseen;
+    }
   }
+  PrintSyntheticRow(label + " | full", full);
+  PrintSyntheticRow(label + " | live", live);
+  return 0;
 }
 
-int EvaluateSynthetic(const std::vector<std::string>& cameras, const std::vector<std::string>& boards, int num_images,
-                      int supersampling) {
-  std::printf("# synthetic: error of detected points vs ground truth, pixels; rate = boards found among images "
-              "with the whole board in view; ms = detection time per image\n");
-  std::printf("%-52s %5s %6s %6s %8s %8s %8s %8s\n", "camera board condition mode", "imgs", "rate", "points", "rms",
-              "p95", "max", "ms");
+struct Condition {
+  const char* name;
+  double noise_sigma;    // grey levels
+  double blur_sigma_px;  // pixels
+};
+constexpr Condition kConditions[] = {{"clean", 0.0, 0.0}, {"noisy", 1.5, 0.6}};
+
+// Renders the views `raycal render CAMERA --board SPEC --images N --seed S` makes, in memory, under
+// each condition, and evaluates them.
+int EvaluateSynthetic(const std::vector<std::string>& cameras,
+                      const std::vector<std::string>& boards, int num_images, uint64_t seed,
+                      int supersample) {
+  std::string error;
+  Board board;
   for (const std::string& camera_name : cameras) {
-    std::string error;
-    std::unique_ptr<AnalyticCamera> camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
-    if (!camera) return Fail("eval-detect", error);
+    if (!MakeAnalyticCamera(camera_name, 0, 0, &error))
+      return Fail("eval-detect", "--cameras: " + error);
+  }
+  for (const std::string& spec : boards) {
+    if (!ParseBoardSpec(spec, &board, &error)) return Fail("eval-detect", "--boards: " + error);
+  }
+  PrintSyntheticHeader();
+  for (const std::string& camera_name : cameras) {
+    const std::unique_ptr<AnalyticCamera> camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
     for (const std::string& spec : boards) {
-      Board board;
-      if (!ParseBoardSpec(spec, &board, &error)) return Fail("eval-detect", error);
+      ParseBoardSpec(spec, &board, &error);
       SyntheticRigOptions rig;
       rig.num_images = num_images;
-      rig.min_visible_fraction = 1.0;
+      rig.seed = seed;
       std::vector<SyntheticView> views;
-      if (!MakeSyntheticViews(*camera, board, rig, &views, &error)) return Fail("eval-detect", error);
-      for (const bool noisy : {false, true}) {
-        ErrorStats full, live;
-        std::unique_ptr<Detector> full_detector = MakeDetector(board, {}, &error);
-        DetectorOptions live_options;
-        live_options.live = true;
-        std::unique_ptr<Detector> live_detector = MakeDetector(board, live_options, &error);
-        if (!full_detector || !live_detector) return Fail("eval-detect", error);
-        for (size_t i = 0; i < views.size(); ++i) {
-          BoardImageOptions image_options;
-          image_options.supersampling = supersampling;
-          image_options.seed = i + 1;
-          if (noisy) {
-            image_options.noise_sigma = 1.5;
-            image_options.blur_sigma_px = 0.6;
-          }
-          const cv::Mat image = RenderBoardImage(*camera, board, views[i].cam_from_board, image_options);
-          const bool full_view = static_cast<int>(views[i].matches.matches.size()) == board.NumPoints();
-          for (auto [detector, stats] : {std::pair{full_detector.get(), &full}, std::pair{live_detector.get(), &live}}) {
-            Detection detection;
-            const auto start = std::chrono::steady_clock::now();
-            if (!detector->Detect(image, &detection, &error)) return Fail("eval-detect", error);
-            stats->seconds += Seconds(start);
-            ++stats->images;
-            stats->full_view_images += full_view;
-            stats->found_full_view += full_view && detection.found();
-            Score(detection, views[i].matches, stats);
-          }
-        }
-        const std::string label = camera_name + " " + spec + (noisy ? " noisy" : " clean");
-        full.Print(label + " full");
-        live.Print(label + " live");
-        std::fflush(stdout);
+      if (!MakeSyntheticViews(*camera, board, rig, &views, &error)) {
+        return Fail("eval-detect", camera_name + " " + spec + ": " + error);
+      }
+      std::vector<GroundTruthFrame> frames;
+      for (const SyntheticView& view : views)
+        frames.push_back(MakeGroundTruthFrame(*camera, board, view));
+      for (const Condition& condition : kConditions) {
+        RenderOptions options;
+        options.supersample = supersample;
+        options.noise_sigma = condition.noise_sigma;
+        options.blur_sigma_px = condition.blur_sigma_px;
+        options.seed = seed;
+        const std::unique_ptr<BoardRenderer> renderer =
+            BoardRenderer::Create(*camera, board, options, &error);
+        if (!renderer) return Fail("eval-detect", error);
+        auto render = [&](size_t i, cv::Mat* image, std::string*) {
+          *image = renderer->Render(views[i].cam_from_board, static_cast<int>(i));
+          return true;
+        };
+        const std::string label = camera_name + " | " + spec + " | " + condition.name;
+        if (int code = EvaluateFrames(label, board, frames, render); code != 0) return code;
       }
     }
   }
   return 0;
+}
+
+// Evaluates a set written by `raycal render` against its gt/ folder.
+int EvaluateRenderedSet(const std::string& dir) {
+  std::string error;
+  GroundTruth truth;
+  if (!ReadGroundTruth(dir, &truth, &error)) {
+    return Fail("eval-detect",
+                "--set " + dir + " is not a set written by `raycal render`: " + error);
+  }
+  Board board;
+  if (!ParseBoardSpec(truth.board_spec, &board, &error)) {
+    return Fail("eval-detect", dir + "/gt/poses.json: " + error);
+  }
+  auto read = [&](size_t i, cv::Mat* image, std::string* error) {
+    const std::string path = dir + "/" + truth.frames[i].file;
+    if (const Status status = ReadFrameImage(path, image); !status.ok()) {
+      *error = status.message() + "; re-render the set with `raycal render`";
+      return false;
+    }
+    return true;
+  };
+  PrintSyntheticHeader();
+  return EvaluateFrames(truth.camera_name + " | " + truth.board_spec + " | set " + dir, board,
+                        truth.frames, read);
 }
 
 struct RealSet {
@@ -129,8 +214,10 @@ struct RealSet {
 std::pair<Eigen::Vector2d, Eigen::Vector2d> Axes(const Board& board, const Detection& detection) {
   const int cols = board.PointCols(), rows = board.PointRows();
   auto at = [&](int id) { return detection.points[id].pixel; };
-  const Eigen::Vector2d x = at(cols - 1) - at(0) + at(board.NumPoints() - 1) - at((rows - 1) * cols);
-  const Eigen::Vector2d y = at((rows - 1) * cols) - at(0) + at(board.NumPoints() - 1) - at(cols - 1);
+  const Eigen::Vector2d x =
+      at(cols - 1) - at(0) + at(board.NumPoints() - 1) - at((rows - 1) * cols);
+  const Eigen::Vector2d y =
+      at((rows - 1) * cols) - at(0) + at(board.NumPoints() - 1) - at(cols - 1);
   return {x.normalized(), y.normalized()};
 }
 
@@ -139,29 +226,34 @@ int EvaluateReal(const std::string& datasets) {
                           {"opencv_stereo_chess", "right", "checkerboard:9x6:0.025"},
                           {"ros_fisheye_mono", "left", "checkerboard:8x6:0.03"},
                           {"opencv_charuco_tutorial", "img", "charuco:5x7:0.04:0.02:DICT_6X6_250"}};
-  std::printf("# real sets: images with the board found and points, raycal vs OpenCV findChessboardCornersSB; "
-              "pairs = stereo pairs (leftNN, rightNN) whose numbering agrees (board axes within 90 degrees in both "
-              "images), for raycal and for OpenCV's own numbering\n");
-  std::printf("%-40s %6s %8s %8s %8s %8s %9s %8s\n", "set", "images", "found", "points", "sb_found", "sb_points",
-              "pairs", "sb_pairs");
+  std::printf(
+      "\n# real sets: images with the board found and points, raycal (full mode) vs OpenCV "
+      "findChessboardCornersSB (CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY); pairs = stereo pairs "
+      "(leftNN, rightNN) whose numbering agrees (board axes within 90 degrees in both images), "
+      "for raycal and for OpenCV's own numbering\n\n");
+  std::printf("| set | images | found | points | SB found | SB points | pairs | SB pairs |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
   using Axes2 = std::pair<Eigen::Vector2d, Eigen::Vector2d>;
   std::map<std::string, Axes2> left_axes, left_sb_axes;  // by image number
   for (const RealSet& set : sets) {
     const std::string dir = datasets + "/" + set.folder;
     std::vector<std::string> files;
     if (!ListImageFiles(dir, &files).ok()) {
-      std::printf("%-40s skipped: %s not found\n", (set.folder + "/" + set.prefix).c_str(), dir.c_str());
+      std::printf("| %s | skipped: %s not found |\n", (set.folder + "/" + set.prefix).c_str(),
+                  dir.c_str());
       continue;
     }
     std::string error;
     Board board;
-    ParseBoardSpec(set.spec, &board, &error);
-    std::unique_ptr<Detector> detector = MakeDetector(board, {}, &error);
+    std::unique_ptr<Detector> detector =
+        ParseBoardSpec(set.spec, &board, &error) ? MakeDetector(board, {}, &error) : nullptr;
     if (!detector) return Fail("eval-detect", error);
     int images = 0, found = 0, points = 0, sb_found = 0, sb_points = 0, pairs = 0, sb_pairs = 0;
     const bool is_left = set.folder == "opencv_stereo_chess" && set.prefix == "left";
     const bool is_right = set.folder == "opencv_stereo_chess" && set.prefix == "right";
-    auto agrees = [](const auto& a, const auto& b) { return a.first.dot(b.first) > 0 && a.second.dot(b.second) > 0; };
+    auto agrees = [](const auto& a, const auto& b) {
+      return a.first.dot(b.first) > 0 && a.second.dot(b.second) > 0;
+    };
     for (const std::string& file : files) {
       if (file.rfind(set.prefix, 0) != 0) continue;
       cv::Mat image;
@@ -186,8 +278,8 @@ int EvaluateReal(const std::string& datasets) {
         } else {
           grey = image;
         }
-        if (cv::findChessboardCornersSB(grey, cv::Size(board.PointCols(), board.PointRows()), corners,
-                                        cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
+        if (cv::findChessboardCornersSB(grey, cv::Size(board.PointCols(), board.PointRows()),
+                                        corners, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY)) {
           ++sb_found;
           sb_points += static_cast<int>(corners.size());
           Detection sb;
@@ -195,14 +287,20 @@ int EvaluateReal(const std::string& datasets) {
             sb.points.push_back({static_cast<int>(k), Eigen::Vector2d(corners[k].x, corners[k].y)});
           const Axes2 axes = Axes(board, sb);
           if (is_left) left_sb_axes[number] = axes;
-          if (is_right && left_sb_axes.count(number)) sb_pairs += agrees(left_sb_axes[number], axes);
+          if (is_right && left_sb_axes.count(number))
+            sb_pairs += agrees(left_sb_axes[number], axes);
         }
       }
     }
-    const std::string pair_text = is_right ? std::to_string(pairs) : "-";
-    const std::string sb_pair_text = is_right ? std::to_string(sb_pairs) : "-";
-    std::printf("%-40s %6d %8d %8d %8d %8d %9s %8s\n", (set.folder + "/" + set.prefix).c_str(), images, found, points,
-                sb_found, sb_points, pair_text.c_str(), sb_pair_text.c_str());
+    // "-" where a column does not apply: OpenCV's SB detector finds checkerboards only.
+    const bool sb = board.kind == BoardKind::kCheckerboard;
+    auto cell = [](bool applies, int value) {
+      return applies ? std::to_string(value) : std::string("-");
+    };
+    std::printf("| %s | %d | %d | %d | %s | %s | %s | %s |\n",
+                (set.folder + "/" + set.prefix).c_str(), images, found, points,
+                cell(sb, sb_found).c_str(), cell(sb, sb_points).c_str(),
+                cell(is_right, pairs).c_str(), cell(is_right && sb, sb_pairs).c_str());
   }
   return 0;
 }
@@ -210,25 +308,50 @@ int EvaluateReal(const std::string& datasets) {
 }  // namespace
 
 int RunEvalDetect(int argc, char** argv) {
-  auto app = MakeApp("eval-detect",
-                     "Measures the board detectors: point error against ground truth on synthetic images of the "
-                     "analytic cameras (clean, and with noise 1.5 grey levels + blur 0.6 px), detection rates, full "
-                     "and live modes; and, on real image sets, images and points found against OpenCV's "
-                     "findChessboardCornersSB with the ordering across images.");
-  std::string cameras = "pinhole,fisheye,hypercata", boards = "checkerboard:9x6:0.04,circles:7x5:0.05,acircles:4x11:0.03";
-  std::string datasets = "/work/shared/datasets";
-  int images = 10, supersampling = 4;
+  auto app = MakeApp(
+      "eval-detect",
+      "Measures the board detectors (full and live modes). Synthetic part: images rendered by "
+      "the synthetic rig (`raycal render`'s renderer and pose plan) of each camera and board, "
+      "clean (no noise, no blur) and noisy (Gaussian noise sigma 1.5 grey levels, blur sigma "
+      "0.6 px), or a set written by `raycal render` (--set); per camera, board, condition and "
+      "mode: images, boards fully in view found (%), points, RMS / p95 / max distance in pixels "
+      "to the exact projections of the same board points, detection CPU seconds per image on "
+      "one thread. Real part: on the real sets, images and points found against OpenCV's "
+      "findChessboardCornersSB and the numbering across the two images of stereo pairs.");
+  std::string cameras = "pinhole,fisheye,hypercata",
+              boards = "checkerboard:9x6:0.04,circles:7x5:0.05";
+  std::string datasets = "/work/shared/datasets", set_dir;
+  int images = 20, supersample = RenderOptions().supersample;
+  uint64_t seed = 1;
   bool skip_synthetic = false, skip_real = false;
-  app->add_option("--cameras", cameras, "analytic cameras, comma separated")->capture_default_str();
-  app->add_option("--boards", boards, "board SPECs, comma separated (checkerboards and circle grids)")->capture_default_str();
-  app->add_option("--images", images, "synthetic views per camera and board")->capture_default_str();
-  app->add_option("--supersampling", supersampling, "supersamples per pixel and axis when rendering")->capture_default_str();
-  app->add_option("--datasets", datasets, "folder of the real sets (datasets README)")->capture_default_str();
-  app->add_flag("--no-synthetic", skip_synthetic, "skip the synthetic part");
+  app->add_option("--cameras", cameras,
+                  "analytic cameras (calib/synthetic/analytic_camera.h), comma separated")
+      ->capture_default_str();
+  app->add_option("--boards", boards,
+                  "board SPECs, comma separated (checkerboards and circle grids)")
+      ->capture_default_str();
+  app->add_option("--images", images, "rendered views per camera and board")->capture_default_str();
+  app->add_option("--seed", seed, "seed of the pose plan and the noise (as `raycal render --seed`)")
+      ->capture_default_str();
+  app->add_option("--supersample", supersample, "K: K x K rays per pixel when rendering")
+      ->capture_default_str();
+  app->add_option(
+      "--set", set_dir,
+      "a set written by `raycal render`: evaluate its images against its gt/ folder instead of "
+      "rendering (--cameras, --boards, --images, --seed, --supersample are then unused)");
+  app->add_option("--datasets", datasets, "folder of the real sets (its README)")
+      ->capture_default_str();
+  app->add_flag("--no-synthetic", skip_synthetic,
+                "skip the synthetic part (rendered images or --set)");
   app->add_flag("--no-real", skip_real, "skip the real sets");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+  if (images < 1) return Fail("eval-detect", "--images must be at least 1");
+  cv::setNumThreads(1);  // one core, as the live mode's 30 frames/s target is stated
   if (!skip_synthetic) {
-    if (int code = EvaluateSynthetic(Split(cameras), Split(boards), images, supersampling); code != 0) return code;
+    const int code = set_dir.empty() ? EvaluateSynthetic(Split(cameras), Split(boards), images,
+                                                         seed, supersample)
+                                     : EvaluateRenderedSet(set_dir);
+    if (code != 0) return code;
   }
   if (!skip_real) return EvaluateReal(datasets);
   return 0;

@@ -3,6 +3,7 @@
 #include <fnmatch.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -32,10 +33,10 @@ namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 constexpr char kName[] = "evaluate";
 
-bool CalibrateRaycal(const Board& board, int width, int height,
+bool CalibrateRaycal(const CalibratorOptions& base, const Board& board, int width, int height,
                      const std::vector<ImageMatches>& images, GenericCamera* camera,
                      CalibrationReport* report, std::string* error) {
-  CalibratorOptions options;
+  CalibratorOptions options = base;
   options.defer_to_finish = true;
   IncrementalCalibrator calibrator(board, width, height, options);
   for (const ImageMatches& image : images) calibrator.AddImage(image);
@@ -69,6 +70,8 @@ struct SyntheticResult {
   RayError raycal, opencv;
   int opencv_failed_pixels = 0;  // pixels of the set where OpenCV's model has no ray
   std::string opencv_error;
+  double knot_spacing_px = 0.0, curvature_penalty = 0.0, lifting_xi = 0.0;  // raycal's interpolant
+  std::vector<std::string> unused_images;  // "name: reason" of the images raycal did not use
 };
 
 OpenCvModel TrueFamily(const std::string& camera) {
@@ -77,9 +80,9 @@ OpenCvModel TrueFamily(const std::string& camera) {
   return OpenCvModel::kRational;
 }
 
-bool EvaluateSynthetic(const std::string& camera_name, int num_images, double noise_px,
-                       uint64_t seed, double step_px, SyntheticResult* result,
-                       std::string* error) {
+bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& camera_name,
+                       int num_images, double noise_px, uint64_t seed, double step_px,
+                       SyntheticResult* result, std::string* error) {
   std::unique_ptr<AnalyticCamera> truth = MakeAnalyticCamera(camera_name, 0, 0, error);
   if (!truth) return false;
   Board board;
@@ -100,16 +103,35 @@ bool EvaluateSynthetic(const std::string& camera_name, int num_images, double no
 
   GenericCamera model;
   CalibrationReport report;
-  if (!CalibrateRaycal(board, width, height, images, &model, &report, error)) {
+  if (!CalibrateRaycal(calibrator, board, width, height, images, &model, &report, error)) {
     *error = "raycal failed on the synthetic " + camera_name + " camera: " + *error;
     return false;
   }
   result->camera = camera_name;
+  result->knot_spacing_px = report.statistics.knot_spacing_px;
+  result->curvature_penalty = report.statistics.curvature_penalty;
+  result->lifting_xi = report.statistics.lifting_xi;
+  for (const ImageStatistics& image : report.statistics.images) {
+    if (image.role != "used") result->unused_images.push_back(image.name + ": " + image.reason);
+  }
   const OpenCvModel family = TrueFamily(camera_name);
   result->opencv_model = OpenCvModelName(family);
   OpenCvCamera opencv;
-  const bool opencv_ok = FitOpenCvCamera(family, images, width, height, {}, &opencv,
-                                         &result->opencv_error);
+  bool opencv_ok =
+      FitOpenCvCamera(family, images, width, height, {}, &opencv, &result->opencv_error);
+  // cv::fisheye cannot represent the 190-degree fisheye's boards beyond 90 degrees; OpenCV's
+  // omnidirectional (Mei) model can, so it stands in as OpenCV's best model there.
+  if (!opencv_ok && family != OpenCvModel::kOmnidir) {
+    while (!result->opencv_error.empty() &&
+           std::isspace(static_cast<unsigned char>(result->opencv_error.back()))) {
+      result->opencv_error.pop_back();  // OpenCV's exception texts end with a newline
+    }
+    std::string omnidir_error;
+    opencv_ok =
+        FitOpenCvCamera(OpenCvModel::kOmnidir, images, width, height, {}, &opencv, &omnidir_error);
+    result->opencv_error += opencv_ok ? "; omnidir fitted instead" : "; omnidir: " + omnidir_error;
+    if (opencv_ok) result->opencv_model = OpenCvModelName(OpenCvModel::kOmnidir);
+  }
 
   // The pixel set: lattice pixels inside the union of board regions that raycal calibrated and
   // the truth sees. Both models are measured on exactly these pixels.
@@ -155,8 +177,8 @@ bool EvaluateSynthetic(const std::string& camera_name, int num_images, double no
   return true;
 }
 
-int RunSynthetic(const std::string& camera, int num_images, double noise_px, uint64_t seed,
-                 double step_px) {
+int RunSynthetic(const CalibratorOptions& calibrator, const std::string& camera, int num_images,
+                 double noise_px, uint64_t seed, double step_px) {
   std::vector<std::string> cameras = {camera};
   if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata"};
   std::printf("synthetic rig, %d images, noise %.3g px, seed %llu, lattice %.3g px\n", num_images,
@@ -167,16 +189,23 @@ int RunSynthetic(const std::string& camera, int num_images, double noise_px, uin
   for (const std::string& name : cameras) {
     SyntheticResult r;
     std::string error;
-    if (!EvaluateSynthetic(name, num_images, noise_px, seed, step_px, &r, &error)) {
+    if (!EvaluateSynthetic(calibrator, name, num_images, noise_px, seed, step_px, &r, &error)) {
       return Fail(kName, error);
     }
+    // No OpenCV model fitted: not comparable, and not counted against the target.
+    const bool comparable = r.opencv.num_pixels > 0;
     const double ratio = r.raycal.rms_angle_rad / r.opencv.rms_angle_rad;
     const bool met = ratio <= 1.5;
-    all_met = all_met && met;
+    all_met = all_met && (met || !comparable);
     std::printf("%-10s %-9s %8.1f%% %12.5f %10.4f %12.5f %10.4f %7.2f %8s\n", name.c_str(),
                 r.opencv_model.c_str(), 100.0 * r.union_fraction, r.raycal.rms_angle_rad * kDeg,
                 r.raycal.rms_px, r.opencv.rms_angle_rad * kDeg, r.opencv.rms_px, ratio,
-                met ? "met" : "MISSED");
+                !comparable ? "n/a" : met ? "met" : "MISSED");
+    std::printf("  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g\n",
+                r.knot_spacing_px, r.curvature_penalty, r.lifting_xi);
+    for (const std::string& unused : r.unused_images) {
+      std::printf("  raycal did not use %s\n", unused.c_str());
+    }
     if (!r.opencv_error.empty()) std::printf("  opencv: %s\n", r.opencv_error.c_str());
     if (r.opencv_failed_pixels > 0) {
       std::printf("  opencv has no ray at %d of %d pixels\n", r.opencv_failed_pixels,
@@ -262,8 +291,9 @@ struct MethodRow {
   RmsSum all_held_out;
 };
 
-int RunReal(const std::string& dir, const std::string& pattern, const std::string& board_spec,
-            int holdout, int folds, const std::string& model_opencv, double focal_guess_px) {
+int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const std::string& pattern,
+            const std::string& board_spec, int holdout, int folds, const std::string& model_opencv,
+            double focal_guess_px) {
   Board board;
   std::string error;
   if (!ParseBoardSpec(board_spec, &board, &error)) return Fail(kName, error);
@@ -317,7 +347,7 @@ int RunReal(const std::string& dir, const std::string& pattern, const std::strin
       GenericCamera model;
       CalibrationReport report;
       RmsSum held;
-      if (CalibrateRaycal(board, width, height, train, &model, &report, &error)) {
+      if (CalibrateRaycal(calibrator, board, width, height, train, &model, &report, &error)) {
         for (const ImageMatches& image : held_out) {
           ImageStatistics stats;
           Eigen::Isometry3d pose;
@@ -443,9 +473,28 @@ int RunEvaluate(int argc, char** argv) {
   real->add_option("--focal-guess", focal_guess_px,
                    "initial focal length for OpenCV's fisheye, pixels (0 = max(W, H) / pi)")
       ->capture_default_str();
+  // The interpolant's stiffness candidates (calib/calibrator.h), for studies of its selection.
+  CalibratorOptions calibrator;
+  for (CLI::App* sub : {synthetic, real}) {
+    sub->add_option("--knot-spacing-fractions", calibrator.knot_spacing_fractions,
+                    "candidate knot spacings of the interpolant, fractions of max(W, H)")
+        ->check(CLI::Range(1e-3, 1.0))
+        ->capture_default_str();
+    sub->add_option("--curvature-penalties", calibrator.curvature_penalties,
+                    "candidate curvature penalties of the interpolant (dimensionless)")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    sub->add_option("--lifting-xis", calibrator.lifting_xis,
+                    "candidate liftings xi of the interpolant's scale (calib/generic_camera.h)")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+  }
   if (const int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
-  if (synthetic->parsed()) return RunSynthetic(camera, num_images, noise_px, seed, step_px);
-  return RunReal(dir, pattern, board_spec, holdout, folds, model_opencv, focal_guess_px);
+  if (synthetic->parsed()) {
+    return RunSynthetic(calibrator, camera, num_images, noise_px, seed, step_px);
+  }
+  return RunReal(calibrator, dir, pattern, board_spec, holdout, folds, model_opencv,
+                 focal_guess_px);
 }
 
 }  // namespace raycal

@@ -1,33 +1,17 @@
 // ChArUco boards through OpenCV 4.6's contrib aruco module. Everything that names the aruco API is
 // in this file, so a newer OpenCV (objdetect's cv::aruco::CharucoDetector) replaces only it.
 // Markers number the corners absolutely: partial views are detected and never relabelled.
-#include <array>
-#include <string_view>
+#include <algorithm>
 #include <vector>
 
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/aruco_dictionary.h"
 #include "acquire/detect/detectors.h"
 
 namespace raycal {
 namespace {
-
-constexpr std::array<std::pair<std::string_view, cv::aruco::PREDEFINED_DICTIONARY_NAME>, 21> kDictionaries = {{
-    {"DICT_4X4_50", cv::aruco::DICT_4X4_50},       {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-    {"DICT_4X4_250", cv::aruco::DICT_4X4_250},     {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
-    {"DICT_5X5_50", cv::aruco::DICT_5X5_50},       {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
-    {"DICT_5X5_250", cv::aruco::DICT_5X5_250},     {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
-    {"DICT_6X6_50", cv::aruco::DICT_6X6_50},       {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-    {"DICT_6X6_250", cv::aruco::DICT_6X6_250},     {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
-    {"DICT_7X7_50", cv::aruco::DICT_7X7_50},       {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
-    {"DICT_7X7_250", cv::aruco::DICT_7X7_250},     {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
-    {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
-    {"DICT_APRILTAG_16h5", cv::aruco::DICT_APRILTAG_16h5},
-    {"DICT_APRILTAG_25h9", cv::aruco::DICT_APRILTAG_25h9},
-    {"DICT_APRILTAG_36h10", cv::aruco::DICT_APRILTAG_36h10},
-    {"DICT_APRILTAG_36h11", cv::aruco::DICT_APRILTAG_36h11},
-}};
 
 class CharucoDetector : public Detector {
  public:
@@ -70,11 +54,9 @@ class CharucoDetector : public Detector {
 
 std::unique_ptr<Detector> MakeCharucoDetector(const Board& board, const DetectorOptions& options,
                                               std::string* error) {
-  for (const auto& [name, id] : kDictionaries)
-    if (name == board.dictionary)
-      return std::make_unique<CharucoDetector>(board, cv::aruco::getPredefinedDictionary(id));
-  *error = "unknown aruco dictionary '" + board.dictionary + "' (use one of DICT_4X4_50 ... DICT_APRILTAG_36h11)";
-  return nullptr;
+  int id = 0;
+  if (!ArucoDictionaryId(board.dictionary, &id, error)) return nullptr;
+  return std::make_unique<CharucoDetector>(board, cv::aruco::getPredefinedDictionary(id));
 }
 
 }  // namespace raycal

@@ -66,7 +66,12 @@ class CheckerboardDetector : public Detector {
   bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
     cv::Mat gray;
     if (!ToGray8(image, &gray, error)) return false;
-    *detection = options_.live ? DetectLive(gray) : DetectFull(gray);
+    if (options_.live) {
+      *detection = DetectLive(gray);
+    } else {
+      *detection = DetectFull(gray);
+      DropCornersWithoutEvidence(gray, detection);
+    }
     if (detection->found()) OrientDetection(board_, detection);
     previous_ = *detection;
     return true;
@@ -90,6 +95,24 @@ class CheckerboardDetector : public Detector {
       return detection;
     }
     return DetectByGrowing(gray);
+  }
+
+  // The sector detector completes a board it sees nearly whole, placing the corners it cannot see
+  // (beyond a fisheye's image circle, off the image) where the grid predicts them: a corner that
+  // shows no X-junction in the image is dropped, and its id stays unseen. A corner too near the
+  // image border for the check keeps OpenCV's word.
+  void DropCornersWithoutEvidence(const cv::Mat& gray, Detection* detection) const {
+    const double radius = std::max(2.5, 0.25 * MedianSpacing(board_, *detection));
+    const double reach = std::ceil(radius) + 3.0;  // IsCheckerboardCorner's window
+    std::vector<DetectedPoint> seen;
+    for (const DetectedPoint& p : detection->points) {
+      const Eigen::Vector2d& x = p.pixel;
+      const bool in_image = x.x() >= -0.5 && x.y() >= -0.5 && x.x() < gray.cols - 0.5 && x.y() < gray.rows - 0.5;
+      const bool checkable =
+          x.x() >= reach && x.y() >= reach && x.x() < gray.cols - reach && x.y() < gray.rows - reach;
+      if (checkable ? IsCheckerboardCorner(gray, x, radius) : in_image) seen.push_back(p);
+    }
+    detection->points = std::move(seen);
   }
 
   Detection DetectByGrowing(const cv::Mat& gray) const {

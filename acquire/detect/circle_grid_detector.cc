@@ -1,9 +1,10 @@
-// Circle grids (symmetric and asymmetric): OpenCV's findCirclesGrid for the layout, then each
-// centre refined on the board plane. The centre of a circle's image is not the image of its centre
-// under perspective and distortion (the ellipse-centre bias, up to a pixel on tilted boards), so
-// each circle is resampled through the local homography of its neighbours into board coordinates,
-// where it is a circle again, its coverage-weighted centroid taken there and mapped back. Two
-// passes: the second uses the homographies of the refined centres.
+// Circle grids (symmetric and asymmetric): OpenCV's findCirclesGrid for the layout, or for
+// symmetric grids it gives up on (tilted boards, strong distortion) the paper's grower (grower.h)
+// on the blob centres, then each centre refined on the board plane. The centre of a circle's image
+// is not the image of its centre under perspective and distortion (the ellipse-centre bias, up to
+// a pixel on tilted boards), so each circle is resampled through the local homography of its
+// neighbours into board coordinates, where it is a circle again, its coverage-weighted centroid
+// taken there and mapped back. Two passes: the second uses the homographies of the refined centres.
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -14,6 +15,7 @@
 
 #include "acquire/detect/detectors.h"
 #include "acquire/detect/grid_orientation.h"
+#include "acquire/detect/grower.h"
 
 namespace raycal {
 namespace {
@@ -33,10 +35,40 @@ class CircleGridDetector : public Detector {
   bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
     cv::Mat gray;
     if (!ToGray8(image, &gray, error)) return false;
-    detection->points.clear();
     const cv::Size size(board_.PointCols(), board_.PointRows());
     const int flags = board_.kind == BoardKind::kAsymmetricCircles ? cv::CALIB_CB_ASYMMETRIC_GRID
                                                                    : cv::CALIB_CB_SYMMETRIC_GRID;
+    // Blobs are found on thresholds from dark up to near white by default. On a small, distant
+    // board the anti-aliased gaps between neighbouring circles fall below the brighter thresholds,
+    // four circles merge into one convex blob there and the grid is lost; a second search stops at
+    // mid-grey (measured on catadioptric renders, `raycal eval-detect --boards circles:7x5:0.05`).
+    bool found = false;
+    for (const float max_threshold : {cv::SimpleBlobDetector::Params().maxThreshold, 120.0f}) {
+      detection->points.clear();
+      const cv::Ptr<cv::SimpleBlobDetector> blobs = MakeBlobDetector(gray, size, max_threshold);
+      std::vector<cv::Point2f> centres;
+      if (cv::findCirclesGrid(gray, size, centres, flags, blobs)) {
+        for (size_t i = 0; i < centres.size(); ++i)
+          detection->points.push_back({static_cast<int>(i), Eigen::Vector2d(centres[i].x, centres[i].y)});
+        found = true;
+      } else {
+        found = GrowFromBlobs(gray, blobs, detection);
+      }
+      if (found) break;
+    }
+    if (!found) {
+      detection->points.clear();
+      return true;
+    }
+    if (!options_.live)
+      for (int pass = 0; pass < 2; ++pass) RefineCentres(gray, detection);
+    OrientDetection(board_, detection);
+    return true;
+  }
+
+ private:
+  static cv::Ptr<cv::SimpleBlobDetector> MakeBlobDetector(const cv::Mat& gray, const cv::Size& size,
+                                                          float max_threshold) {
     cv::SimpleBlobDetector::Params params;
     // Small circles far away or near a fisheye's rim, large ones close up; blobs stretched by
     // perspective and distortion. A circle covers less than a third of its grid cell, and the
@@ -46,17 +78,30 @@ class CircleGridDetector : public Detector {
     params.minConvexity = 0.7f;
     params.minInertiaRatio = 0.05f;
     params.minCircularity = 0.4f;
-    std::vector<cv::Point2f> centres;
-    if (!cv::findCirclesGrid(gray, size, centres, flags, cv::SimpleBlobDetector::create(params))) return true;
-    for (size_t i = 0; i < centres.size(); ++i)
-      detection->points.push_back({static_cast<int>(i), Eigen::Vector2d(centres[i].x, centres[i].y)});
-    if (!options_.live)
-      for (int pass = 0; pass < 2; ++pass) RefineCentres(gray, detection);
-    OrientDetection(board_, detection);
-    return true;
+    // Blobs found at successive thresholds are one circle when their centres are this close. The
+    // default (10 px) merges neighbouring circles of distant boards, whose centres can be 6 px apart.
+    params.minDistBetweenBlobs = 3.0f;
+    params.maxThreshold = max_threshold;
+    return cv::SimpleBlobDetector::create(params);
   }
 
- private:
+  // findCirclesGrid orders the blobs through one global model of the grid's image and gives up
+  // where the board bends (fisheye, catadioptric) or recedes steeply; the grower follows the grid
+  // cell by cell. Symmetric grids only: the grower's lattice is square, an asymmetric grid's
+  // nearest neighbours form a lattice turned by 45 degrees whose board window is not a rectangle.
+  bool GrowFromBlobs(const cv::Mat& gray, const cv::Ptr<cv::SimpleBlobDetector>& blobs,
+                     Detection* detection) const {
+    if (board_.kind != BoardKind::kCircles) return false;
+    std::vector<cv::KeyPoint> keypoints;
+    blobs->detect(gray, keypoints);
+    std::vector<Eigen::Vector2d> features;
+    for (const cv::KeyPoint& k : keypoints) features.emplace_back(k.pt.x, k.pt.y);
+    // Room for a stray row or column of blobs beyond the board, which LatticeToDetection drops.
+    const Lattice lattice =
+        GrowLattice(features, std::max(board_.PointCols(), board_.PointRows()) + 2, board_.NumPoints());
+    return LatticeToDetection(board_, lattice, detection);
+  }
+
   // Coverage-weighted centroid of each circle on the board plane, mapped back to the image.
   void RefineCentres(const cv::Mat& gray, Detection* detection) const {
     const int n = static_cast<int>(detection->points.size());
@@ -69,10 +114,14 @@ class CircleGridDetector : public Detector {
     std::vector<Eigen::Vector2d> refined(n);
     for (int i = 0; i < n; ++i) {
       refined[i] = detection->points[i].pixel;
-      // The local homography from the circles within 2.5 nearest-neighbour distances.
+      // The local homography from the circles within about two grid spacings (the 3x3 block and
+      // the next circle along each row and column). Under a fisheye's or a mirror's distortion a
+      // wider block bends away from one homography and biases the centre: clean RMS by `raycal
+      // eval-detect --supersample 4`, fisheye 0.063 px with 2.5 spacings, 0.051 with 2.05, 0.061
+      // with the 3x3 block alone; catadioptric 0.051, 0.042, 0.049.
       std::vector<cv::Point2f> near_boards, near_pixels;
       for (int j = 0; j < n; ++j)
-        if (cv::norm(boards[j] - boards[i]) < 5.0 * patch_radius_m_) {
+        if (cv::norm(boards[j] - boards[i]) < 4.1 * patch_radius_m_) {
           near_boards.push_back(boards[j]);
           near_pixels.push_back(pixels[j]);
         }
@@ -96,17 +145,16 @@ class CircleGridDetector : public Detector {
         for (int c = 0; c < 3; ++c) h(r, c) = image_from_board.at<double>(r, c);
       const Eigen::Vector3d pixel = h * x_in_board;
       const Eigen::Vector2d moved = pixel.head<2>() / pixel.z();
-      // A refinement that moves a centre by more than a quarter of the circle spacing is wrong
-      // (a neighbour or clutter in the patch): keep the blob centre.
-      if ((moved - refined[i]).norm() < 0.25 * PatchRadiusPixels(image_from_board, boards[i])) refined[i] = moved;
+      // The ellipse-centre bias is a small fraction of the circle spacing; a larger move is wrong
+      // (a neighbour, clutter or the dark beyond a fisheye's image circle in the patch, or a
+      // homography distorted near the grid's corner): keep the blob centre. Measured with
+      // `raycal eval-detect`: moves up to 3.5 px at 8 px spacing on catadioptric renders.
+      double nearest = INFINITY;
+      for (int j = 0; j < n; ++j)
+        if (j != i) nearest = std::min(nearest, static_cast<double>(cv::norm(pixels[j] - pixels[i])));
+      if ((moved - refined[i]).norm() < 0.1 * nearest) refined[i] = moved;
     }
     for (int i = 0; i < n; ++i) detection->points[i].pixel = refined[i];
-  }
-
-  double PatchRadiusPixels(const cv::Mat& image_from_board, const cv::Point2f& centre) const {
-    std::vector<cv::Point2f> in{centre, centre + cv::Point2f(patch_radius_m_, 0)}, out;
-    cv::perspectiveTransform(in, out, image_from_board);
-    return cv::norm(out[1] - out[0]);
   }
 
   // Centroid (patch pixels, centres at integers) of the dark coverage inside the inscribed disc:

@@ -1,5 +1,5 @@
 // bench_detect: detection time per frame on 1280x1024 synthetic frames of a moving checkerboard
-// (acquire/detect/board_image.h), live mode (tracking, and cold frames without a previous
+// (acquire/render/renderer.h), live mode (tracking, and cold frames without a previous
 // detection) beside the full mode. Counters: points found per frame and their RMS error against
 // the exact projections, pixels.
 #include <cmath>
@@ -8,8 +8,8 @@
 #include <benchmark/benchmark.h>
 #include <opencv2/core/utility.hpp>
 
-#include "acquire/detect/board_image.h"
 #include "acquire/detector.h"
+#include "acquire/render/renderer.h"
 #include "calib/synthetic/analytic_camera.h"
 
 namespace raycal {
@@ -28,18 +28,18 @@ const Frames& MovingBoard() {
     std::string error;
     ParseBoardSpec("checkerboard:9x6:0.04", &f.board, &error);
     const auto camera = MakeAnalyticCamera("pinhole", 1280, 1024, &error);
+    RenderOptions options;
+    options.supersample = 2;
+    options.noise_sigma = 1.5;
+    options.blur_sigma_px = 0.6;
+    const auto renderer = BoardRenderer::Create(*camera, f.board, options, &error);
     for (int i = 0; i < 30; ++i) {
       Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
       cam_from_board.linear() = (Eigen::AngleAxisd(0.2 + 0.005 * i, Eigen::Vector3d::UnitY()) *
                                  Eigen::AngleAxisd(-0.15, Eigen::Vector3d::UnitX()))
                                     .toRotationMatrix();
       cam_from_board.translation() = Eigen::Vector3d(-0.16 + 0.002 * i, -0.1, 0.6);
-      BoardImageOptions options;
-      options.supersampling = 2;
-      options.noise_sigma = 1.5;
-      options.blur_sigma_px = 0.6;
-      options.seed = i + 1;
-      f.images.push_back(RenderBoardImage(*camera, f.board, cam_from_board, options));
+      f.images.push_back(renderer->Render(cam_from_board, i));
       std::vector<Eigen::Vector2d> truth;
       for (int id = 0; id < f.board.NumPoints(); ++id) {
         const Eigen::Vector2d x = f.board.PointInBoard(id);

@@ -9,10 +9,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "acquire/detect/board_image.h"
 #include "acquire/detect/grid_orientation.h"
 #include "acquire/detect/grower.h"
+#include "acquire/render/renderer.h"
 #include "calib/synthetic/analytic_camera.h"
+#include "calib/synthetic/synthetic_rig.h"
 
 namespace raycal {
 namespace {
@@ -31,12 +32,22 @@ std::unique_ptr<AnalyticCamera> Camera(const std::string& name) {
   return camera;
 }
 
-// Two supersamples per pixel and axis: fast, and enough to check detection and numbering with a
-// half-pixel tolerance (accuracy is measured by `raycal eval-detect` on finer renders).
-BoardImageOptions Fast() {
-  BoardImageOptions options;
-  options.supersampling = 2;
-  return options;
+// Two supersamples per pixel and axis, no blur or noise: fast, and enough to check detection and
+// numbering with a half-pixel tolerance (accuracy is measured by `raycal eval-detect` on finer
+// renders).
+std::unique_ptr<BoardRenderer> FastRenderer(const AnalyticCamera& camera, const Board& board) {
+  RenderOptions options;
+  options.supersample = 2;
+  options.blur_sigma_px = 0.0;
+  options.noise_sigma = 0.0;
+  std::string error;
+  auto renderer = BoardRenderer::Create(camera, board, options, &error);
+  EXPECT_TRUE(renderer) << error;
+  return renderer;
+}
+
+cv::Mat RenderFast(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board) {
+  return FastRenderer(camera, board)->Render(cam_from_board, 0);
 }
 
 // The board centred on the optical axis at `distance`, turned by `roll` about it and tilted.
@@ -64,23 +75,41 @@ double MaxError(const AnalyticCamera& camera, const Board& board, const Eigen::I
   return worst;
 }
 
-// Numbering by the board's true ids, up to the lattice symmetries the orientation rule may apply:
-// the largest error under the best of them.
-double MaxErrorUpToSymmetry(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board,
-                            const Detection& detection) {
-  double best = INFINITY;
+// Distance from each detected point to the exact projection of the board point it names, up to the
+// lattice symmetries the orientation rule may apply (the best of them), or INFINITY for a point
+// the camera does not see.
+std::vector<double> PointErrors(const AnalyticCamera& camera, const Board& board,
+                                const Eigen::Isometry3d& cam_from_board, const Detection& detection) {
+  std::vector<double> best;
+  double best_sum = INFINITY;
   const int cols = board.PointCols(), rows = board.PointRows();
   for (int flips = 0; flips < 4; ++flips) {
-    Detection relabelled = detection;
-    for (DetectedPoint& p : relabelled.points) {
+    std::vector<double> errors;
+    double sum = 0;
+    for (const DetectedPoint& p : detection.points) {
       int row = p.point_id / cols, col = p.point_id % cols;
       if (flips & 1) col = cols - 1 - col;
       if (flips & 2) row = rows - 1 - row;
-      p.point_id = row * cols + col;
+      const Eigen::Vector2d x = board.PointInBoard(row * cols + col);
+      Eigen::Vector2d truth;
+      const double error = camera.Project(cam_from_board * Eigen::Vector3d(x.x(), x.y(), 0), &truth)
+                               ? (truth - p.pixel).norm()
+                               : INFINITY;
+      errors.push_back(error);
+      sum += std::min(error, 1e3) * std::min(error, 1e3);
     }
-    best = std::min(best, MaxError(camera, board, cam_from_board, relabelled));
+    if (sum < best_sum) {
+      best_sum = sum;
+      best = errors;
+    }
   }
   return best;
+}
+
+double MaxErrorUpToSymmetry(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board,
+                            const Detection& detection) {
+  const std::vector<double> errors = PointErrors(camera, board, cam_from_board, detection);
+  return errors.empty() ? 0.0 : *std::max_element(errors.begin(), errors.end());
 }
 
 Detection Detect(const Board& board, const cv::Mat& image, bool live = false) {
@@ -98,7 +127,7 @@ TEST(Detector, CheckerboardOnPinholeIsCompleteAndAccurate) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
   const auto camera = Camera("pinhole");
   const Eigen::Isometry3d pose = Pose(board, 0.7, 0.0);
-  const cv::Mat image = RenderBoardImage(*camera, board, pose, Fast());
+  const cv::Mat image = RenderFast(*camera, board, pose);
   const Detection detection = Detect(board, image);
   ASSERT_EQ(detection.points.size(), 54u);
   // Board held level: the rule keeps the board's own numbering (point 0 at the top-left).
@@ -111,7 +140,7 @@ TEST(Detector, NumberingFollowsTheImageNotTheBoardTurn) {
   // Turned by 180 degrees in the image: the same rule numbers it from the image's top-left again.
   for (const double roll : {0.0, M_PI, 0.2, M_PI - 0.2}) {
     const Eigen::Isometry3d pose = Pose(board, 0.7, roll);
-    const Detection detection = Detect(board, RenderBoardImage(*camera, board, pose, Fast()));
+    const Detection detection = Detect(board, RenderFast(*camera, board, pose));
     ASSERT_EQ(detection.points.size(), 54u) << roll;
     const Eigen::Vector2d x_axis = detection.points[8].pixel - detection.points[0].pixel;
     const Eigen::Vector2d y_axis = detection.points[45].pixel - detection.points[0].pixel;
@@ -125,7 +154,7 @@ TEST(Detector, CheckerboardOnFisheye) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
   const auto camera = Camera("fisheye");
   const Eigen::Isometry3d pose = Pose(board, 0.35, 0.1, 0.5);
-  const Detection detection = Detect(board, RenderBoardImage(*camera, board, pose, Fast()));
+  const Detection detection = Detect(board, RenderFast(*camera, board, pose));
   ASSERT_EQ(detection.points.size(), 54u);
   EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
 }
@@ -135,7 +164,31 @@ TEST(Detector, GrowerFollowsAStronglyDistortedBoard) {
   const auto camera = Camera("fisheye");
   // Close and steeply tilted: cells shrink and bend across the board.
   const Eigen::Isometry3d pose = Pose(board, 0.22, 0.3, 0.9);
-  const cv::Mat image = RenderBoardImage(*camera, board, pose, Fast());
+  const cv::Mat image = RenderFast(*camera, board, pose);
+  const Lattice lattice = GrowLattice(FindSaddlePoints(image), 11, board.NumPoints());
+  Detection detection;
+  ASSERT_TRUE(LatticeToDetection(board, lattice, &detection)) << lattice.size() << " points grown";
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+}
+
+// View `index` of the pose plan `raycal eval-detect` renders (the synthetic rig's defaults).
+Eigen::Isometry3d EvalDetectPose(const AnalyticCamera& camera, const Board& board, size_t index) {
+  std::vector<SyntheticView> views;
+  std::string error;
+  EXPECT_TRUE(MakeSyntheticViews(camera, board, SyntheticRigOptions(), &views, &error)) << error;
+  EXPECT_GT(views.size(), index);
+  return views.size() > index ? views[index].cam_from_board : Eigen::Isometry3d::Identity();
+}
+
+// A distant board seen low in the catadioptric image (view 13 of `raycal eval-detect`'s plan):
+// its far squares are 4 to 5 pixels wide, where a 7x7 cornerSubPix window drifts off the saddle
+// candidates; 44 of the 54 corners were found before the candidates were also refined with a 5x5
+// window (the one fully visible hypercata board of 15 that was not found).
+TEST(Detector, GrowerFindsTheSmallSquaresOfADistantCatadioptricBoard) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  const auto camera = Camera("hypercata");
+  const Eigen::Isometry3d pose = EvalDetectPose(*camera, board, 13);
+  const cv::Mat image = RenderFast(*camera, board, pose);
   const Lattice lattice = GrowLattice(FindSaddlePoints(image), 11, board.NumPoints());
   Detection detection;
   ASSERT_TRUE(LatticeToDetection(board, lattice, &detection)) << lattice.size() << " points grown";
@@ -163,10 +216,168 @@ TEST(Detector, CircleGrids) {
   for (const std::string spec : {"circles:7x5:0.05", "acircles:4x11:0.03"}) {
     const Board board = MakeBoard(spec);
     const Eigen::Isometry3d pose = Pose(board, 0.8, 0.05, 0.5);
-    const Detection detection = Detect(board, RenderBoardImage(*camera, board, pose, Fast()));
+    const Detection detection = Detect(board, RenderFast(*camera, board, pose));
     ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints()) << spec;
     EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.2) << spec;
   }
+}
+
+// Views of a pose plan, rendered without noise at `supersample` rays per pixel side.
+struct RenderedPlan {
+  std::vector<SyntheticView> views;
+  std::vector<cv::Mat> images;
+};
+
+RenderedPlan RenderPlan(const AnalyticCamera& camera, const Board& board, int num_images, double min_visible_fraction,
+                        int supersample) {
+  RenderedPlan plan;
+  SyntheticRigOptions rig;
+  rig.num_images = num_images;
+  rig.min_visible_fraction = min_visible_fraction;
+  std::string error;
+  EXPECT_TRUE(MakeSyntheticViews(camera, board, rig, &plan.views, &error)) << error;
+  RenderOptions options;
+  options.supersample = supersample;
+  options.blur_sigma_px = 0.0;
+  options.noise_sigma = 0.0;
+  const auto renderer = BoardRenderer::Create(camera, board, options, &error);
+  EXPECT_TRUE(renderer) << error;
+  for (size_t i = 0; i < plan.views.size(); ++i)
+    plan.images.push_back(renderer->Render(plan.views[i].cam_from_board, static_cast<int>(i)));
+  return plan;
+}
+
+std::vector<Detection> DetectEach(const Board& board, const RenderedPlan& plan) {
+  std::vector<Detection> detections;
+  for (const cv::Mat& image : plan.images) detections.push_back(Detect(board, image));
+  return detections;
+}
+
+// Corner accuracy under strong distortion (measured at 6 supersamples by `raycal eval-detect`:
+// 0.031 px RMS on the fisheye, 0.051 px on the catadioptric camera; 0.063 and 0.080 before the
+// refinement blurred its patch). 6 supersamples here as there, the bounds with a margin: at 4 the
+// same detections measure 0.069 px on the catadioptric views, the render's coarser edges included.
+TEST(Detector, CheckerboardCornersOnFisheyeAndCatadioptricRenders) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  for (const auto& [camera_name, bound] : {std::pair<std::string, double>{"fisheye", 0.045}, {"hypercata", 0.065}}) {
+    const auto camera = Camera(camera_name);
+    const RenderedPlan plan = RenderPlan(*camera, board, 6, 1.0, 6);
+    const std::vector<Detection> detections = DetectEach(board, plan);
+    double sum = 0;
+    int points = 0;
+    for (size_t i = 0; i < plan.views.size(); ++i) {
+      EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints()) << camera_name << " view " << i;
+      for (const double error : PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i])) {
+        sum += error * error;
+        ++points;
+      }
+    }
+    ASSERT_GT(points, 0) << camera_name;
+    EXPECT_LT(std::sqrt(sum / points), bound) << camera_name;
+  }
+}
+
+// Corners of large, curved catadioptric cells: cornerSubPix on the image is biased towards the
+// concave side of the edges that bend within its window; refined again on a patch resampled onto
+// the board plane through the biquadratic map of the 3x3 neighbours, the interior corners with a
+// grid spacing of 12 px or more measure 0.040 px RMS here (0.049 without).
+TEST(Detector, CurvedCatadioptricCornersAreRefinedOnTheBoardPlane) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  const auto camera = Camera("hypercata");
+  const RenderedPlan plan = RenderPlan(*camera, board, 20, 1.0, 4);
+  const std::vector<Detection> detections = DetectEach(board, plan);
+  const int cols = board.PointCols(), rows = board.PointRows();
+  double sum = 0;
+  int points = 0;
+  for (size_t i = 0; i < plan.views.size(); ++i) {
+    auto truth = [&](int row, int col) {
+      const Eigen::Vector2d x = board.PointInBoard(row * cols + col);
+      Eigen::Vector2d pixel(INFINITY, INFINITY);
+      camera->Project(plan.views[i].cam_from_board * Eigen::Vector3d(x.x(), x.y(), 0), &pixel);
+      return pixel;
+    };
+    const std::vector<double> errors = PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i]);
+    for (size_t k = 0; k < errors.size(); ++k) {
+      const int row = detections[i].points[k].point_id / cols, col = detections[i].points[k].point_id % cols;
+      if (row == 0 || col == 0 || row == rows - 1 || col == cols - 1) continue;
+      const Eigen::Vector2d centre = truth(row, col);
+      const double spacing = std::min({(truth(row, col - 1) - centre).norm(), (truth(row, col + 1) - centre).norm(),
+                                       (truth(row - 1, col) - centre).norm(), (truth(row + 1, col) - centre).norm()});
+      if (!(spacing >= 12.0)) continue;
+      sum += errors[k] * errors[k];
+      ++points;
+    }
+  }
+  ASSERT_GT(points, 50);
+  EXPECT_LT(std::sqrt(sum / points), 0.044) << points << " corners";
+}
+
+// A board reaching beyond the fisheye's image circle: the sector detector completes the grid with
+// corners it cannot see; only corners with image evidence are returned.
+TEST(Detector, CheckerboardCornersBeyondTheImageCircleAreDropped) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  const auto camera = Camera("fisheye");
+  const RenderedPlan plan = RenderPlan(*camera, board, 8, 0.9, 3);
+  const std::vector<Detection> detections = DetectEach(board, plan);
+  int partial_views_found = 0;
+  for (size_t i = 0; i < plan.views.size(); ++i) {
+    const bool partial = static_cast<int>(plan.views[i].matches.matches.size()) < board.NumPoints();
+    partial_views_found += partial && detections[i].found();
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.5) << "view " << i;
+  }
+  EXPECT_GT(partial_views_found, 0) << "the plan has no partly visible board the detector finds";
+}
+
+// Symmetric circle grids on the catadioptric camera: small, bent grids that findCirclesGrid gives
+// up on are found by the grower on the blob centres (7 of 18 fully visible boards found without
+// it, 17 with it, 18 with the second blob search; `raycal eval-detect --boards circles:7x5:0.05
+// --cameras hypercata --images 20`), and no centre refinement runs away (3.5 px before its move
+// was bounded by the local spacing).
+TEST(Detector, CircleGridsOnCatadioptricRenders) {
+  const Board board = MakeBoard("circles:7x5:0.05");
+  const auto camera = Camera("hypercata");
+  const RenderedPlan plan = RenderPlan(*camera, board, 20, 1.0, 3);
+  const std::vector<Detection> detections = DetectEach(board, plan);
+  int found = 0;
+  for (size_t i = 0; i < detections.size(); ++i) {
+    if (!detections[i].found()) continue;
+    ++found;
+    EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints()) << "view " << i;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 1.0) << "view " << i;
+  }
+  EXPECT_GE(found, static_cast<int>(0.8 * plan.views.size()));
+}
+
+// A small, distant circle grid (view 4 of `raycal eval-detect`'s catadioptric plan): at the
+// blob detector's brighter thresholds four neighbouring circles merge into one blob and the grid
+// is lost; the second blob search, stopping at mid-grey, finds it (17 of 18 fully visible boards
+// found before, 18 after).
+TEST(Detector, SmallCircleGridWhoseCirclesMergeAtBrightThresholds) {
+  const Board board = MakeBoard("circles:7x5:0.05");
+  const auto camera = Camera("hypercata");
+  const Eigen::Isometry3d pose = EvalDetectPose(*camera, board, 4);
+  const Detection detection = Detect(board, RenderFast(*camera, board, pose));
+  ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints());
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+}
+
+// Circle centres on the fisheye, refined on the board plane through the local homography of the
+// circles within two grid spacings: 0.051 px RMS on the plan of `raycal eval-detect`
+// (0.063 with the homography of 2.5 spacings, which bends away from the distorted grid).
+TEST(Detector, CircleCentresOnFisheyeRenders) {
+  const Board board = MakeBoard("circles:7x5:0.05");
+  const auto camera = Camera("fisheye");
+  const RenderedPlan plan = RenderPlan(*camera, board, 20, 0.9, 4);
+  const std::vector<Detection> detections = DetectEach(board, plan);
+  double sum = 0;
+  int points = 0;
+  for (size_t i = 0; i < plan.views.size(); ++i)
+    for (const double error : PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i])) {
+      sum += error * error;
+      ++points;
+    }
+  ASSERT_GT(points, 200);
+  EXPECT_LT(std::sqrt(sum / points), 0.057) << points << " centres";
 }
 
 TEST(Detector, CharucoPartialView) {
@@ -197,13 +408,40 @@ TEST(Detector, LiveModeTracksAMovingBoard) {
   DetectorOptions options;
   options.live = true;
   auto detector = MakeDetector(board, options, &error);
+  const auto renderer = FastRenderer(*camera, board);
   for (int frame = 0; frame < 3; ++frame) {
     Eigen::Isometry3d pose = Pose(board, 0.7, 0.0);
     pose.translation().x() += 0.002 * frame;
     Detection detection;
-    ASSERT_TRUE(detector->Detect(RenderBoardImage(*camera, board, pose, Fast()), &detection, &error));
+    ASSERT_TRUE(detector->Detect(renderer->Render(pose, frame), &detection, &error));
     ASSERT_EQ(detection.points.size(), 54u) << frame;
     EXPECT_LT(MaxError(*camera, board, pose, detection), 0.5) << frame;
+  }
+}
+
+// A board that jumps between two frames: the live mode must not keep the previous frame's corners
+// (its tracking checks each refined corner for an X-junction in the new image) but find the board
+// again, for every ordered pair of views of a pose plan.
+TEST(Detector, LiveModeFindsABoardThatJumped) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  for (const std::string camera_name : {"pinhole", "fisheye"}) {
+    const auto camera = Camera(camera_name);
+    const RenderedPlan plan = RenderPlan(*camera, board, 10, 1.0, 2);
+    for (size_t i = 0; i < plan.views.size(); ++i) {
+      for (size_t j = 0; j < plan.views.size(); ++j) {
+        if (i == j) continue;
+        std::string error;
+        DetectorOptions options;
+        options.live = true;
+        auto detector = MakeDetector(board, options, &error);
+        Detection before, after;
+        ASSERT_TRUE(detector->Detect(plan.images[i], &before, &error));
+        ASSERT_TRUE(detector->Detect(plan.images[j], &after, &error));
+        EXPECT_EQ(after.found(), Detect(board, plan.images[j], true).found()) << camera_name << " " << i << " " << j;
+        EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after), 0.5)
+            << camera_name << " " << i << " " << j;
+      }
+    }
   }
 }
 

@@ -16,8 +16,12 @@ namespace raycal {
 // in *error for an empty image or another type.
 bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
 
-// Re-runs cornerSubPix on each detected checkerboard corner with a window that follows the local
-// grid spacing (a third of the distance to its nearest detected neighbour, 2 to 10 pixels).
+// Re-runs cornerSubPix on each detected checkerboard corner, on a lightly blurred patch, with a
+// window that follows the local grid spacing (a third of the distance to its nearest detected
+// neighbour, 2 to 10 pixels half-width). A corner that would move by more than half the window,
+// or whose window does not fit in the image, keeps its position. Interior corners of large cells
+// whose 3x3 neighbourhood bends away from a homography (fisheye, catadioptric) are then refined
+// again on a patch resampled onto the board plane through that neighbourhood's biquadratic map.
 void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection);
 
 std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options);

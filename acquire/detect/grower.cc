@@ -279,9 +279,11 @@ Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent
     if (tried >= options.max_seeds) break;
     if (seed_used[p]) continue;
     const std::vector<int> near = index.Neighbours(p, 6, 6.0 * cell);
-    bool seeded = false;
-    for (size_t x = 0; x < near.size() && !seeded; ++x) {
-      for (size_t y = x + 1; y < near.size() && !seeded; ++y) {
+    // Every seed square at p is tried, not only the first: two of p's nearest neighbours may span
+    // a diagonal of the grid (a board foreshortened near a fisheye's rim), whose sheared lattice
+    // outgrows the board's extent before it holds every point.
+    for (size_t x = 0; x < near.size() && tried < options.max_seeds; ++x) {
+      for (size_t y = x + 1; y < near.size() && tried < options.max_seeds; ++y) {
         const Eigen::Vector2d ea = features[near[x]] - features[p], eb = features[near[y]] - features[p];
         const double crossing = Angle(ea, eb);
         const double ratio = ea.norm() / eb.norm();
@@ -291,7 +293,6 @@ Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent
         none[p] = none[near[x]] = none[near[y]] = 1;
         const int d = index.Nearest(predicted, options.search_radius * std::min(ea.norm(), eb.norm()), none);
         if (d < 0) continue;
-        seeded = true;
         ++tried;
         Grower grower(features, index, max_extent, options);
         Lattice lattice = grower.Grow(p, near[x], near[y], d);
@@ -335,18 +336,28 @@ std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_point
   }
   std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
   if (static_cast<int>(peaks.size()) > max_points) peaks.resize(max_points);
-  std::vector<cv::Point2f> corners;
-  for (const auto& peak : peaks) corners.push_back(peak.second);
-  if (corners.empty()) return {};
-  cv::cornerSubPix(gray, corners, cv::Size(3, 3), cv::Size(-1, -1),
-                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 0.01));
+  if (peaks.empty()) return {};
+  // Each peak refined with a 7x7 and a 5x5 window: the larger one is steadier on large squares,
+  // but on squares of 4 to 5 pixels (a distant board foreshortened in a catadioptric view) it
+  // reaches the neighbouring corners and drifts off the junction.
+  std::vector<cv::Point2f> corners[2];
+  for (int w = 0; w < 2; ++w) {
+    for (const auto& peak : peaks) corners[w].push_back(peak.second);
+    cv::cornerSubPix(gray, corners[w], cv::Size(3 - w, 3 - w), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 0.01));
+  }
   std::vector<Eigen::Vector2d> result;
-  for (size_t i = 0; i < corners.size(); ++i) {
-    // cornerSubPix may drift off a weak candidate; keep those that stayed near their peak and
-    // merge candidates that converged to the same corner.
-    if (cv::norm(corners[i] - peaks[i].second) > 2.5) continue;
-    const Eigen::Vector2d p(corners[i].x, corners[i].y);
-    if (!LooksLikeXCorner(lightly_smoothed, p)) continue;
+  for (size_t i = 0; i < peaks.size(); ++i) {
+    // cornerSubPix may drift off a weak candidate; keep the first refinement that stayed near its
+    // peak on an X-junction, and merge candidates that converged to the same corner.
+    auto is_corner = [&](const cv::Point2f& c) {
+      return cv::norm(c - peaks[i].second) <= 2.5 && LooksLikeXCorner(lightly_smoothed, Eigen::Vector2d(c.x, c.y));
+    };
+    const cv::Point2f* kept = is_corner(corners[0][i]) ? &corners[0][i]
+                              : is_corner(corners[1][i]) ? &corners[1][i]
+                                                         : nullptr;
+    if (kept == nullptr) continue;
+    const Eigen::Vector2d p(kept->x, kept->y);
     bool duplicate = false;
     for (const auto& q : result)
       if ((q - p).squaredNorm() < 1.0) {

@@ -29,7 +29,7 @@ struct GrowerOptions {
   double max_spacing_ratio = 1.8;
   // Orthogonality: grid lines must cross at an angle in [min, pi - min], radians.
   double min_crossing_rad = 0.35;
-  // Seeds tried, nearest the features' centroid first.
+  // Seed squares grown at most, from the features nearest their centroid first.
   int max_seeds = 40;
 };
 

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "acquire/captured_set.h"
+#include "acquire/render/ground_truth.h"
 #include "acquire/render/renderer.h"
 #include "calib/atomic_file.h"
 
@@ -35,8 +36,9 @@ json PosesJson(const Board& board, const std::vector<SyntheticView>& views) {
                           view.cam_from_board.linear()(r, 2)});
     }
     const Eigen::Vector3d& t = view.cam_from_board.translation();
-    frames.push_back({{"file", view.matches.name},
-                      {"cam_from_board", {{"rotation", rotation}, {"translation_m", {t.x(), t.y(), t.z()}}}}});
+    frames.push_back(
+        {{"file", view.matches.name},
+         {"cam_from_board", {{"rotation", rotation}, {"translation_m", {t.x(), t.y(), t.z()}}}}});
   }
   return {{"version", 1}, {"board", board.ToSpec()}, {"frames", frames}};
 }
@@ -46,15 +48,12 @@ json PointsJson(const AnalyticCamera& camera, const Board& board,
   json frames = json::array();
   for (const SyntheticView& view : views) {
     json points = json::array();
-    for (int id = 0; id < board.NumPoints(); ++id) {
-      const Eigen::Vector2d x_in_board = board.PointInBoard(id);
-      Eigen::Vector2d pixel;
-      const bool visible =
-          camera.Project(BoardPointInCam(view.cam_from_board, x_in_board), &pixel);
-      points.push_back({{"id", id},
-                        {"x_in_board_m", {x_in_board.x(), x_in_board.y()}},
-                        {"visible", visible},
-                        {"pixel", visible ? json{pixel.x(), pixel.y()} : json(nullptr)}});
+    for (const GroundTruthPoint& point : MakeGroundTruthFrame(camera, board, view).points) {
+      points.push_back(
+          {{"id", point.id},
+           {"x_in_board_m", {point.x_in_board.x(), point.x_in_board.y()}},
+           {"visible", point.visible},
+           {"pixel", point.visible ? json{point.pixel.x(), point.pixel.y()} : json(nullptr)}});
     }
     frames.push_back({{"file", view.matches.name}, {"points", points}});
   }

@@ -1,34 +1,18 @@
 #include "acquire/render/renderer.h"
 
-#include <array>
+#include <algorithm>
 #include <cmath>
 
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/aruco_dictionary.h"
+
 namespace raycal {
 namespace {
 
 constexpr float kBlack = 25.0f, kWhite = 230.0f, kBackground = 128.0f;
-
-// cv::aruco's predefined dictionaries by name, in the enum's order (DICT_4X4_50 = 0 ...).
-bool ArucoDictionaryId(const std::string& name, int* id) {
-  static const char* const kNames[] = {
-      "DICT_4X4_50",   "DICT_4X4_100",   "DICT_4X4_250",        "DICT_4X4_1000",
-      "DICT_5X5_50",   "DICT_5X5_100",   "DICT_5X5_250",        "DICT_5X5_1000",
-      "DICT_6X6_50",   "DICT_6X6_100",   "DICT_6X6_250",        "DICT_6X6_1000",
-      "DICT_7X7_50",   "DICT_7X7_100",   "DICT_7X7_250",        "DICT_7X7_1000",
-      "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_16h5", "DICT_APRILTAG_25h9", "DICT_APRILTAG_36h10",
-      "DICT_APRILTAG_36h11"};
-  for (int i = 0; i < static_cast<int>(std::size(kNames)); ++i) {
-    if (name == kNames[i]) {
-      *id = i;
-      return true;
-    }
-  }
-  return false;
-}
 
 // The board's shade (0 black .. 1 white) at a point of its plane, or a negative value off the
 // board. See renderer.h for the patterns.
@@ -39,11 +23,7 @@ class BoardPattern {
     const double s = board.square_m;
     if (board.kind == BoardKind::kCharuco) {
       int id = 0;
-      if (!ArucoDictionaryId(board.dictionary, &id)) {
-        *error = "unknown aruco dictionary '" + board.dictionary +
-                 "' (use one of DICT_4X4_50 ... DICT_APRILTAG_36h11)";
-        return false;
-      }
+      if (!ArucoDictionaryId(board.dictionary, &id, error)) return false;
       const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
       const cv::Ptr<cv::aruco::CharucoBoard> charuco = cv::aruco::CharucoBoard::create(
           board.cols, board.rows, static_cast<float>(s), static_cast<float>(board.marker_m),

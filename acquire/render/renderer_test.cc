@@ -1,6 +1,6 @@
 // The renderer's images agree with the analytic ground truth: corners, circle centres and ChArUco
 // corners found in them sit where the cameras project the board points; sets and ground truth
-// files are complete and readable.
+// files are complete and readable, and detections are scored against them.
 #include "acquire/render/renderer.h"
 
 #include <algorithm>
@@ -15,7 +15,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "acquire/captured_set.h"
+#include "acquire/detector.h"
+#include "acquire/render/ground_truth.h"
 #include "calib/atomic_file.h"
+#include "drivers/replay/image_folder.h"
 
 namespace raycal {
 namespace {
@@ -40,6 +43,19 @@ Scene MakeScene(const std::string& camera_name, const std::string& spec, int ima
   EXPECT_TRUE(MakeSyntheticViews(*scene.camera, scene.board, options, &scene.views, &error))
       << error;
   return scene;
+}
+
+std::vector<double> Sorted(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  return values;
+}
+
+// A folder under the temporary directory, unique to this process, removed if it exists.
+std::string EmptyTempDir(const std::string& name) {
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / (name + "_" + std::to_string(getpid()))).string();
+  std::filesystem::remove_all(dir);
+  return dir;
 }
 
 RenderOptions NoiseFree() {
@@ -275,10 +291,7 @@ TEST(Renderer, NpyHeaderIsVersion1AndAligned) {
 
 TEST(Renderer, WritesAReadableCapturedSetWithGroundTruth) {
   const Scene scene = MakeScene("spherecata", "checkerboard:7x5:0.04", 3);
-  const std::string dir =
-      (std::filesystem::temp_directory_path() / ("raycal_render_test_" + std::to_string(getpid())))
-          .string();
-  std::filesystem::remove_all(dir);
+  const std::string dir = EmptyTempDir("raycal_render_test");
   RenderSetOptions options;
   int progress_calls = 0;
   options.progress = [&](int done, int all) {
@@ -339,6 +352,134 @@ TEST(Renderer, WritesAReadableCapturedSetWithGroundTruth) {
   EXPECT_FALSE(RenderCapturedSet(*scene.camera, scene.board, scene.views, options, dir, &error));
   EXPECT_NE(error.find("not empty"), std::string::npos) << error;
   std::filesystem::remove_all(dir);
+}
+
+// `raycal eval-detect`'s scoring: errors are distances to the exact projection of the same board
+// point, under the board's lattice symmetries, with the truth read back from the set's gt/ folder.
+TEST(Renderer, DetectionsAreScoredAgainstTheSameBoardPoints) {
+  std::string error;
+  const Scene scene = MakeScene("pinhole", "checkerboard:9x6:0.04", 1);
+  const Board& board = scene.board;
+  const std::string dir = EmptyTempDir("raycal_gt_score_test");
+  RenderSetOptions options;
+  options.render.supersample = 2;
+  options.write_rays = false;
+  ASSERT_TRUE(RenderCapturedSet(*scene.camera, board, scene.views, options, dir, &error)) << error;
+
+  // The truth read back is the truth of the view.
+  GroundTruth truth;
+  ASSERT_TRUE(ReadGroundTruth(dir, &truth, &error)) << error;
+  ASSERT_EQ(truth.frames.size(), 1u);
+  const GroundTruthFrame& frame = truth.frames[0];
+  const GroundTruthFrame made = MakeGroundTruthFrame(*scene.camera, board, scene.views[0]);
+  ASSERT_EQ(made.points.size(), frame.points.size());
+  for (size_t i = 0; i < frame.points.size(); ++i) {
+    EXPECT_TRUE(frame.points[i].visible) << i;
+    EXPECT_EQ(made.points[i].pixel, frame.points[i].pixel) << i;
+  }
+
+  cv::Mat image;
+  ASSERT_TRUE(ReadFrameImage(dir + "/" + frame.file, &image).ok());
+  std::filesystem::remove_all(dir);
+  const std::unique_ptr<Detector> detector = MakeDetector(board, {}, &error);
+  ASSERT_NE(detector, nullptr) << error;
+  Detection detection;
+  ASSERT_TRUE(detector->Detect(image, &detection, &error)) << error;
+  ASSERT_EQ(detection.points.size(), 54u) << "the board fills the view of a clean pinhole image";
+  const DetectionScore score = ScoreDetection(board, frame, detection);
+  ASSERT_EQ(score.errors_px.size(), 54u);
+  EXPECT_EQ(score.unseen, 0);
+  EXPECT_LT(*std::max_element(score.errors_px.begin(), score.errors_px.end()), 0.5);
+
+  // One point moved by a known offset: its error changes by at most its original error around the
+  // offset's length, no other error changes.
+  Detection moved = detection;
+  moved.points[20].pixel += Eigen::Vector2d(3.0, -4.0);
+  const DetectionScore moved_score = ScoreDetection(board, frame, moved);
+  ASSERT_EQ(moved_score.errors_px.size(), 54u);
+  EXPECT_NEAR(moved_score.errors_px[20], 5.0, score.errors_px[20] + 1e-12);
+  for (size_t i = 0; i < 54; ++i) {
+    if (i == 20) continue;
+    EXPECT_EQ(moved_score.errors_px[i], score.errors_px[i]) << i;
+  }
+
+  // Numbered from the opposite corner (a symmetry of the lattice): the same errors.
+  Detection turned;
+  for (auto it = detection.points.rbegin(); it != detection.points.rend(); ++it) {
+    turned.points.push_back({board.NumPoints() - 1 - it->point_id, it->pixel});
+  }
+  EXPECT_EQ(Sorted(ScoreDetection(board, frame, turned).errors_px), Sorted(score.errors_px));
+
+  // Two neighbours' ids swapped: both are a square's spacing off, not hidden by a nearest match.
+  Detection swapped = detection;
+  std::swap(swapped.points[20].pixel, swapped.points[21].pixel);
+  const DetectionScore swapped_score = ScoreDetection(board, frame, swapped);
+  const double spacing = (frame.points[21].pixel - frame.points[20].pixel).norm();
+  EXPECT_GT(spacing, 10.0);
+  EXPECT_NEAR(swapped_score.errors_px[20], spacing, 0.5);
+  EXPECT_NEAR(swapped_score.errors_px[21], spacing, 0.5);
+
+  // A detected point the truth does not see is counted, not scored.
+  GroundTruthFrame partial = frame;
+  partial.points[53].visible = false;
+  const DetectionScore partial_score = ScoreDetection(board, partial, detection);
+  EXPECT_EQ(partial_score.unseen, 1);
+  EXPECT_EQ(partial_score.errors_px.size(), 53u);
+}
+
+TEST(Renderer, GroundTruthReadsBackAsWritten) {
+  std::string error;
+  const Scene scene = MakeScene("fisheye", "circles:5x4:0.04", 2);
+  const std::string dir = EmptyTempDir("raycal_render_gt_test");
+  RenderSetOptions options;
+  options.render.supersample = 1;
+  options.write_rays = false;
+  ASSERT_TRUE(RenderCapturedSet(*scene.camera, scene.board, scene.views, options, dir, &error))
+      << error;
+
+  GroundTruth truth;
+  ASSERT_TRUE(ReadGroundTruth(dir, &truth, &error)) << error;
+  EXPECT_EQ(truth.camera_name, "fisheye");
+  EXPECT_EQ(truth.width, 640);
+  EXPECT_TRUE(truth.central);
+  EXPECT_EQ(truth.board_spec, "circles:5x4:0.04");
+  ASSERT_EQ(truth.frames.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(truth.frames[k].file, scene.views[k].matches.name);
+    EXPECT_TRUE(truth.frames[k].cam_from_board.isApprox(scene.views[k].cam_from_board, 1e-15));
+    ASSERT_EQ(truth.frames[k].points.size(), 20u);
+    int visible = 0;
+    for (const GroundTruthPoint& p : truth.frames[k].points) visible += p.visible;
+    EXPECT_EQ(visible, static_cast<int>(scene.views[k].matches.matches.size()));
+    for (const Match& m : scene.views[k].matches.matches) {
+      EXPECT_EQ(truth.frames[k].points[m.point_id].pixel, m.pixel);
+      EXPECT_EQ(truth.frames[k].points[m.point_id].x_in_board, m.x_in_board);
+    }
+  }
+  const std::unique_ptr<AnalyticCamera> camera = GroundTruthCamera(truth, &error);
+  ASSERT_NE(camera, nullptr) << error;
+  EXPECT_EQ(camera->Parameters(), scene.camera->Parameters());
+
+  truth.camera_parameters[0].second *= 1.001;
+  EXPECT_EQ(GroundTruthCamera(truth, &error), nullptr);
+  EXPECT_NE(error.find("parameters"), std::string::npos) << error;
+
+  // A damaged file is named; frames of poses.json and points.json must agree.
+  ASSERT_TRUE(
+      WriteFileAtomically(dir + "/gt/points.json", "{\"version\": 1, \"frames\": [", &error));
+  EXPECT_FALSE(ReadGroundTruth(dir, &truth, &error));
+  EXPECT_NE(error.find("points.json"), std::string::npos) << error;
+  ASSERT_TRUE(WriteFileAtomically(
+      dir + "/gt/points.json", "{\"version\": 1, \"board\": \"circles:5x4:0.04\", \"frames\": []}",
+      &error));
+  EXPECT_FALSE(ReadGroundTruth(dir, &truth, &error));
+  EXPECT_NE(error.find("disagree"), std::string::npos) << error;
+  ASSERT_TRUE(WriteFileAtomically(dir + "/gt/camera.json", "{\"version\": 2}", &error));
+  EXPECT_FALSE(ReadGroundTruth(dir, &truth, &error));
+  EXPECT_NE(error.find("version 2"), std::string::npos) << error;
+  std::filesystem::remove_all(dir);
+  EXPECT_FALSE(ReadGroundTruth(dir, &truth, &error));
+  EXPECT_NE(error.find("camera.json"), std::string::npos) << error;
 }
 
 }  // namespace
