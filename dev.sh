@@ -23,8 +23,10 @@ PACKAGES=(
   opencv-doc
 )
 JOBS=${JOBS:-$(nproc)}
-# ccache hashes paths relative to the checkout, so clones in other folders (CI's) share the cache.
-export CCACHE_BASEDIR=$PWD
+# ccache hashes paths relative to the checkout, so clones in other folders (CI's) share the cache;
+# without NOHASHDIR it would also hash the build folder into every object built with -g (the
+# sanitizer build), and no clone would ever hit.
+export CCACHE_BASEDIR=$PWD CCACHE_NOHASHDIR=true
 
 as_root() { if [ "$(id -u)" = 0 ]; then "$@"; else sudo "$@"; fi; }
 
