@@ -406,6 +406,10 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
   ceres::EigenQuaternionManifold rotation_manifold;
   std::vector<ceres::ResidualBlockId> data;
   std::vector<bool> control_used(spline.control.size(), false);
+  // The lifting residuals and the curvature penalty are converted from the angular terms of
+  // FitDirectionSpline to the refinement's pixels; neither is needed when the spline is constant.
+  const double rad_per_px =
+      problem->spline_constant ? 0.0 : RadiansPerPixel(spline, problem->observations);
   for (const PixelObservation& obs : problem->observations) {
     if (obs.grid < 0 || static_cast<size_t>(obs.grid) >= num_grids) {
       *error = "a pixel observation names a grid that does not exist";
@@ -423,6 +427,11 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
     data.push_back(ceres_problem.AddResidualBlock(
         SplineReprojectionCost::Create(support, obs.x_in_board),
         options.huber_scale > 0.0 ? new ceres::HuberLoss(options.huber_scale) : nullptr, blocks));
+    if (rad_per_px > 0.0) {
+      ceres_problem.AddResidualBlock(
+          new SplineLiftingCost(support, problem->lifting_xi, kLiftingWeight / rad_per_px), nullptr,
+          std::vector<double*>(blocks.begin() + 2, blocks.end()));
+    }
     if (!grid_seen[obs.grid]) {
       grid_seen[obs.grid] = true;
       ceres_problem.SetManifold(blocks[0], &rotation_manifold);
@@ -441,28 +450,12 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
     *error = "the spline bundle adjustment needs a constant grid to fix the rotation";
     return false;
   }
-  const double rad_per_px = RadiansPerPixel(spline, problem->observations);
   if (problem->spline_constant) {
     for (size_t i = 0; i < control_used.size(); ++i) {
       if (control_used[i]) ceres_problem.SetParameterBlockConstant(spline.control[i].data());
     }
-  } else if (rad_per_px > 0.0) {
-    // The lifting residuals, like the curvature penalty, are converted from the angular terms of
-    // FitDirectionSpline to the refinement's pixels.
-    for (const PixelObservation& obs : problem->observations) {
-      const PixelSpline::Support support = spline.SupportAt(obs.pixel);
-      std::vector<double*> blocks;
-      for (int j = 0; j < 4; ++j) {
-        for (int i = 0; i < 4; ++i) {
-          blocks.push_back(spline.control[spline.Index(support.col0 + i, support.row0 + j)].data());
-        }
-      }
-      ceres_problem.AddResidualBlock(
-          new SplineLiftingCost(support, problem->lifting_xi, kLiftingWeight / rad_per_px), nullptr,
-          blocks);
-    }
   }
-  if (!problem->spline_constant && problem->curvature_penalty > 0.0 && rad_per_px > 0.0) {
+  if (problem->curvature_penalty > 0.0 && rad_per_px > 0.0) {
     // Control points without data are tied to the others only through the penalty; with it they
     // all take part, so the whole spline stays smooth.
     const double weight = std::sqrt(problem->curvature_penalty) / rad_per_px;

@@ -94,7 +94,7 @@ struct PixelObservation {
 struct DirectionSplineProblem {
   PixelSpline directions;
   double curvature_penalty = 0.0;
-  double lifting_xi = 0.0;  // the spline's scale (calib/generic_camera.h, ChooseSphereLifting)
+  double lifting_xi = 0.0;  // the spline's scale (calib/generic_camera.h, LiftingAdmissible)
   std::vector<Eigen::Isometry3d> cam_from_board;  // one per grid
   std::vector<bool> grid_constant;                // per grid: pose held fixed
   // The grid whose rotation is held fixed (its translation stays free, so the optical centre is

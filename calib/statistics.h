@@ -44,7 +44,7 @@ struct CalibrationStatistics {
   double knot_spacing_px = 0.0;
   double curvature_penalty = 0.0;
   double validation_rms_rad = 0.0;
-  double lifting_xi = 0.0;  // the interpolant's scale (calib/generic_camera.h, ChooseSphereLifting)
+  double lifting_xi = 0.0;  // the interpolant's scale (calib/calibrator.h, lifting_xis)
   int num_held_out = 0;
   double held_out_rms_px = std::numeric_limits<double>::quiet_NaN();
   std::vector<ImageStatistics> images;  // one per input image, held-out ones included

@@ -473,7 +473,7 @@ int RunEvaluate(int argc, char** argv) {
   real->add_option("--focal-guess", focal_guess_px,
                    "initial focal length for OpenCV's fisheye, pixels (0 = max(W, H) / pi)")
       ->capture_default_str();
-  // The interpolant's stiffness candidates (calib/calibrator.h), for studies of its selection.
+  // The interpolant's candidates (calib/calibrator.h), for studies of its selection.
   CalibratorOptions calibrator;
   for (CLI::App* sub : {synthetic, real}) {
     sub->add_option("--knot-spacing-fractions", calibrator.knot_spacing_fractions,
@@ -485,7 +485,8 @@ int RunEvaluate(int argc, char** argv) {
         ->check(CLI::PositiveNumber)
         ->capture_default_str();
     sub->add_option("--lifting-xis", calibrator.lifting_xis,
-                    "candidate liftings xi of the interpolant's scale (calib/generic_camera.h)")
+                    "liftings xi of the interpolant's scale: the first one the directions admit is used "
+                    "(calib/calibrator.h)")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
   }
