@@ -12,6 +12,7 @@ raycal_add_library(raycal_calib
     generic_camera.cc
     bundle_adjustment.cc
     statistics.cc
+    anchor_camera.cc
     calibrator.cc
     model_io.cc
     ground_truth_error.cc
@@ -28,6 +29,7 @@ raycal_add_test(calib analytic_camera SOURCES synthetic/analytic_camera_test.cc 
 raycal_add_test(calib synthetic_rig SOURCES synthetic/synthetic_rig_test.cc DEPS raycal_calib)
 raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_calib)
 raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS raycal_calib)
+raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)

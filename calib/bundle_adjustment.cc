@@ -9,6 +9,8 @@
 #include <ceres/product_manifold.h>
 #include <ceres/sphere_manifold.h>
 
+#include "calib/pose_block.h"
+
 namespace raycal {
 
 bool BundleAdjustmentOptions::IsValid(std::string* error) const {
@@ -32,34 +34,6 @@ std::string BundleAdjustmentSummary::BriefReport() const {
 }
 
 namespace {
-
-// Pose block layout: Eigen quaternion coefficients (x, y, z, w), then the translation.
-using PoseBlock = Eigen::Matrix<double, 7, 1>;
-
-PoseBlock ToBlock(const Eigen::Isometry3d& pose) {
-  PoseBlock block;
-  block.head<4>() = Eigen::Quaterniond(pose.linear()).normalized().coeffs();
-  block.tail<3>() = pose.translation();
-  return block;
-}
-
-Eigen::Isometry3d FromBlock(const PoseBlock& block) {
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.linear() = Eigen::Quaterniond(block.head<4>()).normalized().toRotationMatrix();
-  pose.translation() = block.tail<3>();
-  return pose;
-}
-
-template <typename T>
-Eigen::Matrix<T, 3, 1> TransformPoint(const T* pose, const Eigen::Vector3d& x_in_board) {
-  const Eigen::Map<const Eigen::Quaternion<T>> rotation(pose);
-  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> translation(pose + 4);
-  return rotation * x_in_board.cast<T>() + translation;
-}
-
-ceres::Manifold* NewPoseManifold() {
-  return new ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>();
-}
 
 // The central residuals: the paper's vector from the grid point to its ray (metres), or the chord
 // between the ray's direction and the direction to the point (radians for small angles).

@@ -6,6 +6,7 @@
 #include <mutex>
 #include <utility>
 
+#include "calib/anchor_camera.h"
 #include "calib/board_interpolation.h"
 
 namespace raycal {
@@ -17,9 +18,9 @@ bool CalibratorOptions::IsValid(std::string* error) const {
     return false;
   }
   if (ray_spacing_px < 0 || min_shared_rays < 4 || !(min_inlier_fraction >= 0.0) ||
-      global_adjustment_every < 1 || validation_folds < 2) {
+      global_adjustment_every < 1 || validation_folds < 2 || !(anchor_tolerance >= 0.0)) {
     *error = "the calibrator options are out of range (ray_spacing_px >= 0, min_shared_rays >= 4, "
-             "global_adjustment_every >= 1, validation_folds >= 2)";
+             "global_adjustment_every >= 1, validation_folds >= 2, anchor_tolerance >= 0)";
     return false;
   }
   if (knot_spacing_fractions.empty() || curvature_penalties.empty() || lifting_xis.empty() ||
@@ -427,11 +428,9 @@ class IncrementalCalibrator::Impl {
   };
 
   static std::vector<DirectionObservation> Directions(const std::vector<PixelObservation>& obs,
-                                                      const std::vector<Eigen::Isometry3d>& poses,
-                                                      const std::vector<int>& fold, int skip) {
+                                                      const std::vector<Eigen::Isometry3d>& poses) {
     std::vector<DirectionObservation> out;
     for (const PixelObservation& o : obs) {
-      if (fold[o.grid] == skip) continue;
       out.push_back({o.pixel, (poses[o.grid] * o.x_in_board).normalized()});
     }
     return out;
@@ -446,12 +445,14 @@ class IncrementalCalibrator::Impl {
     std::vector<int> fold(grids_.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
     const double extent = std::max(width_, height_);
-    const std::vector<int> no_fold(grids_.size(), -1);
-    const std::vector<DirectionObservation> all =
-        Directions(observations, cam_from_board, no_fold, -2);
-    // The training set of each fold, made once.
-    std::vector<std::vector<DirectionObservation>> train(folds);
-    for (int f = 0; f < folds; ++f) train[f] = Directions(observations, cam_from_board, fold, f);
+    const std::vector<DirectionObservation> all = Directions(observations, cam_from_board);
+    // The observations of each fold, made once.
+    std::vector<std::vector<DirectionObservation>> in_fold(folds);
+    for (const PixelObservation& o : observations) {
+      if (fold[o.grid] >= 0) {
+        in_fold[fold[o.grid]].push_back({o.pixel, (cam_from_board[o.grid] * o.x_in_board).normalized()});
+      }
+    }
     Candidate best;
     const auto lifting = std::find_if(options_.lifting_xis.begin(), options_.lifting_xis.end(),
                                       [&](double xi) { return LiftingAdmissible(all, xi); });
@@ -465,12 +466,16 @@ class IncrementalCalibrator::Impl {
                         2 * layout.control.size() > observations.size())) {
         continue;
       }
-      // One system per fold, solved for every penalty.
+      // One training system per fold, the sum of the other folds' parts, solved for every penalty.
       const size_t num_penalties = options_.curvature_penalties.size();
       std::vector<double> sum(num_penalties, 0.0);
       std::vector<size_t> count(num_penalties, 0);
+      std::vector<DirectionSplineSystem> parts;
+      parts.reserve(folds);
+      for (int f = 0; f < folds; ++f) parts.emplace_back(in_fold[f], xi, layout);
       for (int f = 0; f < folds; ++f) {
-        DirectionSplineSystem system(train[f], xi, layout);
+        DirectionSplineSystem system(parts[(f + 1) % folds]);
+        for (int k = 2; k < folds; ++k) system += parts[(f + k) % folds];
         for (size_t k = 0; k < num_penalties; ++k) {
           PixelSpline spline = layout;
           std::string error;
@@ -478,27 +483,106 @@ class IncrementalCalibrator::Impl {
             sum[k] = std::numeric_limits<double>::infinity();
             continue;
           }
-          for (const PixelObservation& o : observations) {
-            if (fold[o.grid] != f) continue;
-            const Eigen::Vector3d s = spline.Evaluate(o.pixel).normalized();
-            sum[k] += (s - (cam_from_board[o.grid] * o.x_in_board).normalized()).squaredNorm();
+          for (const DirectionObservation& o : in_fold[f]) {
+            sum[k] += (spline.Evaluate(o.pixel).normalized() - o.direction).squaredNorm();
             ++count[k];
           }
         }
       }
+      bool improved = false;
       for (size_t k = 0; k < num_penalties; ++k) {
         const double rms = count[k] > 0 ? std::sqrt(sum[k] / count[k])
                                         : std::numeric_limits<double>::infinity();
         if (rms < best.validation_rms_rad) {
           best = {spacing, options_.curvature_penalties[k], xi, rms};
+          improved = true;
         }
       }
+      // The held-out error has one minimum over the spacings: once a finer spacing does no
+      // better, the finer ones (the most expensive) are not tried.
+      if (!improved) break;
     }
     return best;
   }
 
+  // The interpolant on `cam_from_board`: stiffness by validation, the linear fit, then the joint
+  // refinement (poses held constant when poses_constant). *problem holds the result and the
+  // refined poses; *summary the refinement's.
+  bool FitInterpolant(const std::vector<PixelObservation>& observations,
+                      const std::vector<Eigen::Isometry3d>& cam_from_board,
+                      const std::vector<int>& used, bool poses_constant, Candidate* chosen,
+                      DirectionSplineProblem* problem, BundleAdjustmentSummary* summary,
+                      std::string* error) const {
+    *chosen = SelectStiffness(observations, cam_from_board, used);
+    if (!std::isfinite(chosen->validation_rms_rad)) {
+      *error = "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
+               "120 degrees, the liftings need one xi >= 1.5)";
+      return false;
+    }
+    *problem = DirectionSplineProblem{};
+    problem->directions = PixelSpline::Layout(width_, height_, chosen->knot_spacing_px);
+    problem->curvature_penalty = chosen->curvature_penalty;
+    problem->lifting_xi = chosen->lifting_xi;
+    problem->cam_from_board = cam_from_board;
+    if (!FitDirectionSpline(Directions(observations, cam_from_board),
+                            chosen->curvature_penalty, chosen->lifting_xi, &problem->directions,
+                            error)) {
+      return false;
+    }
+    *summary = BundleAdjustmentSummary{};
+    if (!options_.refine_interpolant) return true;
+    problem->grid_constant.assign(grids_.size(), poses_constant);
+    problem->reference_grid = poses_constant ? -1 : reference_;
+    problem->observations = observations;
+    return AdjustDirectionSpline(options_.spline_adjustment, problem, summary, error);
+  }
+
+  // Poses the pending grids with the anchor's rays (RANSAC as for calibrated rays, at most 20 mrad
+  // off: the anchor extrapolates beyond the boards it was fitted to), then refines the anchor with
+  // them, and repeats while grids join; appends the grids posed with at least 90% of their points
+  // as inliers to *used and their points to *observations. False when a refinement fails.
+  bool PoseWithAnchor(AnchorFit* anchor, std::vector<int>* used,
+                      std::vector<PixelObservation>* observations) const {
+    std::vector<bool> done(grids_.size(), false);
+    for (int g : *used) done[g] = true;
+    RayPoseOptions pose_options = options_.pose;
+    pose_options.inlier_angle_rad = std::max(pose_options.inlier_angle_rad, 0.02);
+    for (bool joined = true; joined;) {
+      joined = false;
+      for (size_t g = 0; g < grids_.size(); ++g) {
+        if (done[g] || grids_[g].state != ImageState::kPending) continue;
+        std::vector<Ray> rays;
+        std::vector<Eigen::Vector3d> x_in_board;
+        for (const Match& m : grids_[g].matches.matches) {
+          Ray ray;
+          if (!anchor->camera.Unproject(m.pixel, &ray.direction)) break;
+          rays.push_back(ray);
+          x_in_board.push_back(OnBoard(m.x_in_board));
+        }
+        std::vector<int> inliers;
+        std::string error;
+        Eigen::Isometry3d cam_from_board;
+        if (rays.size() < grids_[g].matches.matches.size() ||
+            !EstimatePoseFromRays(rays, x_in_board, pose_options, &cam_from_board, &inliers,
+                                  &error) ||
+            inliers.size() < 0.9 * rays.size()) {
+          continue;
+        }
+        done[g] = true;
+        joined = true;
+        anchor->cam_from_board[g] = cam_from_board;
+        used->push_back(static_cast<int>(g));
+        for (const Match& m : grids_[g].matches.matches) {
+          observations->push_back({m.pixel, static_cast<int>(g), OnBoard(m.x_in_board)});
+        }
+      }
+      if (joined && !RefineAnchorFit(*observations, anchor)) return false;
+    }
+    return true;
+  }
+
   bool BuildModel(GenericCamera* camera, CalibrationReport* report, std::string* error) {
-    const std::vector<int> used = UsedGrids();
+    std::vector<int> used = UsedGrids();
     // Camera frame: origin at the optical centre, z along the mean calibrated ray.
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (int node = 0; node < lattice_.size(); ++node) {
@@ -517,33 +601,36 @@ class IncrementalCalibrator::Impl {
         observations.push_back({m.pixel, g, OnBoard(m.x_in_board)});
       }
     }
-    const Candidate chosen = SelectStiffness(observations, cam_from_board, used);
-    if (!std::isfinite(chosen.validation_rms_rad)) {
-      *error = "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
-               "120 degrees, the liftings need one xi >= 1.5)";
-      return false;
-    }
+    // The poses: the anchor's (calib/anchor_camera.h) when that parametric camera fits the points
+    // about as well as the interpolant does on its poses; otherwise the ray adjustment's, refined
+    // jointly with the interpolant. With the anchor, pending grids that share too few calibrated
+    // rays to be posed by them are posed by the anchor's rays and join the interpolant.
+    Candidate chosen;
     DirectionSplineProblem problem;
-    problem.directions = PixelSpline::Layout(width_, height_, chosen.knot_spacing_px);
-    problem.curvature_penalty = chosen.curvature_penalty;
-    problem.lifting_xi = chosen.lifting_xi;
-    const std::vector<int> no_fold(grids_.size(), -1);
-    if (!FitDirectionSpline(Directions(observations, cam_from_board, no_fold, -2),
-                            chosen.curvature_penalty, chosen.lifting_xi, &problem.directions,
-                            error)) {
+    AnchorFit anchor;
+    std::string anchor_error;
+    std::vector<int> anchored_used = used;
+    std::vector<PixelObservation> anchored_observations = observations;
+    const bool anchored =
+        options_.anchor_tolerance > 0.0 &&
+        FitAnchorCamera(observations, cam_from_board, &anchor, &anchor_error) &&
+        PoseWithAnchor(&anchor, &anchored_used, &anchored_observations) &&
+        FitInterpolant(anchored_observations, anchor.cam_from_board, anchored_used,
+                       /*poses_constant=*/true, &chosen, &problem, &report->spline_adjustment,
+                       error) &&
+        anchor.rms_px <= (1.0 + options_.anchor_tolerance) * report->spline_adjustment.final_rms;
+    anchor_posed_.assign(grids_.size(), false);
+    if (anchored) {
+      report->statistics.pose_anchor = AnchorFamilyName(anchor.camera.family);
+      report->statistics.anchor_rms_px = anchor.rms_px;
+      for (size_t k = used.size(); k < anchored_used.size(); ++k) anchor_posed_[anchored_used[k]] = true;
+      used = std::move(anchored_used);
+      observations = std::move(anchored_observations);
+    } else if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false,
+                               &chosen, &problem, &report->spline_adjustment, error)) {
       return false;
     }
-    if (options_.refine_interpolant) {
-      problem.cam_from_board = cam_from_board;
-      problem.grid_constant.assign(grids_.size(), false);
-      problem.reference_grid = reference_;
-      problem.observations = observations;
-      if (!AdjustDirectionSpline(options_.spline_adjustment, &problem, &report->spline_adjustment,
-                                 error)) {
-        return false;
-      }
-      cam_from_board = problem.cam_from_board;
-    }
+    cam_from_board = problem.cam_from_board;
 
     *camera = GenericCamera{};
     camera->width = width_;
@@ -634,8 +721,8 @@ class IncrementalCalibrator::Impl {
     }
     for (size_t g = 0; g < grids_.size(); ++g) {
       const Grid& grid = grids_[g];
-      report->state.push_back(grid.state);
-      if (grid.state != ImageState::kUsed) {
+      report->state.push_back(anchor_posed_[g] ? ImageState::kUsed : grid.state);
+      if (grid.state != ImageState::kUsed && !anchor_posed_[g]) {
         ImageStatistics image;
         image.name = grid.matches.name;
         image.num_points = static_cast<int>(grid.matches.matches.size());
@@ -698,6 +785,8 @@ class IncrementalCalibrator::Impl {
   double rms_m_ = 0.0;
   double rms_rad_ = 0.0;
   double rms_px_ = 0.0;
+  // Per grid: pending, but posed by the anchor and used by the last model built (BuildModel).
+  std::vector<bool> anchor_posed_;
 
   std::mutex work_mutex_;
   mutable std::mutex snapshot_mutex_;

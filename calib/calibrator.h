@@ -10,9 +10,12 @@
 //  3. Repeatedly the pending grid sharing the most rays with the calibrated region: its pose from
 //     those rays (calib/ray_pose.h, RANSAC), its new rays, a local bundle adjustment of that pose and
 //     those rays. Grids without enough shared rays wait; grids whose pose fails are rejected.
-//  4. Finish: a global bundle adjustment, then the model (calib/generic_camera.h): camera frame at
-//     the optical centre with z along the mean ray, the interpolant's stiffness chosen by k-fold
-//     validation over images, and a joint refinement of interpolant and poses on every detected point.
+//  4. Finish: a global bundle adjustment; the pose anchor (calib/anchor_camera.h), a parametric
+//     camera that fixes the poses when it fits as well as the interpolant and poses the grids
+//     still pending; then the model (calib/generic_camera.h): camera frame at the optical centre
+//     with z along the mean ray, the interpolant's stiffness chosen by k-fold validation over
+//     images, and its refinement on every detected point (jointly with the poses when the anchor
+//     does not fit).
 //
 // Threads: AddImage, RemoveLastImage and Finish must be called from one thread at a time (they
 // serialise on a lock); Progress and CalibratedMask may be called from any thread at any time and
@@ -68,6 +71,10 @@ struct CalibratorOptions {
   int validation_folds = 4;
   // A final joint refinement of interpolant and poses on the detected points.
   bool refine_interpolant = true;
+  // The grid poses are fixed by a parametric camera (calib/anchor_camera.h) when its RMS
+  // reprojection error is at most 1 + anchor_tolerance times that of the interpolant refined on
+  // the same poses; 0 never anchors. Needs refine_interpolant.
+  double anchor_tolerance = 0.1;
 
   CentralInitOptions init;
   // Pose of added grids; its inlier angle is raised to 4 times the current RMS ray angle when

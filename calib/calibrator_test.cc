@@ -96,6 +96,56 @@ TEST(CalibratorTest, ExactDataGiveExactRays) {
   EXPECT_LT(report.statistics.rms_reprojection_px, 0.05);
 }
 
+// Batch calibration as `raycal calibrate` runs it, with the pose anchor (calib/anchor_camera.h) or
+// without it.
+void CalibrateAnchored(const Rig& rig, bool anchored, GenericCamera* camera,
+                       CalibrationReport* report) {
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  options.anchor_tolerance = anchored ? CalibratorOptions{}.anchor_tolerance : 0.0;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, camera, report, &error)) << error;
+}
+
+// The joint refinement of poses and interpolant lets the noise move a board and bend the field
+// under it; the anchor's poses do not (on the evaluation's rig: 0.17 degrees of ray error
+// without, 0.03 with; `raycal evaluate synthetic --camera fisheye`).
+TEST(CalibratorTest, AnchoredPosesKeepTheFisheyeRaysNearTheTruth) {
+  const Rig rig = MakeRig("fisheye", 20, kNoisePx);
+  double rms_rad[2];
+  for (bool anchored : {false, true}) {
+    GenericCamera camera;
+    CalibrationReport report;
+    ASSERT_NO_FATAL_FAILURE(CalibrateAnchored(rig, anchored, &camera, &report));
+    EXPECT_EQ(report.statistics.pose_anchor, anchored ? "kannala-brandt" : "");
+    rms_rad[anchored] = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy).rms_angle_rad;
+  }
+  std::cout << "ray RMS error: " << rms_rad[0] * 1e3 << " mrad refined with the interpolant, "
+            << rms_rad[1] * 1e3 << " mrad anchored\n";
+  EXPECT_LT(rms_rad[1], 0.7 * rms_rad[0]);
+  EXPECT_LT(rms_rad[1], 1.5 * kNoisePx * RadiansPerPixelAtCentre(*rig.camera));
+}
+
+// Boards that share too few calibrated rays with the others are posed by the anchor's rays, so
+// the whole union of boards is calibrated.
+TEST(CalibratorTest, TheAnchorPosesBoardsOutsideTheCalibratedRegion) {
+  const Rig rig = MakeRig("hypercata", 20, kNoisePx, 3);
+  int used[2];
+  for (bool anchored : {false, true}) {
+    GenericCamera camera;
+    CalibrationReport report;
+    ASSERT_NO_FATAL_FAILURE(CalibrateAnchored(rig, anchored, &camera, &report));
+    used[anchored] = report.statistics.num_images_used;
+    if (!anchored) continue;
+    const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+    EXPECT_GE(truth.union_calibrated_fraction, 0.995);
+    EXPECT_LT(truth.rms_angle_rad, 3.0 * kNoisePx * RadiansPerPixelAtCentre(*rig.camera));
+  }
+  std::cout << "images used: " << used[0] << " without the anchor, " << used[1] << " with it\n";
+  EXPECT_LT(used[0], 20);
+  EXPECT_EQ(used[1], 20);
+}
+
 TEST(CalibratorTest, FewerThanThreeGridsIsExplained) {
   const Rig rig = MakeRig("pinhole", 4, kNoisePx);
   IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height());
@@ -114,6 +164,7 @@ TEST(CalibratorTest, GridsWithoutOverlapAreReportedWithTheReason) {
   const Rig rig = MakeRig("pinhole", 10, kNoisePx);
   CalibratorOptions options;
   options.min_shared_rays = 1000000;  // nothing can join after the initial calibration
+  options.anchor_tolerance = 0.0;     // nor be posed by the anchor
   GenericCamera camera;
   CalibrationReport report;
   std::string error;

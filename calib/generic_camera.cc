@@ -328,6 +328,23 @@ DirectionSplineSystem::DirectionSplineSystem(const std::vector<DirectionObservat
 
 DirectionSplineSystem::~DirectionSplineSystem() = default;
 
+DirectionSplineSystem::DirectionSplineSystem(const DirectionSplineSystem& other)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->num_observations = other.impl_->num_observations;
+  impl_->data = other.impl_->data;
+  impl_->curvature = other.impl_->curvature;
+  impl_->identity = other.impl_->identity;
+  impl_->rhs = other.impl_->rhs;
+}
+
+DirectionSplineSystem& DirectionSplineSystem::operator+=(const DirectionSplineSystem& other) {
+  impl_->num_observations += other.impl_->num_observations;
+  impl_->data += other.impl_->data;
+  impl_->rhs += other.impl_->rhs;
+  impl_->pattern_analysed = false;
+  return *this;
+}
+
 bool DirectionSplineSystem::Solve(double curvature_penalty, PixelSpline* spline,
                                   std::string* error) {
   if (impl_->num_observations == 0) {

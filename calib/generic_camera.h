@@ -171,6 +171,10 @@ class DirectionSplineSystem {
   DirectionSplineSystem(const std::vector<DirectionObservation>& observations, double lifting_xi,
                         const PixelSpline& layout);
   ~DirectionSplineSystem();
+  DirectionSplineSystem(const DirectionSplineSystem& other);
+  // Adds other's observations (same lifting and layout) to this system: the system of a union of
+  // observation sets, for validation folds, without building any observation's part twice.
+  DirectionSplineSystem& operator+=(const DirectionSplineSystem& other);
   // Sets *spline (laid out as `layout`) to the fit with curvature_penalty. False with a sentence
   // when there are no observations or the system is singular.
   bool Solve(double curvature_penalty, PixelSpline* spline, std::string* error);

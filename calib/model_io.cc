@@ -45,7 +45,9 @@ json StatisticsToJson(const CalibrationStatistics& s) {
            {"curvature_penalty", s.curvature_penalty},
            {"lifting_xi", s.lifting_xi},
            {"validation_rms_mrad", 1e3 * s.validation_rms_rad},
+           {"pose_anchor", s.pose_anchor},
            {"num_held_out", s.num_held_out}};
+  PutFinite(out, "anchor_rms_px", s.anchor_rms_px);
   PutFinite(out, "rms_reprojection_px", s.rms_reprojection_px);
   PutFinite(out, "held_out_rms_px", s.held_out_rms_px);
   json images = json::array();

@@ -136,6 +136,13 @@ std::string CalibrationStatistics::Table() const {
                 scene_size_m, 100.0 * calibrated_fraction, num_outliers, knot_spacing_px,
                 curvature_penalty, lifting_xi, 1e3 * validation_rms_rad);
   out << line;
+  if (pose_anchor.empty()) {
+    out << "grid poses: refined with the interpolant (no parametric family fits as well)\n";
+  } else {
+    std::snprintf(line, sizeof(line), "grid poses: fixed by the %s model (reprojection RMS %.4f px)\n",
+                  pose_anchor.c_str(), anchor_rms_px);
+    out << line;
+  }
   if (num_held_out > 0) {
     std::snprintf(line, sizeof(line), "held out: %d images, reprojection RMS %.4f px\n",
                   num_held_out, held_out_rms_px);

@@ -45,6 +45,10 @@ struct CalibrationStatistics {
   double curvature_penalty = 0.0;
   double validation_rms_rad = 0.0;
   double lifting_xi = 0.0;  // the interpolant's scale (calib/calibrator.h, lifting_xis)
+  // The parametric family that fixed the grid poses (calib/anchor_camera.h, AnchorFamilyName), or
+  // empty when the poses were refined with the interpolant; its RMS reprojection error.
+  std::string pose_anchor;
+  double anchor_rms_px = std::numeric_limits<double>::quiet_NaN();
   int num_held_out = 0;
   double held_out_rms_px = std::numeric_limits<double>::quiet_NaN();
   std::vector<ImageStatistics> images;  // one per input image, held-out ones included

@@ -71,6 +71,7 @@ struct SyntheticResult {
   int opencv_failed_pixels = 0;  // pixels of the set where OpenCV's model has no ray
   std::string opencv_error;
   double knot_spacing_px = 0.0, curvature_penalty = 0.0, lifting_xi = 0.0;  // raycal's interpolant
+  std::string poses;  // how raycal fixed the grid poses
   std::vector<std::string> unused_images;  // "name: reason" of the images raycal did not use
 };
 
@@ -111,6 +112,9 @@ bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& c
   result->knot_spacing_px = report.statistics.knot_spacing_px;
   result->curvature_penalty = report.statistics.curvature_penalty;
   result->lifting_xi = report.statistics.lifting_xi;
+  result->poses = report.statistics.pose_anchor.empty()
+                      ? "refined with the interpolant"
+                      : "fixed by the " + report.statistics.pose_anchor + " model";
   for (const ImageStatistics& image : report.statistics.images) {
     if (image.role != "used") result->unused_images.push_back(image.name + ": " + image.reason);
   }
@@ -201,8 +205,9 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::string& camera,
                 r.opencv_model.c_str(), 100.0 * r.union_fraction, r.raycal.rms_angle_rad * kDeg,
                 r.raycal.rms_px, r.opencv.rms_angle_rad * kDeg, r.opencv.rms_px, ratio,
                 !comparable ? "n/a" : met ? "met" : "MISSED");
-    std::printf("  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g\n",
-                r.knot_spacing_px, r.curvature_penalty, r.lifting_xi);
+    std::printf("  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g; "
+                "grid poses %s\n",
+                r.knot_spacing_px, r.curvature_penalty, r.lifting_xi, r.poses.c_str());
     for (const std::string& unused : r.unused_images) {
       std::printf("  raycal did not use %s\n", unused.c_str());
     }
@@ -270,14 +275,21 @@ bool DetectSet(const std::string& dir, const std::string& pattern, const Board& 
   return true;
 }
 
-// Accumulates per-image RMS values into one RMS over points.
+// Accumulates per-point errors into one RMS over points.
 struct RmsSum {
   double sum_sq = 0.0;
   int count = 0;
-  void Add(double rms, int n) {
-    if (!std::isfinite(rms) || n <= 0) return;
-    sum_sq += rms * rms * n;
-    count += n;
+  // The finite errors, those with keep[i] only when keep is given.
+  void Add(const std::vector<double>& errors, const std::vector<bool>* keep = nullptr) {
+    for (size_t i = 0; i < errors.size(); ++i) {
+      if (!std::isfinite(errors[i]) || (keep != nullptr && !(*keep)[i])) continue;
+      sum_sq += errors[i] * errors[i];
+      ++count;
+    }
+  }
+  void Add(const RmsSum& other) {
+    sum_sq += other.sum_sq;
+    count += other.count;
   }
   double Rms() const {
     return count > 0 ? std::sqrt(sum_sq / count) : std::numeric_limits<double>::quiet_NaN();
@@ -289,7 +301,23 @@ struct MethodRow {
   std::vector<double> train_rms, held_out_rms;  // per fold
   std::vector<std::string> notes;
   RmsSum all_held_out;
+  RmsSum common_held_out;  // over the held-out points raycal projects
 };
+
+// The reprojection error in pixels of each of image's points with the model fixed and the pose
+// cam_from_board; NaN where the model does not project the point.
+std::vector<double> ReprojectionErrors(const GenericCamera& model, const ImageMatches& image,
+                                       const Eigen::Isometry3d& cam_from_board) {
+  std::vector<double> errors;
+  for (const Match& m : image.matches) {
+    Eigen::Vector2d pixel;
+    const Eigen::Vector3d x(m.x_in_board.x(), m.x_in_board.y(), 0.0);
+    errors.push_back(model.Project(cam_from_board * x, &pixel)
+                         ? (pixel - m.pixel).norm()
+                         : std::numeric_limits<double>::quiet_NaN());
+  }
+  return errors;
+}
 
 int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const std::string& pattern,
             const std::string& board_spec, int holdout, int folds, const std::string& model_opencv,
@@ -341,6 +369,11 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
   for (int fold = 0; fold < num_folds; ++fold) {
     std::vector<ImageMatches> train, held_out;
     for (int i = 0; i < n; ++i) (fold_of[i] == fold ? held_out : train).push_back(images[i]);
+    // Per held-out image, the points raycal projects: the common points of the comparison.
+    std::vector<std::vector<bool>> raycal_projects(held_out.size());
+    for (size_t i = 0; i < held_out.size(); ++i) {
+      raycal_projects[i].assign(held_out[i].matches.size(), false);
+    }
     // raycal.
     {
       MethodRow& row = rows[0];
@@ -348,11 +381,14 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
       CalibrationReport report;
       RmsSum held;
       if (CalibrateRaycal(calibrator, board, width, height, train, &model, &report, &error)) {
-        for (const ImageMatches& image : held_out) {
+        for (size_t i = 0; i < held_out.size(); ++i) {
+          const ImageMatches& image = held_out[i];
           ImageStatistics stats;
           Eigen::Isometry3d pose;
           if (EvaluateHeldOutImage(model, image, &stats, &pose, &error)) {
-            held.Add(stats.rms_reprojection_px, stats.num_points - stats.num_not_projected);
+            const std::vector<double> errors = ReprojectionErrors(model, image, pose);
+            held.Add(errors);
+            for (size_t p = 0; p < errors.size(); ++p) raycal_projects[i][p] = std::isfinite(errors[p]);
             if (stats.num_not_projected > 0) {
               row.notes.push_back(image.name + ": " + std::to_string(stats.num_not_projected) +
                                   " points outside the calibrated region");
@@ -367,19 +403,19 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
         row.notes.push_back("fold " + std::to_string(fold) + ": " + error);
       }
       row.held_out_rms.push_back(held.Rms());
-      row.all_held_out.sum_sq += held.sum_sq;
-      row.all_held_out.count += held.count;
+      row.all_held_out.Add(held);
+      row.common_held_out.Add(held);
     }
     for (size_t k = 0; k < models.size(); ++k) {
       MethodRow& row = rows[k + 1];
       OpenCvCamera camera;
-      RmsSum held;
+      RmsSum held, common;
       if (FitOpenCvCamera(models[k], train, width, height, fit_options, &camera, &error)) {
-        for (const ImageMatches& image : held_out) {
-          double rms = 0.0;
-          int points = 0;
-          if (EvaluateOpenCvHeldOut(camera, image, &rms, &points, &error)) {
-            held.Add(rms, points);
+        for (size_t i = 0; i < held_out.size(); ++i) {
+          std::vector<double> errors;
+          if (EvaluateOpenCvHeldOut(camera, held_out[i], &errors, &error)) {
+            held.Add(errors);
+            common.Add(errors, &raycal_projects[i]);
           } else {
             row.notes.push_back(error);
           }
@@ -390,8 +426,8 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
         row.notes.push_back("fold " + std::to_string(fold) + ": " + error);
       }
       row.held_out_rms.push_back(held.Rms());
-      row.all_held_out.sum_sq += held.sum_sq;
-      row.all_held_out.count += held.count;
+      row.all_held_out.Add(held);
+      row.common_held_out.Add(common);
     }
   }
 
@@ -402,19 +438,24 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
                   row.held_out_rms[fold]);
     }
   }
-  std::printf("\n%-18s %15s %10s\n", "method", "held-out px", "points");
+  // "common": the held-out points raycal projects (OpenCV's models extrapolate beyond the
+  // training boards' union; raycal's calibrated region ends there), the fair comparison.
+  std::printf("\n%-18s %15s %10s %15s %10s\n", "method", "held-out px", "points", "common px",
+              "points");
   const MethodRow* best = nullptr;
   for (size_t k = 0; k < rows.size(); ++k) {
     const MethodRow& row = rows[k];
-    std::printf("%-18s %15.4f %10d\n", row.method.c_str(), row.all_held_out.Rms(),
-                row.all_held_out.count);
-    if (k > 0 && row.all_held_out.count > 0 &&
-        (best == nullptr || row.all_held_out.Rms() < best->all_held_out.Rms())) {
+    std::printf("%-18s %15.4f %10d %15.4f %10d\n", row.method.c_str(), row.all_held_out.Rms(),
+                row.all_held_out.count, row.common_held_out.Rms(), row.common_held_out.count);
+    if (k > 0 && row.common_held_out.count > 0 &&
+        (best == nullptr || row.common_held_out.Rms() < best->common_held_out.Rms())) {
       best = &row;
     }
   }
   if (best != nullptr) {
-    std::printf("best OpenCV model: %s; raycal / best = %.2f\n", best->method.c_str(),
+    std::printf("best OpenCV model: %s; raycal / best = %.2f on the common points (%.2f against "
+                "its error on all points)\n",
+                best->method.c_str(), rows[0].common_held_out.Rms() / best->common_held_out.Rms(),
                 rows[0].all_held_out.Rms() / best->all_held_out.Rms());
   }
   for (const MethodRow& row : rows) {

@@ -46,11 +46,10 @@ TEST(OpenCvBaseline, RationalFitOfExactPinholeDataReprojectsExactly) {
                               &camera, &error))
       << error;
   EXPECT_LT(camera.train_rms_px, 1e-3);
-  double rms = 0.0;
-  int points = 0;
-  ASSERT_TRUE(EvaluateOpenCvHeldOut(camera, images.back(), &rms, &points, &error)) << error;
-  EXPECT_EQ(points, static_cast<int>(images.back().matches.size()));
-  EXPECT_LT(rms, 1e-3);
+  std::vector<double> errors_px;
+  ASSERT_TRUE(EvaluateOpenCvHeldOut(camera, images.back(), &errors_px, &error)) << error;
+  ASSERT_EQ(errors_px.size(), images.back().matches.size());
+  for (double e : errors_px) EXPECT_LT(e, 1e-3);
 }
 
 TEST(OpenCvBaseline, FitNeedsThreeImages) {

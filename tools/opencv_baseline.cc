@@ -274,7 +274,7 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
 }
 
 bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
-                           double* rms_px, int* num_points, std::string* error) {
+                           std::vector<double>* errors_px, std::string* error) {
   // Initial pose: solvePnP on the model's rays in front of the camera, as an ideal pinhole.
   Points3 object;
   Points2 normalised;
@@ -310,8 +310,12 @@ bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image
     *error = "the pose refinement of image " + image.name + " failed: " + summary.message;
     return false;
   }
-  *num_points = static_cast<int>(image.matches.size());
-  *rms_px = std::sqrt(2.0 * summary.final_cost / image.matches.size());
+  std::vector<double> residuals(2 * image.matches.size());
+  PoseReprojection{&camera, &image}(pose, residuals.data());
+  errors_px->clear();
+  for (size_t i = 0; i < image.matches.size(); ++i) {
+    errors_px->push_back(std::hypot(residuals[2 * i], residuals[2 * i + 1]));
+  }
   return true;
 }
 

@@ -62,10 +62,10 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
 
 // Held-out evaluation with the model fixed: the pose from the model's rays (cv::solvePnP on the
 // rays in front of the camera), refined by Levenberg-Marquardt (Ceres) on the reprojection error,
-// then the RMS reprojection error in pixels over the image's points. False with a sentence when
-// fewer than 6 points have a ray or the pose cannot be found.
+// then each point's reprojection error in pixels (*errors_px, one per match, in order). False with
+// a sentence when fewer than 6 points have a ray or the pose cannot be found.
 bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
-                           double* rms_px, int* num_points, std::string* error);
+                           std::vector<double>* errors_px, std::string* error);
 
 }  // namespace raycal
 
