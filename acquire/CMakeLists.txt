@@ -14,6 +14,7 @@ raycal_add_library(raycal_acquire
     render/renderer.cc
     render/ground_truth.cc
     render/render_set.cc
+    detect/asymmetric_grower.cc
     detect/charuco_detector.cc
     detect/checkerboard_detector.cc
     detect/circle_grid_detector.cc
@@ -38,6 +39,8 @@ raycal_add_test(acquire aruco_dictionary SOURCES aruco_dictionary_test.cc DEPS r
 raycal_add_benchmark(detect SOURCES detect/detect_benchmark.cc DEPS raycal_acquire)
 raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acquire opencv_aruco
   TIMEOUT 600)
+raycal_add_test(acquire partial_checkerboard SOURCES detect/partial_checkerboard_test.cc DEPS raycal_acquire)
+raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS raycal_acquire TIMEOUT 600)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire dense_matching SOURCES dense_matching_test.cc DEPS raycal_acquire)

@@ -19,6 +19,22 @@ namespace {
 
 constexpr int kNumParams = 9;
 
+// The unified family's distortion of the plane point m (params as AnchorCamera::params).
+template <typename T>
+void DistortUnified(const T* p, const T& mx, const T& my, T* xd, T* yd) {
+  const T r2 = mx * mx + my * my;
+  const T radial = T(1.0) + r2 * (p[5] + r2 * p[6]);
+  *xd = mx * radial + T(2.0) * p[7] * mx * my + p[8] * (r2 + T(2.0) * mx * mx);
+  *yd = my * radial + p[7] * (r2 + T(2.0) * my * my) + T(2.0) * p[8] * mx * my;
+}
+
+// The Kannala-Brandt family's distorted angle theta_d(theta).
+template <typename T>
+T KannalaBrandtThetaD(const T* p, const T& theta) {
+  const T t2 = theta * theta;
+  return theta * (T(1.0) + t2 * (p[4] + t2 * (p[5] + t2 * (p[6] + t2 * p[7]))));
+}
+
 // The family's projection of x_in_cam (header comment); params as AnchorCamera::params.
 template <typename T>
 bool ProjectWith(AnchorFamily family, const T* p, const Eigen::Matrix<T, 3, 1>& x, T* pixel) {
@@ -27,11 +43,7 @@ bool ProjectWith(AnchorFamily family, const T* p, const Eigen::Matrix<T, 3, 1>& 
     const T norm = x.norm();
     const T den = x.z() + p[4] * norm;
     if (!(den > T(1e-9) * norm)) return false;
-    const T mx = x.x() / den, my = x.y() / den;
-    const T r2 = mx * mx + my * my;
-    const T radial = T(1.0) + r2 * (p[5] + r2 * p[6]);
-    xd = mx * radial + T(2.0) * p[7] * mx * my + p[8] * (r2 + T(2.0) * mx * mx);
-    yd = my * radial + p[7] * (r2 + T(2.0) * my * my) + T(2.0) * p[8] * mx * my;
+    DistortUnified(p, T(x.x() / den), T(x.y() / den), &xd, &yd);
   } else {
     const T r2 = x.x() * x.x() + x.y() * x.y();
     if (r2 < T(1e-24) * x.squaredNorm()) {  // on the axis: theta / r tends to 1 / z
@@ -42,9 +54,7 @@ bool ProjectWith(AnchorFamily family, const T* p, const Eigen::Matrix<T, 3, 1>& 
       using std::atan2;
       using std::sqrt;
       const T r = sqrt(r2);
-      const T theta = atan2(r, x.z());
-      const T t2 = theta * theta;
-      const T theta_d = theta * (T(1.0) + t2 * (p[4] + t2 * (p[5] + t2 * (p[6] + t2 * p[7]))));
+      const T theta_d = KannalaBrandtThetaD(p, T(atan2(r, x.z())));
       xd = theta_d * x.x() / r;
       yd = theta_d * x.y() / r;
     }
@@ -141,10 +151,9 @@ bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFi
   double* params = fit->camera.params.data();
   std::vector<bool> seen(poses.size(), false);
   for (const PixelObservation& obs : observations) {
-    problem.AddResidualBlock(
-        new ceres::AutoDiffCostFunction<AnchorCost, 2, kNumParams, 7>(
-            new AnchorCost(fit->camera.family, obs.pixel, obs.x_in_board)),
-        nullptr, params, poses[obs.grid].data());
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<AnchorCost, 2, kNumParams, 7>(
+                                 new AnchorCost(fit->camera.family, obs.pixel, obs.x_in_board)),
+                             nullptr, params, poses[obs.grid].data());
     if (!seen[obs.grid]) {
       seen[obs.grid] = true;
       problem.SetManifold(poses[obs.grid].data(), pose_manifold.get());
@@ -198,23 +207,22 @@ bool AnchorCamera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* dire
     double theta = theta_d;
     for (int i = 0; i < 20; ++i) {
       const double t2 = theta * theta;
-      const double f = theta * (1.0 + t2 * (p[4] + t2 * (p[5] + t2 * (p[6] + t2 * p[7])))) - theta_d;
-      const double df = 1.0 + t2 * (3.0 * p[4] + t2 * (5.0 * p[5] + t2 * (7.0 * p[6] + t2 * 9.0 * p[7])));
-      if (!(df > 0.0)) return false;
-      theta -= f / df;
+      const double slope =
+          1.0 + t2 * (3.0 * p[4] + t2 * (5.0 * p[5] + t2 * (7.0 * p[6] + t2 * 9.0 * p[7])));
+      if (!(slope > 0.0)) return false;
+      theta -= (KannalaBrandtThetaD(p, theta) - theta_d) / slope;
     }
-    const Eigen::Vector2d unit = theta_d > 1e-12 ? Eigen::Vector2d(distorted / theta_d)
-                                                 : Eigen::Vector2d::Zero();
-    *direction = Eigen::Vector3d(std::sin(theta) * unit.x(), std::sin(theta) * unit.y(),
-                                 std::cos(theta));
+    const Eigen::Vector2d unit =
+        theta_d > 1e-12 ? Eigen::Vector2d(distorted / theta_d) : Eigen::Vector2d::Zero();
+    *direction =
+        Eigen::Vector3d(std::sin(theta) * unit.x(), std::sin(theta) * unit.y(), std::cos(theta));
   } else {
     // Undistort m by Newton's method on the distortion map (numeric Jacobian), then lift it onto
     // the sphere: eta = (xi + sqrt(1 + (1 - xi^2) r^2)) / (r^2 + 1), d = (eta m, eta - xi).
     auto distort = [p](const Eigen::Vector2d& m) {
-      const double r2 = m.squaredNorm();
-      const double radial = 1.0 + r2 * (p[5] + r2 * p[6]);
-      return Eigen::Vector2d(m.x() * radial + 2.0 * p[7] * m.x() * m.y() + p[8] * (r2 + 2.0 * m.x() * m.x()),
-                             m.y() * radial + p[7] * (r2 + 2.0 * m.y() * m.y()) + 2.0 * p[8] * m.x() * m.y());
+      Eigen::Vector2d d;
+      DistortUnified(p, m.x(), m.y(), &d.x(), &d.y());
+      return d;
     };
     Eigen::Vector2d m = distorted;
     for (int i = 0; i < 20; ++i) {

@@ -60,7 +60,8 @@ void ExpectPosesRecovered(const std::string& camera_name, AnchorFamily expected_
   std::string error;
   SyntheticRigOptions rig;
   rig.num_images = 16;
-  ASSERT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, rig, 0.3, 1, &scene, &error)) << error;
+  ASSERT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, rig, 0.3, 1, &scene, &error))
+      << error;
   std::vector<PixelObservation> observations;
   std::vector<Eigen::Isometry3d> start;
   for (size_t g = 0; g < scene.views.size(); ++g) {
@@ -105,7 +106,8 @@ TEST(AnchorCameraTest, RecoversThePinholePoses) {
 }
 
 TEST(AnchorCameraTest, ObservationOfAMissingGridIsAnError) {
-  std::vector<PixelObservation> observations = {{Eigen::Vector2d(1.0, 2.0), 3, Eigen::Vector3d::Zero()}};
+  const std::vector<PixelObservation> observations = {
+      {Eigen::Vector2d(1.0, 2.0), 3, Eigen::Vector3d::Zero()}};
   AnchorFit fit;
   std::string error;
   EXPECT_FALSE(FitAnchorCamera(observations, {Eigen::Isometry3d::Identity()}, &fit, &error));

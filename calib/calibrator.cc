@@ -450,7 +450,8 @@ class IncrementalCalibrator::Impl {
     std::vector<std::vector<DirectionObservation>> in_fold(folds);
     for (const PixelObservation& o : observations) {
       if (fold[o.grid] >= 0) {
-        in_fold[fold[o.grid]].push_back({o.pixel, (cam_from_board[o.grid] * o.x_in_board).normalized()});
+        in_fold[fold[o.grid]].push_back(
+            {o.pixel, (cam_from_board[o.grid] * o.x_in_board).normalized()});
       }
     }
     Candidate best;
@@ -623,7 +624,9 @@ class IncrementalCalibrator::Impl {
     if (anchored) {
       report->statistics.pose_anchor = AnchorFamilyName(anchor.camera.family);
       report->statistics.anchor_rms_px = anchor.rms_px;
-      for (size_t k = used.size(); k < anchored_used.size(); ++k) anchor_posed_[anchored_used[k]] = true;
+      for (size_t k = used.size(); k < anchored_used.size(); ++k) {
+        anchor_posed_[anchored_used[k]] = true;
+      }
       used = std::move(anchored_used);
       observations = std::move(anchored_observations);
     } else if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false,

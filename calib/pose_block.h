@@ -1,5 +1,6 @@
-// Private to calib/'s Ceres problems: a rigid pose as one 7-double parameter block, Eigen quaternion
-// coefficients (x, y, z, w) then the translation (metres), on ceres::EigenQuaternionManifold x R^3.
+// Private to calib/'s Ceres problems: a rigid pose as one 7-double parameter block, Eigen
+// quaternion coefficients (x, y, z, w) then the translation (metres), on
+// ceres::EigenQuaternionManifold x R^3.
 #ifndef RAYCAL_CALIB_POSE_BLOCK_H_
 #define RAYCAL_CALIB_POSE_BLOCK_H_
 

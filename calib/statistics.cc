@@ -139,7 +139,8 @@ std::string CalibrationStatistics::Table() const {
   if (pose_anchor.empty()) {
     out << "grid poses: refined with the interpolant (no parametric family fits as well)\n";
   } else {
-    std::snprintf(line, sizeof(line), "grid poses: fixed by the %s model (reprojection RMS %.4f px)\n",
+    std::snprintf(line, sizeof(line),
+                  "grid poses: fixed by the %s model (reprojection RMS %.4f px)\n",
                   pose_anchor.c_str(), anchor_rms_px);
     out << line;
   }

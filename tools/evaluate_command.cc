@@ -388,7 +388,9 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
           if (EvaluateHeldOutImage(model, image, &stats, &pose, &error)) {
             const std::vector<double> errors = ReprojectionErrors(model, image, pose);
             held.Add(errors);
-            for (size_t p = 0; p < errors.size(); ++p) raycal_projects[i][p] = std::isfinite(errors[p]);
+            for (size_t p = 0; p < errors.size(); ++p) {
+              raycal_projects[i][p] = std::isfinite(errors[p]);
+            }
             if (stats.num_not_projected > 0) {
               row.notes.push_back(image.name + ": " + std::to_string(stats.num_not_projected) +
                                   " points outside the calibrated region");

@@ -1,7 +1,19 @@
 // Checkerboards: OpenCV's sector-based detector, then its classic quad detector with cornerSubPix,
 // then the paper's grower on saddle points (grower.h) for boards the OpenCV detectors give up on.
-// Only complete boards are returned: a plain checkerboard seen in part cannot be numbered (use a
-// ChArUco board for partial views).
+//
+// Partial boards. When none of them finds the full board, the grower's largest lattice is taken
+// as a board cut by the image border (or a fisheye's image circle) only when its numbering is
+// unique (PartialLatticeToDetection, grid_orientation.h): a checkerboard has no absolute
+// reference, so a partial view is numbered only from the board edges and square colours it shows.
+// A lattice side is a board edge when the grid ends there although the image continues: the next
+// corners it predicts lie inside the image, at least a cell from the border, show no X-junction,
+// and the squares beyond are the board's white margin (ExamineCheckerboardLattice, grower.h).
+// Along an axis with the board's full count the numbering is fixed; along a shorter one, one seen
+// edge fixes it; the colour of the squares (which corner square is black) tells apart what a
+// mirror or a 180-degree turn confuses. Anything still ambiguous, such as a board cut on two
+// opposite sides, is not detected: never a guessed numbering. Points keep their board ids, so a
+// partial view mixes with full ones in a set (in corners.vnl its unseen points' rows read
+// `- - -`, docs/corners-vnl.md). The live mode returns complete boards only.
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -69,8 +81,9 @@ class CheckerboardDetector : public Detector {
     if (options_.live) {
       *detection = DetectLive(gray);
     } else {
-      *detection = DetectFull(gray);
-      DropCornersWithoutEvidence(gray, detection);
+      bool partial = false;
+      *detection = DetectFull(gray, &partial);
+      DropCornersWithoutEvidence(gray, partial, detection);
     }
     if (detection->found()) OrientDetection(board_, detection);
     previous_ = *detection;
@@ -78,7 +91,8 @@ class CheckerboardDetector : public Detector {
   }
 
  private:
-  Detection DetectFull(const cv::Mat& gray) const {
+  // *partial: the detection is a partial board of the grower's (set only then).
+  Detection DetectFull(const cv::Mat& gray, bool* partial) const {
     std::vector<cv::Point2f> corners;
     if (cv::findChessboardCornersSB(gray, size_, corners,
                                     cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY | cv::CALIB_CB_NORMALIZE_IMAGE)) {
@@ -94,33 +108,72 @@ class CheckerboardDetector : public Detector {
       RefineCheckerboardCorners(gray, board_, &detection);
       return detection;
     }
-    return DetectByGrowing(gray);
+    return DetectByGrowing(gray, partial);
   }
 
   // The sector detector completes a board it sees nearly whole, placing the corners it cannot see
   // (beyond a fisheye's image circle, off the image) where the grid predicts them: a corner that
   // shows no X-junction in the image is dropped, and its id stays unseen. A corner too near the
-  // image border for the check keeps OpenCV's word.
-  void DropCornersWithoutEvidence(const cv::Mat& gray, Detection* detection) const {
-    const double radius = std::max(2.5, 0.25 * MedianSpacing(board_, *detection));
-    const double reach = std::ceil(radius) + 3.0;  // IsCheckerboardCorner's window
+  // image border for the check keeps OpenCV's word, but not on a `partial` board: there only the
+  // saddle detector vouches for it. Where the image allows, a partial board's corners are also
+  // checked three quarters of the way to their nearest neighbour, beyond the reach of their
+  // refinement (a third of the way, blurred): a corner refined on pixels beyond a fisheye's image
+  // circle fails there. Such corners, and those at the image border, were off by 0.4 to 1.5 px
+  // on `raycal eval-detect`'s renders.
+  void DropCornersWithoutEvidence(const cv::Mat& gray, bool partial, Detection* detection) const {
+    const double board_radius = std::max(2.5, 0.25 * MedianSpacing(board_, *detection));
+    auto checkable = [&](const Eigen::Vector2d& x, double radius) {
+      const double reach = std::ceil(radius) + 3.0;  // IsCheckerboardCorner's window
+      return x.x() >= reach && x.y() >= reach && x.x() < gray.cols - reach &&
+             x.y() < gray.rows - reach;
+    };
     std::vector<DetectedPoint> seen;
     for (const DetectedPoint& p : detection->points) {
       const Eigen::Vector2d& x = p.pixel;
       const bool in_image = x.x() >= -0.5 && x.y() >= -0.5 && x.x() < gray.cols - 0.5 && x.y() < gray.rows - 0.5;
-      const bool checkable =
-          x.x() >= reach && x.y() >= reach && x.x() < gray.cols - reach && x.y() < gray.rows - reach;
-      if (checkable ? IsCheckerboardCorner(gray, x, radius) : in_image) seen.push_back(p);
+      if (!partial) {
+        // A board corner with clutter close beyond the board's margin shows its X-junction only
+        // nearer (stereo chess right02.jpg, point 53); beyond an image circle there is none at
+        // any radius.
+        const double near_radius = std::max(2.5, 0.5 * board_radius);
+        if (checkable(x, board_radius) ? IsCheckerboardCorner(gray, x, board_radius) ||
+                                             IsCheckerboardCorner(gray, x, near_radius)
+                                       : in_image)
+          seen.push_back(p);
+        continue;
+      }
+      const double wide_radius =
+          std::max(board_radius, 0.75 * NearestNeighbourDistance(*detection, p));
+      if (checkable(x, board_radius) && IsCheckerboardCorner(gray, x, board_radius) &&
+          (!checkable(x, wide_radius) || IsCheckerboardCorner(gray, x, wide_radius)))
+        seen.push_back(p);
     }
     detection->points = std::move(seen);
   }
 
-  Detection DetectByGrowing(const cv::Mat& gray) const {
+  // Pixels from `p` to the nearest of its row and column neighbours in `detection`; INFINITY when
+  // it has none.
+  double NearestNeighbourDistance(const Detection& detection, const DetectedPoint& p) const {
+    const int cols = board_.PointCols(), row = p.point_id / cols, col = p.point_id % cols;
+    double nearest = INFINITY;
+    for (const DetectedPoint& q : detection.points) {
+      const int dr = q.point_id / cols - row, dc = q.point_id % cols - col;
+      if (std::abs(dr) + std::abs(dc) == 1) nearest = std::min(nearest, (q.pixel - p.pixel).norm());
+    }
+    return nearest;
+  }
+
+  Detection DetectByGrowing(const cv::Mat& gray, bool* partial) const {
     const std::vector<Eigen::Vector2d> saddles = FindSaddlePoints(gray);
     // Room for a stray row or column beyond the board, which LatticeToDetection drops.
     const Lattice lattice = GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
     Detection detection;
-    if (!LatticeToDetection(board_, lattice, &detection)) return {};
+    if (!LatticeToDetection(board_, lattice, &detection)) {
+      if (!PartialLatticeToDetection(board_, lattice, ExamineCheckerboardLattice(gray, lattice),
+                                     &detection))
+        return {};
+      *partial = true;
+    }
     RefineCheckerboardCorners(gray, board_, &detection);
     return detection;
   }
@@ -147,10 +200,22 @@ class CheckerboardDetector : public Detector {
       small = half;
       scale *= 2.0;
     }
+    // The classic detector with its global threshold first, then with the adaptive threshold at
+    // half that resolution: with the adaptive threshold at full resolution a board cut by the
+    // image border, on noisy 640x480 renders, took up to 6.3 s to fail; these two take at most
+    // 0.18 s and find 9 of the 10 boards it found (20 views of `raycal render pinhole --noise 1.5
+    // --blur 0.6`).
     std::vector<cv::Point2f> corners;
     if (!cv::findChessboardCorners(small, size_, corners,
-                                   cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
-      return {};
+                                   cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK)) {
+      cv::Mat half;
+      cv::pyrDown(small, half);
+      if (!cv::findChessboardCorners(half, size_, corners,
+                                     cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE |
+                                         cv::CALIB_CB_FAST_CHECK))
+        return {};
+      scale *= 2.0;
+    }
     Detection detection = FromOpenCv(corners, scale);
     RefineCheckerboardCorners(gray, board_, &detection);
     return detection;

@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/detect/detector_testing.h"
 #include "acquire/detect/grid_orientation.h"
 #include "acquire/detect/grower.h"
 #include "acquire/render/renderer.h"
@@ -17,20 +18,6 @@
 
 namespace raycal {
 namespace {
-
-Board MakeBoard(const std::string& spec) {
-  Board board;
-  std::string error;
-  EXPECT_TRUE(ParseBoardSpec(spec, &board, &error)) << error;
-  return board;
-}
-
-std::unique_ptr<AnalyticCamera> Camera(const std::string& name) {
-  std::string error;
-  auto camera = MakeAnalyticCamera(name, 0, 0, &error);
-  EXPECT_TRUE(camera) << error;
-  return camera;
-}
 
 // Two supersamples per pixel and axis, no blur or noise: fast, and enough to check detection and
 // numbering with a half-pixel tolerance (accuracy is measured by `raycal eval-detect` on finer
@@ -253,13 +240,13 @@ std::vector<Detection> DetectEach(const Board& board, const RenderedPlan& plan) 
   return detections;
 }
 
-// Corner accuracy under strong distortion (measured at 6 supersamples by `raycal eval-detect`:
-// 0.031 px RMS on the fisheye, 0.051 px on the catadioptric camera; 0.063 and 0.080 before the
-// refinement blurred its patch). 6 supersamples here as there, the bounds with a margin: at 4 the
-// same detections measure 0.069 px on the catadioptric views, the render's coarser edges included.
+// Corner accuracy under strong distortion, on these 6 views at 6 supersamples: 0.031 px RMS on the
+// fisheye, 0.051 px on the catadioptric camera (0.057 before small cells got a window of at least
+// 3 px and runaway corners a second refinement in half the window; 0.063 and 0.080 before the
+// refinement blurred its patch). At 4 supersamples the render's coarser edges add about 0.02 px.
 TEST(Detector, CheckerboardCornersOnFisheyeAndCatadioptricRenders) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
-  for (const auto& [camera_name, bound] : {std::pair<std::string, double>{"fisheye", 0.045}, {"hypercata", 0.065}}) {
+  for (const auto& [camera_name, bound] : {std::pair<std::string, double>{"fisheye", 0.040}, {"hypercata", 0.052}}) {
     const auto camera = Camera(camera_name);
     const RenderedPlan plan = RenderPlan(*camera, board, 6, 1.0, 6);
     const std::vector<Detection> detections = DetectEach(board, plan);
@@ -273,6 +260,7 @@ TEST(Detector, CheckerboardCornersOnFisheyeAndCatadioptricRenders) {
       }
     }
     ASSERT_GT(points, 0) << camera_name;
+    std::cout << camera_name << ": corner RMS " << std::sqrt(sum / points) << " px\n";
     EXPECT_LT(std::sqrt(sum / points), bound) << camera_name;
   }
 }
@@ -359,25 +347,6 @@ TEST(Detector, SmallCircleGridWhoseCirclesMergeAtBrightThresholds) {
   const Detection detection = Detect(board, RenderFast(*camera, board, pose));
   ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints());
   EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
-}
-
-// Circle centres on the fisheye, refined on the board plane through the local homography of the
-// circles within two grid spacings: 0.051 px RMS on the plan of `raycal eval-detect`
-// (0.063 with the homography of 2.5 spacings, which bends away from the distorted grid).
-TEST(Detector, CircleCentresOnFisheyeRenders) {
-  const Board board = MakeBoard("circles:7x5:0.05");
-  const auto camera = Camera("fisheye");
-  const RenderedPlan plan = RenderPlan(*camera, board, 20, 0.9, 4);
-  const std::vector<Detection> detections = DetectEach(board, plan);
-  double sum = 0;
-  int points = 0;
-  for (size_t i = 0; i < plan.views.size(); ++i)
-    for (const double error : PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i])) {
-      sum += error * error;
-      ++points;
-    }
-  ASSERT_GT(points, 200);
-  EXPECT_LT(std::sqrt(sum / points), 0.057) << points << " centres";
 }
 
 TEST(Detector, CharucoPartialView) {

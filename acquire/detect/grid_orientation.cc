@@ -1,7 +1,6 @@
 #include "acquire/detect/grid_orientation.h"
 
 #include <algorithm>
-#include <climits>
 #include <cmath>
 #include <vector>
 
@@ -92,13 +91,7 @@ void OrientDetection(const Board& board, Detection* detection) {
 bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* detection) {
   detection->points.clear();
   if (lattice.empty()) return false;
-  int i_min = INT_MAX, i_max = INT_MIN, j_min = INT_MAX, j_max = INT_MIN;
-  for (const auto& [ij, pixel] : lattice) {
-    i_min = std::min(i_min, ij.first);
-    i_max = std::max(i_max, ij.first);
-    j_min = std::min(j_min, ij.second);
-    j_max = std::max(j_max, ij.second);
-  }
+  const auto [i_min, i_max, j_min, j_max] = LatticeExtent(lattice);
   const int cols = board.PointCols(), rows = board.PointRows();
   // The board-sized window (either way round) holding the most lattice points; it must hold them all.
   int best_count = -1, best_i = 0, best_j = 0;
@@ -130,6 +123,94 @@ bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* d
   // The lattice's own axes may be any symmetry of the board, reflections included: the
   // orientation rule resolves them. A non-square board whose only symmetry is a 180-degree turn
   // (acircles with an even number of rows) cannot take a reflected lattice.
+  OrientDetection(board, detection);
+  return true;
+}
+
+bool PartialLatticeToDetection(const Board& board, const Lattice& lattice,
+                               const LatticeEvidence& evidence, Detection* detection) {
+  detection->points.clear();
+  if (board.kind != BoardKind::kCheckerboard || lattice.empty()) return false;
+  const int cols = board.PointCols(), rows = board.PointRows();
+  const std::array<int, 4> extent = LatticeExtent(lattice);  // i_min, i_max, j_min, j_max
+  // A lattice point just beyond each side (the order of LatticeEvidence::board_edge).
+  const std::pair<int, int> beyond[4] = {{extent[0] - 1, extent[2]},
+                                         {extent[1] + 1, extent[2]},
+                                         {extent[0], extent[2] - 1},
+                                         {extent[0], extent[3] + 1}};
+  std::vector<Relabelling> symmetries;
+  for (int bits = 0; bits < 8; ++bits) {
+    const Relabelling r{(bits & 1) != 0, (bits & 2) != 0, (bits & 4) != 0};
+    if (IsSymmetry(board, r)) symmetries.push_back(r);
+  }
+  std::vector<int> numbering, canonical;
+  // A placement: (col, row) = (col0 + col_step * a, row0 + row_step * b), with (a, b) = (i, j), or
+  // (j, i) when transposed; the offsets keep every lattice point on the board.
+  for (const bool transpose : {false, true}) {
+    const int a_min = extent[transpose ? 2 : 0], a_max = extent[transpose ? 3 : 1];
+    const int b_min = extent[transpose ? 0 : 2], b_max = extent[transpose ? 1 : 3];
+    for (const int col_step : {1, -1}) {
+      for (const int row_step : {1, -1}) {
+        const int col0_lo = col_step > 0 ? -a_min : a_max,
+                  col0_hi = col_step > 0 ? cols - 1 - a_max : cols - 1 + a_min;
+        const int row0_lo = row_step > 0 ? -b_min : b_max,
+                  row0_hi = row_step > 0 ? rows - 1 - b_max : rows - 1 + b_min;
+        for (int col0 = col0_lo; col0 <= col0_hi; ++col0) {
+          for (int row0 = row0_lo; row0 <= row0_hi; ++row0) {
+            auto to_board = [&](std::pair<int, int> ij) {
+              const int a = transpose ? ij.second : ij.first, b = transpose ? ij.first : ij.second;
+              return std::pair<int, int>{col0 + col_step * a, row0 + row_step * b};  // (col, row)
+            };
+            bool fits = true;
+            for (int side = 0; side < 4 && fits; ++side) {
+              const auto [col, row] = to_board(beyond[side]);
+              fits = !evidence.board_edge[side] || col < 0 || row < 0 || col >= cols || row >= rows;
+            }
+            if (evidence.black_parity >= 0) {
+              // The cell with lower corner (i_min, j_min) on the square with lower corner (col,
+              // row), black when col + row is even (calib/board.h's first square is black).
+              const auto [col_a, row_a] = to_board({extent[0], extent[2]});
+              const auto [col_b, row_b] = to_board({extent[0] + 1, extent[2] + 1});
+              const bool board_black = ((std::min(col_a, col_b) + std::min(row_a, row_b)) & 1) == 0;
+              const bool image_black = ((extent[0] + extent[2]) & 1) == evidence.black_parity;
+              fits = fits && board_black == image_black;
+            }
+            if (!fits) continue;
+            std::vector<int> ids;
+            for (const auto& [ij, pixel] : lattice) {
+              (void)pixel;
+              const auto [col, row] = to_board(ij);
+              ids.push_back(row * cols + col);
+            }
+            // The numbering up to the orientation rule's relabellings: the smallest of its images.
+            std::vector<int> smallest;
+            for (const Relabelling& r : symmetries) {
+              std::vector<int> relabelled;
+              for (const int id : ids) {
+                const auto [row, col] = Apply(r, rows, cols, id / cols, id % cols);
+                relabelled.push_back(row * cols + col);
+              }
+              if (smallest.empty() || relabelled < smallest) smallest = std::move(relabelled);
+            }
+            if (numbering.empty()) {
+              numbering = std::move(ids);
+              canonical = std::move(smallest);
+            } else if (smallest != canonical) {
+              return false;
+            }
+          }
+        }
+      }
+    }
+  }
+  if (numbering.empty()) return false;
+  size_t k = 0;
+  for (const auto& [ij, pixel] : lattice) {
+    (void)ij;
+    detection->points.push_back({numbering[k++], pixel});
+  }
+  std::sort(detection->points.begin(), detection->points.end(),
+            [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
   OrientDetection(board, detection);
   return true;
 }

@@ -40,6 +40,26 @@ void OrientDetection(const Board& board, Detection* detection);
 // board's border, are dropped), then orients it; false when no window is complete.
 bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* detection);
 
+// A checkerboard lattice that is not a complete board (cut by the image border or a fisheye's image
+// circle), numbered only when its place on the board is unique. A partial view of a checkerboard
+// has no absolute reference: it is placed by what `evidence` (grower.h) shows. Every placement of
+// the lattice on the board is tried (either lattice axis along the board's columns, either
+// direction, every offset) and kept when
+//   - every lattice point falls on the board,
+//   - every lattice side seen as a board edge falls on one (so along an axis with fewer points
+//     than the board one seen edge fixes the offset; along an axis with the board's full count
+//     there is one offset anyway), and
+//   - the lattice's black cells fall on the board's black squares (the square before point 0 is
+//     black): this tells apart placements one square apart, and the two ends of a row of an even
+//     number of squares (one black, the other white), which a mirror or a 180-degree turn of the
+//     board would otherwise confuse (not applied when `evidence` found no clear colours).
+// The detection is made, then oriented by the rule above, when all kept placements number the
+// points the same way up to the relabellings of that rule; otherwise (no placement, or two that
+// differ: for instance a board cut on two opposite sides) false and nothing is guessed. The points
+// keep their board ids, so partial views mix with full ones in a set.
+bool PartialLatticeToDetection(const Board& board, const Lattice& lattice,
+                               const LatticeEvidence& evidence, Detection* detection);
+
 }  // namespace raycal
 
 #endif  // RAYCAL_ACQUIRE_DETECT_GRID_ORIENTATION_H_

@@ -1,6 +1,7 @@
 #include "acquire/detect/grower.h"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <numeric>
 #include <optional>
@@ -196,7 +197,7 @@ class Grower {
         std::max(j_max_, q.second) - std::min(j_min_, q.second) + 1 > max_extent_)
       return false;
     Eigen::Vector2d prediction;
-    double spacing;
+    double spacing = 0.0;
     if (!Predict(q, &prediction, &spacing) || !(spacing > 1.0)) return false;
     const int found = index_.Nearest(prediction, options_.search_radius * spacing, used_);
     if (found < 0 || !Consistent(q, features_[found])) return false;
@@ -247,6 +248,92 @@ bool LooksLikeXCorner(const cv::Mat& smooth, const Eigen::Vector2d& p, std::init
     if (changes == 4 && asymmetric <= 4) return true;
   }
   return false;
+}
+
+// A complete cell of a lattice, with lower corner (i, j), and its homography image_from_lattice,
+// used also beyond the cell to extrapolate the grid.
+struct CellMap {
+  int i = 0, j = 0;
+  Eigen::Matrix3d image_from_lattice;
+
+  std::optional<Eigen::Vector2d> Pixel(double lattice_i, double lattice_j) const {
+    const Eigen::Vector3d x =
+        image_from_lattice * Eigen::Vector3d(lattice_i - i, lattice_j - j, 1.0);
+    if (!(x.z() > 1e-9 * x.head<2>().norm())) return std::nullopt;
+    return Eigen::Vector2d(x.head<2>() / x.z());
+  }
+
+  // Mean grey level over the middle half of the lattice square centred at (lattice_i, lattice_j):
+  // 3 x 3 bilinear samples at offsets of up to a quarter of a cell, following the perspective.
+  std::optional<float> Shade(const cv::Mat& gray, double lattice_i, double lattice_j) const {
+    float sum = 0.0f;
+    for (int dj = -1; dj <= 1; ++dj) {
+      for (int di = -1; di <= 1; ++di) {
+        const std::optional<Eigen::Vector2d> p =
+            Pixel(lattice_i + 0.25 * di, lattice_j + 0.25 * dj);
+        if (!p || !(p->x() >= 0 && p->y() >= 0 && p->x() < gray.cols - 1 && p->y() < gray.rows - 1))
+          return std::nullopt;
+        const int u0 = static_cast<int>(p->x()), v0 = static_cast<int>(p->y());
+        const float fu = static_cast<float>(p->x() - u0), fv = static_cast<float>(p->y() - v0);
+        const uchar* row0 = gray.ptr<uchar>(v0);
+        const uchar* row1 = gray.ptr<uchar>(v0 + 1);
+        sum += (1 - fv) * ((1 - fu) * row0[u0] + fu * row0[u0 + 1]) +
+               fv * ((1 - fu) * row1[u0] + fu * row1[u0 + 1]);
+      }
+    }
+    return sum / 9.0f;
+  }
+};
+
+bool InImage(const cv::Mat& gray, const Eigen::Vector2d& p, double margin) {
+  return p.x() >= margin && p.y() >= margin && p.x() <= gray.cols - 1 - margin &&
+         p.y() <= gray.rows - 1 - margin;
+}
+
+// LatticeEvidence::board_edge[side] for a lattice of the given complete cells and extent.
+bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
+                     int side, const std::array<int, 4>& extent, int black_parity) {
+  // Sides 0 and 1 bound i, and their cells run along j; `edge` is the side's lattice line, and t
+  // counts cells outwards from it.
+  const bool runs_along_j = side < 2;
+  const int outwards = side % 2 == 0 ? -1 : 1;
+  const int edge = extent[side];
+  const int first = extent[runs_along_j ? 2 : 0], last = extent[runs_along_j ? 3 : 1];
+  const int cell_normal =
+      outwards > 0 ? edge - 1 : edge;  // the side's cells' lower corner across it
+  int cells_on_side = 0, tested = 0;
+  for (int a = first; a < last; ++a, ++cells_on_side) {
+    const auto it =
+        cells.find(runs_along_j ? std::pair{cell_normal, a} : std::pair{a, cell_normal});
+    if (it == cells.end()) continue;
+    const CellMap& cell = it->second;
+    auto pixel = [&](double t, double along) {
+      const double normal = edge + outwards * t;
+      return runs_along_j ? cell.Pixel(normal, along) : cell.Pixel(along, normal);
+    };
+    auto shade = [&](double t) {
+      const double normal = edge + outwards * t;
+      return runs_along_j ? cell.Shade(gray, normal, a + 0.5) : cell.Shade(gray, a + 0.5, normal);
+    };
+    const auto side0 = pixel(0, a), side1 = pixel(0, a + 1), next0 = pixel(1, a),
+               next1 = pixel(1, a + 1);
+    if (!side0 || !side1 || !next0 || !next1) continue;
+    const double spacing =
+        std::min({(*side1 - *side0).norm(), (*next0 - *side0).norm(), (*next1 - *side1).norm()});
+    if (!(spacing > 4.0) || !InImage(gray, *next0, spacing) || !InImage(gray, *next1, spacing))
+      continue;
+    const auto inside = shade(-0.5), beyond = shade(0.5), margin = shade(1.5);
+    if (!inside || !beyond || !margin) continue;
+    ++tested;
+    const bool inside_is_black = ((cell.i + cell.j) & 1) == black_parity;
+    const float black = inside_is_black ? *inside : *beyond,
+                white = inside_is_black ? *beyond : *inside;
+    const double radius = std::max(2.5, 0.25 * spacing);
+    if (white - black < kMinContrast || *margin < white - 0.25f * (white - black) ||
+        IsCheckerboardCorner(gray, *next0, radius) || IsCheckerboardCorner(gray, *next1, radius))
+      return false;
+  }
+  return tested >= 2 && 2 * tested >= cells_on_side;
 }
 
 }  // namespace
@@ -380,6 +467,59 @@ bool IsCheckerboardCorner(const cv::Mat& gray, const Eigen::Vector2d& pixel, dou
   cv::Mat patch;
   gray(window).convertTo(patch, CV_32F);
   return LooksLikeXCorner(patch, pixel - Eigen::Vector2d(window.x, window.y), {radius});
+}
+
+std::array<int, 4> LatticeExtent(const Lattice& lattice) {
+  std::array<int, 4> extent = {INT_MAX, INT_MIN, INT_MAX, INT_MIN};
+  for (const auto& [ij, pixel] : lattice) {
+    (void)pixel;
+    extent[0] = std::min(extent[0], ij.first);
+    extent[1] = std::max(extent[1], ij.first);
+    extent[2] = std::min(extent[2], ij.second);
+    extent[3] = std::max(extent[3], ij.second);
+  }
+  return extent;
+}
+
+LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& lattice) {
+  LatticeEvidence evidence;
+  if (lattice.empty()) return evidence;
+  const std::array<int, 4> extent = LatticeExtent(lattice);
+  std::map<std::pair<int, int>, CellMap> cells;
+  for (const auto& [ij, pixel] : lattice) {
+    (void)pixel;
+    if (const auto h = CellHomography(lattice, ij.first, ij.second))
+      cells[ij] = CellMap{ij.first, ij.second, *h};
+  }
+  // The cells' shades by parity of i + j: two clearly different levels, nearly every cell on its
+  // parity's side of the level between them (a checkerboard, not saddles of some other pattern).
+  std::vector<float> shades[2];
+  std::vector<std::pair<int, float>> shade_of_cell;
+  for (const auto& [ij, cell] : cells) {
+    if (const auto shade = cell.Shade(gray, ij.first + 0.5, ij.second + 0.5)) {
+      const int parity = (ij.first + ij.second) & 1;
+      shades[parity].push_back(*shade);
+      shade_of_cell.push_back({parity, *shade});
+    }
+  }
+  if (shades[0].empty() || shades[1].empty()) return evidence;
+  float median[2];
+  for (int parity = 0; parity < 2; ++parity) {
+    std::vector<float>& s = shades[parity];
+    std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+    median[parity] = s[s.size() / 2];
+  }
+  if (std::abs(median[0] - median[1]) < kMinContrast) return evidence;
+  const int black_parity = median[0] < median[1] ? 0 : 1;
+  const float middle = 0.5f * (median[0] + median[1]);
+  const auto misplaced = std::count_if(
+      shade_of_cell.begin(), shade_of_cell.end(),
+      [&](const auto& cell) { return (cell.second < middle) != (cell.first == black_parity); });
+  if (10 * misplaced > static_cast<long>(shade_of_cell.size())) return evidence;
+  evidence.black_parity = black_parity;
+  for (int side = 0; side < 4; ++side)
+    evidence.board_edge[side] = SideIsBoardEdge(gray, cells, side, extent, black_parity);
+  return evidence;
 }
 
 }  // namespace raycal

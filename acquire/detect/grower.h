@@ -11,6 +11,7 @@
 #ifndef RAYCAL_ACQUIRE_DETECT_GROWER_H_
 #define RAYCAL_ACQUIRE_DETECT_GROWER_H_
 
+#include <array>
 #include <map>
 #include <utility>
 #include <vector>
@@ -35,6 +36,9 @@ struct GrowerOptions {
 
 using Lattice = std::map<std::pair<int, int>, Eigen::Vector2d>;
 
+// The smallest and largest i and j of a non-empty lattice: {i_min, i_max, j_min, j_max}.
+std::array<int, 4> LatticeExtent(const Lattice& lattice);
+
 // Grows lattices from seeds and returns the largest one whose extent fits within
 // max_extent x max_extent (the board's larger side); an empty lattice when no seed square exists.
 // Returns early with the first lattice of exactly `target` points.
@@ -45,6 +49,25 @@ Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent
 // determinant, local maxima of its magnitude), refined to sub-pixel with cornerSubPix. `gray` is
 // CV_8UC1; at most `max_points` strongest are returned.
 std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_points = 3000);
+
+// What the image shows around a checkerboard lattice, the evidence grid_orientation.h numbers a
+// partly visible board by.
+struct LatticeEvidence {
+  // Per side of the lattice (0: beyond its smallest i, 1: beyond its largest i, 2 and 3: the same
+  // for j): the grid ends there at a board edge although the image continues. Tested cell by cell
+  // along the side, extrapolating each cell's 4-point homography outwards: the next corners lie
+  // inside the image at least a cell from its border and show no X-junction
+  // (IsCheckerboardCorner), the square beyond the cell has the other colour, and the square beyond
+  // that is white like the board's margin. True when at least two cells and half of the side's
+  // cells could be tested and every tested cell passes.
+  bool board_edge[4] = {false, false, false, false};
+  // Parity of i + j of the lattice's black cells (a cell named by its corner of smallest i and j),
+  // or -1 when the cells do not show two clearly different shades in a checkerboard pattern.
+  int black_parity = -1;
+};
+
+// The evidence in `gray` (CV_8UC1, the image the lattice was grown on) around `lattice`.
+LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& lattice);
 
 // True when `gray` (CV_8UC1) shows a checkerboard X-junction at `pixel`: on the circle of `radius`
 // pixels around it the intensity crosses its mean four times, point-symmetrically, with contrast.

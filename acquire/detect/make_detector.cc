@@ -165,12 +165,26 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
     // The window reaches a third of the way to the nearest neighbour (at most 10 px): a window of
     // 0.4 (at most 12 px) measured the same on renders but raised the held-out reprojection error
     // of every model on the real stereo set by 28% (`raycal evaluate real`, docs/evaluation.md).
+    // Cells of 6 px and more get at least 3 px: on the hypercata renders' smallest cells (6 to
+    // 8 px, near the mirror's centre) that took the clean RMS of their views from 0.067 and 0.078
+    // to 0.054 and 0.070 px. Smaller cells keep 2 (with 3 from 5.5 px, a corner of a 5.8 px cell
+    // at a board's edge lost its X-junction evidence).
     const double sigma = std::min(1.5, 0.1 * nearest);
-    const int half = std::clamp(static_cast<int>(std::lround(nearest / 3.0)), 2, 10);
-    Eigen::Vector2d moved = p.pixel;
-    // A corner at the image border, or one that runs away (low contrast, clutter), keeps its
-    // detected position.
-    const bool ok = SubPixOnBlurredPatch(gray, sigma, half, &moved) && (moved - p.pixel).norm() < 0.5 * half;
+    int half = std::max(std::clamp(static_cast<int>(std::lround(nearest / 3.0)), 2, 10),
+                        nearest >= 6.0 ? 3 : 2);
+    // A corner that runs away (an edge that is not its own inside the window: the image circle of
+    // a fisheye or mirror, clutter) is refined again in half the window; one at the image border,
+    // or that runs away again, keeps its detected position.
+    Eigen::Vector2d moved;
+    auto refine = [&] {
+      moved = p.pixel;
+      return SubPixOnBlurredPatch(gray, sigma, half, &moved) && (moved - p.pixel).norm() < 0.5 * half;
+    };
+    bool ok = refine();
+    if (!ok && half > 2) {
+      half = std::max(2, half / 2);
+      ok = refine();
+    }
     refined.push_back(ok ? moved : p.pixel);
     halves.push_back(half);
     sigmas.push_back(sigma);
