@@ -438,21 +438,18 @@ class IncrementalCalibrator::Impl {
 
   // k-fold validation over used images: the interpolant fitted (poses fixed) without one fold's
   // images, evaluated on them; the candidate with the smallest held-out RMS angle wins.
+  // all[i] is the direction of observations[i] (Directions).
   Candidate SelectStiffness(const std::vector<PixelObservation>& observations,
-                            const std::vector<Eigen::Isometry3d>& cam_from_board,
+                            const std::vector<DirectionObservation>& all,
                             const std::vector<int>& used) const {
     const int folds = std::min<int>(options_.validation_folds, used.size());
     std::vector<int> fold(grids_.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
     const double extent = std::max(width_, height_);
-    const std::vector<DirectionObservation> all = Directions(observations, cam_from_board);
     // The observations of each fold, made once.
     std::vector<std::vector<DirectionObservation>> in_fold(folds);
-    for (const PixelObservation& o : observations) {
-      if (fold[o.grid] >= 0) {
-        in_fold[fold[o.grid]].push_back(
-            {o.pixel, (cam_from_board[o.grid] * o.x_in_board).normalized()});
-      }
+    for (size_t i = 0; i < observations.size(); ++i) {
+      if (fold[observations[i].grid] >= 0) in_fold[fold[observations[i].grid]].push_back(all[i]);
     }
     Candidate best;
     const auto lifting = std::find_if(options_.lifting_xis.begin(), options_.lifting_xis.end(),
@@ -514,7 +511,8 @@ class IncrementalCalibrator::Impl {
                       const std::vector<int>& used, bool poses_constant, Candidate* chosen,
                       DirectionSplineProblem* problem, BundleAdjustmentSummary* summary,
                       std::string* error) const {
-    *chosen = SelectStiffness(observations, cam_from_board, used);
+    const std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
+    *chosen = SelectStiffness(observations, directions, used);
     if (!std::isfinite(chosen->validation_rms_rad)) {
       *error = "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
                "120 degrees, the liftings need one xi >= 1.5)";
@@ -525,9 +523,8 @@ class IncrementalCalibrator::Impl {
     problem->curvature_penalty = chosen->curvature_penalty;
     problem->lifting_xi = chosen->lifting_xi;
     problem->cam_from_board = cam_from_board;
-    if (!FitDirectionSpline(Directions(observations, cam_from_board),
-                            chosen->curvature_penalty, chosen->lifting_xi, &problem->directions,
-                            error)) {
+    if (!FitDirectionSpline(directions, chosen->curvature_penalty, chosen->lifting_xi,
+                            &problem->directions, error)) {
       return false;
     }
     *summary = BundleAdjustmentSummary{};
