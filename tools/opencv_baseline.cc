@@ -10,6 +10,8 @@
 #include <opencv2/ccalib/omnidir.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include "calib/anchor_camera.h"
+
 namespace raycal {
 namespace {
 
@@ -25,55 +27,23 @@ void ToCv(const ImageMatches& image, Points3* object, Points2* pixels) {
   }
 }
 
-// The pixel's point on the normalised plane before distortion is removed: K^-1 (u, v, 1).
-Eigen::Vector2d Normalised(const cv::Mat& k, const Eigen::Vector2d& pixel) {
-  const double fx = k.at<double>(0, 0), s = k.at<double>(0, 1), cx = k.at<double>(0, 2);
-  const double fy = k.at<double>(1, 1), cy = k.at<double>(1, 2);
-  const double y = (pixel.y() - cy) / fy;
-  return {(pixel.x() - cx - s * y) / fx, y};
+// The fisheye and omnidirectional models are calib/'s anchor families (calib/anchor_camera.h) with
+// a skew term; `pixel` with the skew removed, for AnchorCamera::Unproject.
+Eigen::Vector2d WithoutSkew(const cv::Mat& k, const Eigen::Vector2d& pixel) {
+  const double s = k.at<double>(0, 1), fy = k.at<double>(1, 1), cy = k.at<double>(1, 2);
+  return {pixel.x() - s * (pixel.y() - cy) / fy, pixel.y()};
 }
 
-// Kannala-Brandt: theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), solved
-// for theta by Newton from theta = theta_d; refused where the polynomial stops increasing.
-bool FisheyeTheta(const cv::Mat& d, double theta_d, double* theta) {
-  const double k[4] = {d.at<double>(0), d.at<double>(1), d.at<double>(2), d.at<double>(3)};
-  double t = std::min(theta_d, std::numbers::pi);
-  for (int iteration = 0; iteration < 50; ++iteration) {
-    const double t2 = t * t;
-    const double f = t * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) - theta_d;
-    const double df = 1 + t2 * (3 * k[0] + t2 * (5 * k[1] + t2 * (7 * k[2] + t2 * 9 * k[3])));
-    if (df <= 0) return false;
-    const double step = f / df;
-    t -= step;
-    if (t < 0 || t > std::numbers::pi) return false;
-    if (std::abs(step) < 1e-12) {
-      *theta = t;
-      return true;
-    }
-  }
-  return false;
-}
-
-// Removes the radial-tangential distortion (k1, k2, p1, p2) of a normalised point by fixed-point
-// iteration, as OpenCV does; false when it does not settle.
-bool RemoveRadialTangential(const cv::Mat& d, const Eigen::Vector2d& distorted,
-                            Eigen::Vector2d* undistorted) {
-  const double k1 = d.at<double>(0), k2 = d.at<double>(1), p1 = d.at<double>(2),
-               p2 = d.at<double>(3);
-  Eigen::Vector2d x = distorted;
-  for (int iteration = 0; iteration < 100; ++iteration) {
-    const double r2 = x.squaredNorm();
-    const double radial = 1 + k1 * r2 + k2 * r2 * r2;
-    const Eigen::Vector2d tangential(2 * p1 * x.x() * x.y() + p2 * (r2 + 2 * x.x() * x.x()),
-                                     p1 * (r2 + 2 * x.y() * x.y()) + 2 * p2 * x.x() * x.y());
-    const Eigen::Vector2d next = (distorted - tangential) / radial;
-    if ((next - x).norm() < 1e-14) {
-      *undistorted = next;
-      return true;
-    }
-    x = next;
-  }
-  return false;
+AnchorCamera AsAnchorCamera(OpenCvModel model, const cv::Mat& k, const cv::Mat& d, double xi) {
+  AnchorCamera camera;
+  camera.family =
+      model == OpenCvModel::kFisheye ? AnchorFamily::kKannalaBrandt : AnchorFamily::kUnified;
+  camera.params = {k.at<double>(0, 0), k.at<double>(1, 1), k.at<double>(0, 2), k.at<double>(1, 2)};
+  // kKannalaBrandt: k1..k4; kUnified: xi, then k1, k2, p1, p2.
+  const int first = model == OpenCvModel::kFisheye ? 4 : 5;
+  if (model == OpenCvModel::kOmnidir) camera.params[4] = xi;
+  for (int i = 0; i < 4; ++i) camera.params[first + i] = d.at<double>(i);
+  return camera;
 }
 
 // Reprojection residuals of one image for a pose (angle-axis, translation); numeric derivatives
@@ -135,30 +105,10 @@ bool OpenCvCamera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* dire
       *direction = Eigen::Vector3d(out[0].x, out[0].y, 1.0).normalized();
       return true;
     }
-    case OpenCvModel::kFisheye: {
-      const Eigen::Vector2d x = Normalised(camera_matrix, pixel);
-      const double theta_d = x.norm();
-      double theta = 0.0;
-      if (theta_d < 1e-12) {
-        *direction = Eigen::Vector3d::UnitZ();
-        return true;
-      }
-      if (!FisheyeTheta(distortion, theta_d, &theta)) return false;
-      const Eigen::Vector2d radial = std::sin(theta) * x / theta_d;
-      *direction = Eigen::Vector3d(radial.x(), radial.y(), std::cos(theta));
-      return true;
-    }
-    case OpenCvModel::kOmnidir: {
-      Eigen::Vector2d m;
-      if (!RemoveRadialTangential(distortion, Normalised(camera_matrix, pixel), &m)) return false;
-      // Mei: m = (X, Y) / (Z + xi) for the unit-sphere point (X, Y, Z); solved for the sphere point.
-      const double r2 = m.squaredNorm();
-      const double discriminant = 1 + (1 - xi * xi) * r2;
-      if (discriminant < 0) return false;
-      const double factor = (xi + std::sqrt(discriminant)) / (r2 + 1);
-      *direction = Eigen::Vector3d(factor * m.x(), factor * m.y(), factor - xi).normalized();
-      return true;
-    }
+    case OpenCvModel::kFisheye:
+    case OpenCvModel::kOmnidir:
+      return AsAnchorCamera(model, camera_matrix, distortion, xi)
+          .Unproject(WithoutSkew(camera_matrix, pixel), direction);
   }
   return false;
 }

@@ -6,10 +6,11 @@
 // pixels (u, v) with integer values at pixel centres, as OpenCV uses them.
 //
 // Rays: OpenCV's undistortPoints functions return points on the plane z = 1 and so cannot express
-// rays at or beyond 90 degrees off the axis. Unproject therefore inverts the models itself: the
-// fisheye's theta_d(theta) polynomial by Newton's method (valid beyond 90 degrees as long as the
-// polynomial is increasing), the omnidirectional model by lifting the undistorted point onto the
-// unit sphere; the pinhole models by cv::undistortPoints (they only see the front half-space).
+// rays at or beyond 90 degrees off the axis. The fisheye and omnidirectional models are the
+// Kannala-Brandt and unified families of calib/anchor_camera.h (plus a skew term), so Unproject
+// inverts them with AnchorCamera::Unproject (Newton's method, valid beyond 90 degrees while the
+// distortion stays monotonic, checked by projecting back); the pinhole models by
+// cv::undistortPoints (they only see the front half-space).
 #ifndef RAYCAL_TOOLS_OPENCV_BASELINE_H_
 #define RAYCAL_TOOLS_OPENCV_BASELINE_H_
 
