@@ -121,7 +121,10 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
                    display_);
   ASSERT_TRUE(WaitFor([&] { return X("xdotool search --name 'raycal capture'") == 0; }, 60))
       << "the capture window did not open";
-  ASSERT_EQ(X("xdotool search --name 'raycal capture' windowfocus --sync"), 0);
+  // The window can be found by name before it is mapped, when focusing it still fails: retried.
+  ASSERT_TRUE(WaitFor(
+      [&] { return X("xdotool search --name 'raycal capture' windowfocus --sync") == 0; }, 60))
+      << "the capture window could not be focused";
   std::this_thread::sleep_for(std::chrono::seconds(2));  // a few frames drawn
 
   // Manual mode: nothing accepted yet; the overlay shows detected points, the hint and the band.
