@@ -176,12 +176,16 @@ TEST_F(GigeReplayTest, KilledServerIsDeviceLostWithinTheHeartbeatBound) {
 
   server_->Kill(SIGKILL);
   const auto killed_at = Clock::now();
+  // Frames still in flight, then timeouts, until the loss shows; the deadline only ends a
+  // source that never notices (a failure, below), far beyond the bound asserted.
+  const auto give_up = killed_at + std::chrono::seconds(30);
   Status status;
   do {
     Frame frame;
     status = source->NextFrame(&frame, milliseconds(250));
-  } while (status.ok() || status.code() == StatusCode::kTimeout ||
-           status.code() == StatusCode::kIncompleteFrame);
+  } while ((status.ok() || status.code() == StatusCode::kTimeout ||
+            status.code() == StatusCode::kIncompleteFrame) &&
+           Clock::now() < give_up);
   EXPECT_EQ(status.code(), StatusCode::kDeviceLost) << status.ToString();
   // The camera's heartbeat timeout is 3 s; 3 x that is the protocol bound asserted here.
   EXPECT_LT(Clock::now() - killed_at, std::chrono::seconds(9));

@@ -12,7 +12,9 @@
 #include <thread>
 #include <utility>
 
-#include "drivers/aravis/pixel_format.h"
+#include "drivers/aravis/genicam_format.h"
+#include "drivers/pixel_conversion.h"
+#include "drivers/source_lifecycle.h"
 
 namespace raycal {
 namespace {
@@ -78,12 +80,14 @@ struct Params {
   long long probe_ms = 500;
 };
 
-class AravisSource final : public FrameSource {
+class AravisSource final : public LifecycleSource {
  public:
-  AravisSource(SourceUri uri, Params params) : uri_(std::move(uri)), params_(params) {}
+  AravisSource(SourceUri uri, Params params)
+      : LifecycleSource("camera '" + uri.path + "'", /*has_software_trigger=*/true),
+        uri_(std::move(uri)), params_(params) {}
   ~AravisSource() override {
-    if (state_ == State::kStreaming) StopAcquisition();
-    if (state_ == State::kLost) {
+    if (streaming() && !lost_) StopAcquisition();
+    if (lost_) {
       ReleaseLostCamera();
     } else {
       CloseStream();
@@ -93,16 +97,15 @@ class AravisSource final : public FrameSource {
   }
 
   Status Connect();
-  Status Configure(const StreamConfig& config) override;
-  Status Start() override;
-  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override;
-  Status Stop() override;
-  Status Trigger() override;
   SourceInfo Info() const override { return info_; }
   SourceStats Stats() const override;
 
  private:
-  enum class State { kOpened, kConfigured, kStreaming, kLost };
+  Status DoConfigure(const StreamConfig& config) override;
+  Status DoStart() override;
+  Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override;
+  Status DoStop() override;
+  Status DoTrigger() override;
 
   Status ApplyConfig(const StreamConfig& config);
   Status ApplyPixelFormat(const std::string& requested);
@@ -126,9 +129,9 @@ class AravisSource final : public FrameSource {
   ArvStream* stream_ = nullptr;
   gulong control_lost_handler_ = 0;
   std::atomic<bool> control_lost_{false};  // set on Aravis's heartbeat thread
-  State state_ = State::kOpened;
-  bool configured_ = false;
-  StreamConfig config_;
+  // While streaming: the camera stopped answering; NextFrame and Trigger answer kDeviceLost
+  // until Stop releases it.
+  bool lost_ = false;
   WireFormat format_ = WireFormat::kMono8;
   SourceInfo info_;
   SourceStats stats_;  // of the last stream, once it is closed
@@ -330,17 +333,11 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
   return Status::Ok();
 }
 
-Status AravisSource::Configure(const StreamConfig& config) {
-  if (state_ == State::kStreaming || state_ == State::kLost)
-    return Status(StatusCode::kWrongState, "Configure needs a stopped source; call Stop first");
+Status AravisSource::DoConfigure(const StreamConfig& config) {
   if (camera_ == nullptr) {
     if (Status status = Connect(); !status.ok()) return status;
   }
-  if (Status status = ApplyConfig(config); !status.ok()) return status;
-  config_ = config;
-  configured_ = true;
-  state_ = State::kConfigured;
-  return Status::Ok();
+  return ApplyConfig(config);
 }
 
 Status AravisSource::StartStream() {
@@ -377,21 +374,17 @@ Status AravisSource::StartStream() {
   return Status::Ok();
 }
 
-Status AravisSource::Start() {
-  if (state_ == State::kStreaming)
-    return Status(StatusCode::kWrongState, "the source is already started");
-  if (!configured_) return Status(StatusCode::kWrongState, "call Configure before Start");
-  if (state_ == State::kLost) ReleaseLostCamera();
+Status AravisSource::DoStart() {
   if (camera_ == nullptr) {
     // Reopen after a loss: the camera may have come back, with its settings reset.
     if (Status status = Connect(); !status.ok()) return status;
-    if (Status status = ApplyConfig(config_); !status.ok()) return status;
+    if (Status status = ApplyConfig(config()); !status.ok()) return status;
   }
   if (Status status = StartStream(); !status.ok()) {
     if (status.code() == StatusCode::kDeviceLost) ReleaseLostCamera();
     return status;
   }
-  state_ = State::kStreaming;
+  lost_ = false;
   return Status::Ok();
 }
 
@@ -419,8 +412,10 @@ Status AravisSource::Deliver(ArvBuffer* buffer, Frame* frame) {
       size_t size = 0;
       const void* data = arv_buffer_get_image_data(buffer, &size);
       Frame result;
-      status = WireToImage(data, size, arv_buffer_get_image_width(buffer),
-                           arv_buffer_get_image_height(buffer), format, &result.image);
+      status = ConvertToImage(WireFormatLayout(format), static_cast<const uint8_t*>(data), size,
+                              arv_buffer_get_image_width(buffer),
+                              arv_buffer_get_image_height(buffer), 0, OutputColor::kNative,
+                              &result.image);
       if (status.ok()) {
         result.sequence = sequence;
         result.timestamp_ns = RealTimeToMonotonicNs(arv_buffer_get_system_timestamp(buffer));
@@ -452,17 +447,15 @@ bool AravisSource::ProbeAlive(std::string* why) {
 }
 
 Status AravisSource::MarkLost(const std::string& why) {
-  state_ = State::kLost;
+  stats_ = Stats();  // the counters of the stream up to the loss, before Stats() stops asking it
+  lost_ = true;
   lost_reason_ = why;
-  stats_ = Stats();
   return Status(StatusCode::kDeviceLost, why + "; call Stop and Start to reopen it");
 }
 
-Status AravisSource::NextFrame(Frame* frame, std::chrono::milliseconds timeout) {
-  if (state_ == State::kLost)
+Status AravisSource::DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) {
+  if (lost_)
     return Status(StatusCode::kDeviceLost, lost_reason_ + "; call Stop and Start to reopen it");
-  if (state_ != State::kStreaming)
-    return Status(StatusCode::kWrongState, "call Start before NextFrame");
   const Clock::time_point deadline = Clock::now() + timeout;
   const auto probe_interval = std::chrono::milliseconds(params_.probe_ms);
   while (true) {
@@ -485,15 +478,9 @@ Status AravisSource::NextFrame(Frame* frame, std::chrono::milliseconds timeout) 
   }
 }
 
-Status AravisSource::Trigger() {
-  if (state_ == State::kLost)
+Status AravisSource::DoTrigger() {
+  if (lost_)
     return Status(StatusCode::kDeviceLost, lost_reason_ + "; call Stop and Start to reopen it");
-  if (state_ != State::kStreaming)
-    return Status(StatusCode::kWrongState, "call Start before Trigger");
-  if (!config_.software_trigger) {
-    return Status(StatusCode::kWrongState,
-                  "the source is free-running; configure software_trigger to use Trigger");
-  }
   GError* error = nullptr;
   arv_camera_software_trigger(camera_, &error);
   Status status = TakeError(&error, StatusCode::kIoError, Name() + " refuses the software trigger");
@@ -505,26 +492,24 @@ void AravisSource::StopAcquisition() {
   GError* error = nullptr;
   arv_camera_stop_acquisition(camera_, &error);
   // A camera that does not answer is reopened on the next Start.
-  if (error != nullptr && IsConnectionError(error)) state_ = State::kLost;
+  if (error != nullptr && IsConnectionError(error)) lost_ = true;
   g_clear_error(&error);
 }
 
-Status AravisSource::Stop() {
-  if (state_ != State::kStreaming && state_ != State::kLost)
-    return Status(StatusCode::kWrongState, "the source is not started");
-  if (state_ == State::kStreaming) StopAcquisition();
+Status AravisSource::DoStop() {
+  if (!lost_) StopAcquisition();
   stats_ = Stats();
-  if (state_ == State::kLost) {
+  if (lost_) {
     ReleaseLostCamera();
+    lost_ = false;
   } else {
     CloseStream();
   }
-  state_ = State::kConfigured;
   return Status::Ok();
 }
 
 SourceStats AravisSource::Stats() const {
-  if (stream_ == nullptr || state_ == State::kLost) return stats_;
+  if (stream_ == nullptr || lost_) return stats_;
   guint64 completed = 0, failures = 0, underruns = 0;
   arv_stream_get_statistics(stream_, &completed, &failures, &underruns);
   SourceStats stats;

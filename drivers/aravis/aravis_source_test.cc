@@ -215,12 +215,16 @@ TEST_F(AravisSourceTest, VanishedCameraIsDeviceLostAndStartReopens) {
 
   server_.reset();
   const auto lost_at = std::chrono::steady_clock::now();
+  // Frames still in flight, then timeouts, until the loss shows; the deadline only ends a
+  // source that never notices (a failure, below), far beyond the bound asserted.
+  const auto give_up = lost_at + std::chrono::seconds(30);
   Status status;
   Frame frame;
   do {
     status = source->NextFrame(&frame, milliseconds(200));
-  } while (status.ok() || status.code() == StatusCode::kTimeout ||
-           status.code() == StatusCode::kIncompleteFrame);
+  } while ((status.ok() || status.code() == StatusCode::kTimeout ||
+            status.code() == StatusCode::kIncompleteFrame) &&
+           std::chrono::steady_clock::now() < give_up);
   const auto detection = std::chrono::steady_clock::now() - lost_at;
   EXPECT_EQ(status.code(), StatusCode::kDeviceLost) << status.ToString();
   // A protocol bound (3 x the 3 s heartbeat timeout), not a speed test.
@@ -235,12 +239,9 @@ TEST_F(AravisSourceTest, VanishedCameraIsDeviceLostAndStartReopens) {
   ExpectServedInOrder(source.get(), 2);
 }
 
-TEST_F(AravisSourceTest, MisuseAndImpossibleRequestsAreClearErrors) {
+TEST_F(AravisSourceTest, ImpossibleRequestsAreClearErrors) {
   Serve(RandomFrames(1, 64, 48, CV_8UC1));
   auto source = Open();
-  Frame frame;
-  EXPECT_EQ(source->NextFrame(&frame, milliseconds(10)).code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
   StreamConfig config;
   config.pixel_format = "YUV422_8";
   EXPECT_EQ(source->Configure(config).code(), StatusCode::kUnsupported);
@@ -250,7 +251,6 @@ TEST_F(AravisSourceTest, MisuseAndImpossibleRequestsAreClearErrors) {
   const Status too_big = source->Configure(config);
   EXPECT_EQ(too_big.code(), StatusCode::kUnsupported);
   EXPECT_NE(too_big.message().find("64x48"), std::string::npos) << too_big.message();
-  EXPECT_EQ(source->Trigger().code(), StatusCode::kWrongState);
 
   std::unique_ptr<FrameSource> other;
   EXPECT_EQ(OpenFrameSource("aravis:127.0.0.1?frames=3", &other).code(),

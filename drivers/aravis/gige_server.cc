@@ -6,7 +6,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "drivers/aravis/pixel_format.h"
+#include "drivers/aravis/genicam_format.h"
+#include "drivers/pixel_conversion.h"
 
 namespace raycal {
 
@@ -43,7 +44,7 @@ struct GigeServer::Impl {
                        static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_HEIGHT)));
     WireFormat format;
     if (!WireFormatFromCode(pixel_format, &format) ||
-        !ImageToWire(frame, roi, format, data, size).ok()) {
+        !ImageToLayout(frame, roi, WireFormatLayout(format), data, size).ok()) {
       // A format or region this recording cannot give: a black frame rather than stale bytes.
       std::memset(data, 0, size);
     }

@@ -4,7 +4,7 @@
 // format, exposure, gain, frame rate and trigger, and stream. It backs `raycal serve-gige`.
 //
 // Frames are served in order and looped: each outgoing GigE Vision frame is the next frame of the
-// sequence, converted to the pixel format the client selected (drivers/aravis/pixel_format.h)
+// sequence, converted to the pixel format the client selected (drivers/pixel_conversion.h)
 // and cut to the region it selected. The sensor size registers are set to the frames' size, so
 // any size is served (the simulator's own limit is 2048x2048), and the full frame is the default
 // region. Exposure and gain are accepted but do not change the pixels: the frames are recordings.
@@ -29,7 +29,7 @@ struct GigeServerOptions {
   // Interface name ("lo") or IPv4 address of an interface ("127.0.0.1") to listen on.
   std::string address = "127.0.0.1";
   std::string serial_number = "RAYCAL01";
-  // Pixel format selected at start (a name of pixel_format.h); empty: Mono8 for 8-bit grey
+  // Pixel format selected at start (a name of genicam_format.h); empty: Mono8 for 8-bit grey
   // frames, Mono16 for 16-bit, RGB8 for colour. The client may select another one.
   std::string pixel_format;
   double frames_per_second = 25.0;  // initial AcquisitionFrameRate; the simulator allows 0.1..1000

@@ -3,7 +3,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "drivers/libcamera/libcamera_source.h"
-#include "drivers/v4l2/fourcc_conversion.h"
+#include "drivers/pixel_conversion.h"
 
 namespace raycal {
 namespace {

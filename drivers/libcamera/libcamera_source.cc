@@ -7,7 +7,8 @@
 #include <optional>
 #include <span>
 
-#include "drivers/v4l2/fourcc_conversion.h"
+#include "drivers/pixel_conversion.h"
+#include "drivers/source_lifecycle.h"
 
 namespace raycal {
 namespace {
@@ -15,22 +16,22 @@ namespace {
 struct FormatMapping {
   const char* name;     // libcamera's
   uint32_t drm_fourcc;  // libcamera's code
-  uint32_t v4l2_fourcc;  // the same memory layout in V4L2 terms, for ConvertFourccFrame
+  PixelLayout layout;   // its memory layout, for the converter
 };
 
 // In the order an unnamed format is chosen: lossless luma first. Note that DRM names RGB888 the
-// layout V4L2 calls BGR24 (B first in memory), and the other way round.
+// layout whose bytes are B G R in memory, and BGR888 the one with R first.
 constexpr FormatMapping kFormats[] = {
-    {"R8", MakeFourcc('R', '8', ' ', ' '), MakeFourcc('G', 'R', 'E', 'Y')},
-    {"YUYV", MakeFourcc('Y', 'U', 'Y', 'V'), MakeFourcc('Y', 'U', 'Y', 'V')},
-    {"NV12", MakeFourcc('N', 'V', '1', '2'), MakeFourcc('N', 'V', '1', '2')},
-    {"BGR888", MakeFourcc('B', 'G', '2', '4'), MakeFourcc('R', 'G', 'B', '3')},
-    {"RGB888", MakeFourcc('R', 'G', '2', '4'), MakeFourcc('B', 'G', 'R', '3')},
-    {"SRGGB8", MakeFourcc('R', 'G', 'G', 'B'), MakeFourcc('R', 'G', 'G', 'B')},
-    {"SGRBG8", MakeFourcc('G', 'R', 'B', 'G'), MakeFourcc('G', 'R', 'B', 'G')},
-    {"SGBRG8", MakeFourcc('G', 'B', 'R', 'G'), MakeFourcc('G', 'B', 'R', 'G')},
-    {"SBGGR8", MakeFourcc('B', 'A', '8', '1'), MakeFourcc('B', 'A', '8', '1')},
-    {"MJPEG", MakeFourcc('M', 'J', 'P', 'G'), MakeFourcc('M', 'J', 'P', 'G')},
+    {"R8", MakeFourcc('R', '8', ' ', ' '), PixelLayout::kMono8},
+    {"YUYV", MakeFourcc('Y', 'U', 'Y', 'V'), PixelLayout::kYuyv},
+    {"NV12", MakeFourcc('N', 'V', '1', '2'), PixelLayout::kNv12},
+    {"BGR888", MakeFourcc('B', 'G', '2', '4'), PixelLayout::kRgb8},
+    {"RGB888", MakeFourcc('R', 'G', '2', '4'), PixelLayout::kBgr8},
+    {"SRGGB8", MakeFourcc('R', 'G', 'G', 'B'), PixelLayout::kBayerRggb8},
+    {"SGRBG8", MakeFourcc('G', 'R', 'B', 'G'), PixelLayout::kBayerGrbg8},
+    {"SGBRG8", MakeFourcc('G', 'B', 'R', 'G'), PixelLayout::kBayerGbrg8},
+    {"SBGGR8", MakeFourcc('B', 'A', '8', '1'), PixelLayout::kBayerBggr8},
+    {"MJPEG", MakeFourcc('M', 'J', 'P', 'G'), PixelLayout::kJpeg},
 };
 
 const FormatMapping* FindFormat(uint32_t drm_fourcc) {
@@ -45,94 +46,16 @@ std::string FormatNames() {
   return names;
 }
 
-class LibcameraSource : public FrameSource {
+class LibcameraSource final : public LifecycleSource {
  public:
   LibcameraSource(std::shared_ptr<CameraSystem> system, std::unique_ptr<CameraDevice> device,
                   SourceUri uri, OutputColor output, CameraRole role, size_t queue_depth)
-      : system_(std::move(system)), device_(std::move(device)), uri_(std::move(uri)),
+      : LifecycleSource("libcamera:" + uri.path, /*has_software_trigger=*/false),
+        system_(std::move(system)), device_(std::move(device)), uri_(std::move(uri)),
         output_(output), role_(role), queue_depth_(queue_depth) {}
 
   ~LibcameraSource() override {
-    if (streaming_ && device_) device_->Stop();
-  }
-
-  Status Configure(const StreamConfig& config) override {
-    if (streaming_) return Status(StatusCode::kWrongState, "Configure while streaming; call Stop first");
-    if (config.software_trigger) {
-      return Status(StatusCode::kUnsupported,
-                    "libcamera cameras free-run; there is no software trigger on " + uri_.path);
-    }
-    CameraControls controls;
-    if (Status status = ControlsFor(config, &controls); !status.ok()) return status;
-    CameraStreamRequest request;
-    request.role = role_;
-    request.width = config.width;
-    request.height = config.height;
-    if (!config.pixel_format.empty()) {
-      const uint32_t fourcc = LibcameraFormatFromName(config.pixel_format);
-      if (fourcc == 0) {
-        return Status(StatusCode::kUnsupported, "pixel format '" + config.pixel_format +
-                                                    "' is not one raycal converts; use one of " +
-                                                    FormatNames());
-      }
-      request.drm_fourcc = fourcc;
-    }
-    if (Status status = ConfigureDevice(request); !status.ok()) return status;
-    request_ = request;
-    controls_ = controls;
-    configured_ = true;
-    return Status::Ok();
-  }
-
-  Status Start() override {
-    if (!configured_) return Status(StatusCode::kWrongState, "Start before Configure");
-    if (streaming_) return Status(StatusCode::kWrongState, "Start while streaming; call Stop first");
-    if (lost_) {
-      // The old camera object is dead; a returning camera is a new one under the same id.
-      device_.reset();
-      if (Status status = system_->Acquire(uri_.path, &device_); !status.ok()) return status;
-      if (Status status = device_->Configure(request_, &format_); !status.ok()) return status;
-    }
-    {
-      std::lock_guard lock(mutex_);
-      frames_.clear();
-      stats_ = {};
-      last_sequence_.reset();
-      lost_ = false;
-    }
-    Status status = device_->Start(
-        controls_, [this](const CompletedBuffer& buffer) { OnComplete(buffer); },
-        [this] { OnDisconnect(); });
-    if (!status.ok()) return status;
-    streaming_ = true;
-    return Status::Ok();
-  }
-
-  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
-    if (!streaming_) return Status(StatusCode::kWrongState, "NextFrame before Start");
-    std::unique_lock lock(mutex_);
-    if (!ready_.wait_for(lock, timeout, [this] { return !frames_.empty() || lost_; })) {
-      return Status(StatusCode::kTimeout, "no frame from libcamera:" + uri_.path + " within " +
-                                              std::to_string(timeout.count()) + " ms");
-    }
-    if (frames_.empty()) {
-      return Status(StatusCode::kDeviceLost, "the camera libcamera:" + uri_.path +
-                                                 " went away; reconnect it and Start again");
-    }
-    Completed completed = std::move(frames_.front());
-    frames_.pop_front();
-    if (completed.status.ok()) *frame = std::move(completed.frame);
-    return completed.status;
-  }
-
-  Status Stop() override {
-    if (!streaming_) return Status(StatusCode::kWrongState, "Stop before Start");
-    streaming_ = false;
-    // A lost camera has stopped on its own; its adapter still frees the buffers.
-    Status status = device_->Stop();
-    std::lock_guard lock(mutex_);
-    frames_.clear();
-    return lost_ ? Status::Ok() : status;
+    if (streaming() && device_) device_->Stop();
   }
 
   SourceInfo Info() const override {
@@ -158,6 +81,71 @@ class LibcameraSource : public FrameSource {
     Frame frame;
     Status status;
   };
+
+  Status DoConfigure(const StreamConfig& config) override {
+    CameraControls controls;
+    if (Status status = ControlsFor(config, &controls); !status.ok()) return status;
+    CameraStreamRequest request;
+    request.role = role_;
+    request.width = config.width;
+    request.height = config.height;
+    if (!config.pixel_format.empty()) {
+      const uint32_t fourcc = LibcameraFormatFromName(config.pixel_format);
+      if (fourcc == 0) {
+        return Status(StatusCode::kUnsupported, "pixel format '" + config.pixel_format +
+                                                    "' is not one raycal converts; use one of " +
+                                                    FormatNames());
+      }
+      request.drm_fourcc = fourcc;
+    }
+    if (Status status = ConfigureDevice(request); !status.ok()) return status;
+    request_ = request;
+    controls_ = controls;
+    return Status::Ok();
+  }
+
+  Status DoStart() override {
+    if (lost_) {
+      // The old camera object is dead; a returning camera is a new one under the same id.
+      device_.reset();
+      if (Status status = system_->Acquire(uri_.path, &device_); !status.ok()) return status;
+      if (Status status = device_->Configure(request_, &format_); !status.ok()) return status;
+    }
+    {
+      std::lock_guard lock(mutex_);
+      frames_.clear();
+      stats_ = {};
+      last_sequence_.reset();
+      lost_ = false;
+    }
+    return device_->Start(
+        controls_, [this](const CompletedBuffer& buffer) { OnComplete(buffer); },
+        [this] { OnDisconnect(); });
+  }
+
+  Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
+    std::unique_lock lock(mutex_);
+    if (!ready_.wait_for(lock, timeout, [this] { return !frames_.empty() || lost_; })) {
+      return Status(StatusCode::kTimeout, "no frame from libcamera:" + uri_.path + " within " +
+                                              std::to_string(timeout.count()) + " ms");
+    }
+    if (frames_.empty()) {
+      return Status(StatusCode::kDeviceLost, "the camera libcamera:" + uri_.path +
+                                                 " went away; reconnect it and Start again");
+    }
+    Completed completed = std::move(frames_.front());
+    frames_.pop_front();
+    if (completed.status.ok()) *frame = std::move(completed.frame);
+    return completed.status;
+  }
+
+  Status DoStop() override {
+    // A lost camera has stopped on its own; its adapter still frees the buffers.
+    Status status = device_->Stop();
+    std::lock_guard lock(mutex_);
+    frames_.clear();
+    return lost_ ? Status::Ok() : status;
+  }
 
   Status ControlsFor(const StreamConfig& config, CameraControls* controls) const {
     const bool exposure_auto = !std::isnan(config.exposure_us) && config.exposure_us < 0;
@@ -243,8 +231,8 @@ class LibcameraSource : public FrameSource {
       for (std::span<const uint8_t> plane : buffer.planes) joined.insert(joined.end(), plane.begin(), plane.end());
       data = joined;
     }
-    return ConvertFourccFrame(FindFormat(format_.drm_fourcc)->v4l2_fourcc, data.data(), data.size(),
-                              format_.width, format_.height, format_.stride, output_, image);
+    return ConvertToImage(FindFormat(format_.drm_fourcc)->layout, data.data(), data.size(),
+                          format_.width, format_.height, format_.stride, output_, image);
   }
 
   const std::shared_ptr<CameraSystem> system_;
@@ -255,8 +243,6 @@ class LibcameraSource : public FrameSource {
   const size_t queue_depth_;
 
   // The consumer's thread only.
-  bool configured_ = false;
-  bool streaming_ = false;
   CameraStreamRequest request_;
   CameraControls controls_;
   CameraStreamFormat format_;  // fixed while streaming, read by OnComplete

@@ -5,7 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "drivers/libcamera/fake_camera_adapter.h"
-#include "drivers/v4l2/fourcc_conversion.h"
+#include "drivers/pixel_conversion.h"
 
 namespace raycal {
 namespace {
@@ -195,16 +195,11 @@ TEST(LibcameraSource, TimeoutThenDisconnectThenReacquire) {
   EXPECT_EQ(frame.sequence, 0u);
 }
 
-TEST(LibcameraSource, OrderBusyAndUnknownCameras) {
+TEST(LibcameraSource, BusyAndUnknownCameras) {
   auto system = std::make_shared<FakeCameraSystem>(std::vector{Camera({kR8})});
   auto source = Open(system, "libcamera:/base/fake/camera@0");
-  Frame frame;
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Stop().code(), StatusCode::kWrongState);
   ASSERT_TRUE(source->Configure({}).ok());
   ASSERT_TRUE(source->Start().ok());
-  EXPECT_EQ(source->Configure({}).code(), StatusCode::kWrongState);
 
   SourceUri uri;
   ASSERT_TRUE(SourceUri::Parse("libcamera:/base/fake/camera@0", &uri).ok());

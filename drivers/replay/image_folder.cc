@@ -20,6 +20,26 @@ size_t DigitRunEnd(const std::string& s, size_t begin) {
   return begin;
 }
 
+// What a file that is not a regular one is, for messages; "" for regular files and folders.
+std::string NonRegularKind(std::filesystem::file_type type) {
+  switch (type) {
+    case std::filesystem::file_type::regular:
+    case std::filesystem::file_type::directory: return "";
+    case std::filesystem::file_type::fifo: return "a FIFO";
+    case std::filesystem::file_type::socket: return "a socket";
+    case std::filesystem::file_type::character: return "a character device";
+    case std::filesystem::file_type::block: return "a block device";
+    case std::filesystem::file_type::not_found: return "a symbolic link to nothing";
+    default: return "not a regular file";
+  }
+}
+
+Status NotAFrame(const std::string& path, const std::string& kind) {
+  return Status(StatusCode::kIoError, "image '" + path + "' is " + kind +
+                                          ", not a regular file; only regular files are frames: "
+                                          "remove it or replace it with the image file");
+}
+
 }  // namespace
 
 bool IsImageFileName(const std::string& name) {
@@ -62,8 +82,15 @@ Status ListImageFiles(const std::string& dir, std::vector<std::string>* names) {
   std::filesystem::directory_iterator it(dir, ec);
   for (; !ec && it != std::filesystem::directory_iterator(); it.increment(ec)) {
     const std::string name = it->path().filename().string();
+    if (!IsImageFileName(name)) continue;
+    // The type of what a symbolic link points to; a subfolder named like an image is not a frame.
     std::error_code type_ec;
-    if (IsImageFileName(name) && it->is_regular_file(type_ec)) found.push_back(name);
+    const std::filesystem::file_type type = it->status(type_ec).type();
+    if (type == std::filesystem::file_type::directory) continue;
+    if (const std::string kind = NonRegularKind(type); !kind.empty()) {
+      return NotAFrame(it->path().string(), kind);
+    }
+    found.push_back(name);
   }
   if (ec) {
     return Status(StatusCode::kIoError, "cannot list folder '" + dir + "': " + ec.message());
@@ -75,8 +102,14 @@ Status ListImageFiles(const std::string& dir, std::vector<std::string>* names) {
 
 Status ReadFrameImage(const std::string& path, cv::Mat* image) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) {
+  const std::filesystem::file_status status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) {
     return Status(StatusCode::kNotFound, "image '" + path + "' does not exist");
+  }
+  // Reading a FIFO would wait for a writer forever, a device could deliver without end.
+  if (!std::filesystem::is_regular_file(status)) {
+    const std::string kind = NonRegularKind(status.type());
+    return NotAFrame(path, kind.empty() ? "a folder" : kind);
   }
   cv::Mat raw;
   // OpenCV's decoders report most damage by returning an empty image, a few by throwing; both

@@ -22,15 +22,18 @@ bool IsImageFileName(const std::string& name);
 // ("01" and "1") fall back to plain byte order, so the order is total.
 bool FileNameLess(const std::string& a, const std::string& b);
 
-// The image files directly inside `dir` (not recursive: subfolders such as gt/ are ignored), as
-// bare file names in FileNameLess order. kNotFound when `dir` is not a folder; an empty list is
-// not an error.
+// The image files directly inside `dir` (not recursive: subfolders such as gt/ are ignored, even
+// when named like an image), as bare file names in FileNameLess order. Only regular files (or
+// symbolic links to them) are frames: an image name on a FIFO, socket, device or dangling link is
+// a kIoError naming it (reading a FIFO would hang). kNotFound when `dir` is not a folder; an empty
+// list is not an error.
 Status ListImageFiles(const std::string& dir, std::vector<std::string>* names);
 
 // Decodes `path` pixel-exactly (cv::IMREAD_UNCHANGED) to a Frame's pixel types: CV_8UC1 and
 // CV_16UC1 grey and CV_8UC3 BGR as stored; 8-bit BGRA (and grey with alpha) loses its alpha
 // channel and becomes BGR. kNotFound for a missing file, kIoError naming the file for one that is
-// unreadable or corrupt, kUnsupported for pixel types raycal does not handle (16-bit colour,
+// unreadable or corrupt or not a regular file (a FIFO, device or folder: refused before any read,
+// so nothing waits on it), kUnsupported for pixel types raycal does not handle (16-bit colour,
 // floating point).
 Status ReadFrameImage(const std::string& path, cv::Mat* image);
 

@@ -1,11 +1,16 @@
 #include "drivers/replay/image_folder.h"
 
 #include <gtest/gtest.h>
+#include <fcntl.h>
 #include <stdlib.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <future>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -111,6 +116,46 @@ TEST_F(ImageFolderTest, CorruptTruncatedAndMissingImagesNameTheFile) {
   const Status missing = ReadFrameImage(dir_ + "/absent.png", &image);
   EXPECT_EQ(missing.code(), StatusCode::kNotFound);
   EXPECT_NE(missing.message().find("absent.png"), std::string::npos) << missing.message();
+}
+
+TEST_F(ImageFolderTest, ListingRefusesAFifoNamedLikeAnImage) {
+  WriteBytes("0000.png", "x");
+  const std::string fifo = dir_ + "/0001.png";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::vector<std::string> names;
+  const Status status = ListImageFiles(dir_, &names);
+  EXPECT_EQ(status.code(), StatusCode::kIoError);
+  EXPECT_NE(status.message().find(fifo), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("FIFO"), std::string::npos) << status.message();
+  EXPECT_TRUE(names.empty());
+}
+
+TEST_F(ImageFolderTest, ReadingAFifoIsRefusedWithoutWaitingForAWriter) {
+  const std::string fifo = dir_ + "/frame.png";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  auto read = std::async(std::launch::async, [&] {
+    cv::Mat image;
+    return ReadFrameImage(fifo, &image);
+  });
+  if (read.wait_for(std::chrono::seconds(20)) != std::future_status::ready) {
+    // A reader blocked in open(2) waits for a writer: be that writer, so that the test fails
+    // instead of hanging.
+    const int fd = ::open(fifo.c_str(), O_WRONLY | O_NONBLOCK);
+    if (fd >= 0) ::close(fd);
+    ADD_FAILURE() << "ReadFrameImage waited on a FIFO";
+  }
+  const Status status = read.get();
+  EXPECT_EQ(status.code(), StatusCode::kIoError);
+  EXPECT_NE(status.message().find(fifo), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("regular file"), std::string::npos) << status.message();
+}
+
+TEST_F(ImageFolderTest, SymbolicLinksToImagesAreFrames) {
+  WriteBytes("target.bin", "x");
+  std::filesystem::create_symlink(dir_ + "/target.bin", dir_ + "/0000.png");
+  std::vector<std::string> names;
+  ASSERT_TRUE(ListImageFiles(dir_, &names).ok());
+  EXPECT_EQ(names, std::vector<std::string>{"0000.png"});
 }
 
 }  // namespace

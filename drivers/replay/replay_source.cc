@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "drivers/replay/image_folder.h"
+#include "drivers/source_lifecycle.h"
 
 namespace raycal {
 namespace {
@@ -30,15 +31,17 @@ std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
 }
 
-class ReplaySource final : public FrameSource {
+class ReplaySource final : public LifecycleSource {
  public:
   ReplaySource(std::vector<std::string> files, double fps, bool loop, SourceInfo info, int type)
-      : files_(std::move(files)), fps_(fps), loop_(loop), info_(std::move(info)), type_(type) {}
+      : LifecycleSource("the replay of '" + info.device_id + "'", /*has_software_trigger=*/false),
+        files_(std::move(files)), fps_(fps), loop_(loop), info_(std::move(info)), type_(type) {}
 
-  Status Configure(const StreamConfig& config) override {
-    if (state_ == State::kStreaming) {
-      return Status(StatusCode::kWrongState, "Configure() while streaming: call Stop() first");
-    }
+  SourceInfo Info() const override { return info_; }
+  SourceStats Stats() const override { return stats_; }
+
+ private:
+  Status DoConfigure(const StreamConfig& config) override {
     const bool size_given = config.width != 0 || config.height != 0;
     if (size_given && (config.width != info_.width || config.height != info_.height)) {
       return Status(StatusCode::kUnsupported,
@@ -55,35 +58,22 @@ class ReplaySource final : public FrameSource {
       return Status(StatusCode::kUnsupported,
                     "a replay cannot set exposure or gain: its frames are recorded");
     }
-    if (config.software_trigger) {
-      return Status(StatusCode::kUnsupported, "a replay has no software trigger");
-    }
     if (!(config.frames_per_second >= 0.0) || !std::isfinite(config.frames_per_second)) {
       return Status(StatusCode::kInvalidArgument, "frames per second must be 0 or more");
     }
     if (config.frames_per_second > 0.0) fps_ = config.frames_per_second;
-    state_ = State::kConfigured;
     return Status::Ok();
   }
 
-  Status Start() override {
-    if (state_ != State::kConfigured) {
-      return Status(StatusCode::kWrongState, state_ == State::kStreaming
-                                                 ? "Start() while streaming"
-                                                 : "Start() before Configure()");
-    }
+  Status DoStart() override {
     next_file_ = 0;
     sequence_ = 0;
     stats_ = {};
     start_time_ = Clock::now();
-    state_ = State::kStreaming;
     return Status::Ok();
   }
 
-  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
-    if (state_ != State::kStreaming) {
-      return Status(StatusCode::kWrongState, "NextFrame() before Start()");
-    }
+  Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
     if (next_file_ == files_.size()) {
       if (!loop_) {
         return Status(StatusCode::kEndOfStream,
@@ -126,19 +116,7 @@ class ReplaySource final : public FrameSource {
     return Status::Ok();
   }
 
-  Status Stop() override {
-    if (state_ != State::kStreaming) {
-      return Status(StatusCode::kWrongState, "Stop() without Start()");
-    }
-    state_ = State::kConfigured;
-    return Status::Ok();
-  }
-
-  SourceInfo Info() const override { return info_; }
-  SourceStats Stats() const override { return stats_; }
-
- private:
-  enum class State { kOpened, kConfigured, kStreaming };
+  Status DoStop() override { return Status::Ok(); }
 
   const std::vector<std::string> files_;
   double fps_;
@@ -146,7 +124,6 @@ class ReplaySource final : public FrameSource {
   const SourceInfo info_;
   const int type_;  // OpenCV type of every frame, from the first readable one
 
-  State state_ = State::kOpened;
   size_t next_file_ = 0;
   uint64_t sequence_ = 0;
   Clock::time_point start_time_;

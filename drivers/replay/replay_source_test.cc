@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 #include <stdlib.h>
+#include <sys/stat.h>
 
 #include <chrono>
 #include <cstdio>
@@ -152,12 +153,33 @@ TEST_F(ReplayTest, PacesFramesAtTheGivenRate) {
 
 TEST_F(ReplayTest, TimesOutWhenTheNextFrameIsNotDueYet) {
   WriteGreyFrames(2);
-  std::unique_ptr<FrameSource> source = Play("?fps=2");
+  // The second frame is due 1000 s after Start: whatever the machine's load, a 10 ms wait for it
+  // must time out, and take its 10 ms.
+  std::unique_ptr<FrameSource> source = Play("?fps=0.001");
   Frame frame;
   ASSERT_TRUE(source->NextFrame(&frame, kWait).ok());
-  EXPECT_EQ(source->NextFrame(&frame, milliseconds(10)).code(), StatusCode::kTimeout);
+  const auto before = std::chrono::steady_clock::now();
+  const Status status = source->NextFrame(&frame, milliseconds(10));
+  EXPECT_EQ(status.code(), StatusCode::kTimeout) << status.ToString();
+  EXPECT_GE(std::chrono::steady_clock::now() - before, milliseconds(10));
+  EXPECT_EQ(source->Stats().completed, 1u);
+}
+
+TEST_F(ReplayTest, ATimeoutLosesNoFrame) {
+  WriteGreyFrames(2);
+  // Frame 1 is due 50 ms after Start; short waits time out until it is, then it comes, as frame
+  // 1: the timeouts used up no sequence number. The deadline only bounds a broken replay.
+  std::unique_ptr<FrameSource> source = Play("?fps=20");
+  Frame frame;
   ASSERT_TRUE(source->NextFrame(&frame, kWait).ok());
+  const auto give_up = std::chrono::steady_clock::now() + kWait;
+  Status status;
+  do {
+    status = source->NextFrame(&frame, milliseconds(1));
+  } while (status.code() == StatusCode::kTimeout && std::chrono::steady_clock::now() < give_up);
+  ASSERT_TRUE(status.ok()) << status.ToString();
   EXPECT_EQ(frame.sequence, 1u);
+  EXPECT_EQ(source->Stats().failed, 0u);
 }
 
 TEST_F(ReplayTest, LoopsForeverWithRisingSequenceNumbers) {
@@ -217,24 +239,6 @@ TEST_F(ReplayTest, RefusesAnotherSizeOrFormatNamingTheRecordings) {
   EXPECT_EQ(source->Trigger().code(), StatusCode::kUnsupported);
 }
 
-TEST_F(ReplayTest, CallsOutOfOrderAreWrongState) {
-  WriteGreyFrames(2);
-  std::unique_ptr<FrameSource> source;
-  ASSERT_TRUE(OpenFrameSource("replay:" + dir_, &source).ok());
-  Frame frame;
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Stop().code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Configure({}).ok());
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Start().ok());
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Configure({}).code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Stop().ok());
-  EXPECT_EQ(source->Stop().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-}
-
 TEST_F(ReplayTest, BadUrisAreClearErrors) {
   WriteGreyFrames(1);
   const std::string file = dir_ + "/0000.png";
@@ -263,6 +267,17 @@ TEST_F(ReplayTest, BadUrisAreClearErrors) {
     EXPECT_NE(status.message().find(c.named), std::string::npos) << status.message();
     EXPECT_EQ(source, nullptr);
   }
+}
+
+TEST_F(ReplayTest, AFifoNamedLikeAFrameIsRefusedNamingIt) {
+  WriteGreyFrames(2);
+  ASSERT_EQ(::mkfifo((dir_ + "/0001b.png").c_str(), 0600), 0);
+  std::unique_ptr<FrameSource> source;
+  const Status status = OpenFrameSource("replay:" + dir_, &source);
+  EXPECT_EQ(status.code(), StatusCode::kIoError);
+  EXPECT_NE(status.message().find("0001b.png"), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("FIFO"), std::string::npos) << status.message();
+  EXPECT_EQ(source, nullptr);
 }
 
 TEST_F(ReplayTest, AFolderWithoutAnyReadableImageDoesNotOpen) {

@@ -1,10 +1,4 @@
-# The V4L2 backend, and the fourcc conversions it shares with the libcamera backend.
-if(RAYCAL_WITH_V4L2 OR RAYCAL_WITH_LIBCAMERA)
-  target_sources(raycal_drivers PRIVATE fourcc_conversion.cc)
-  raycal_add_test(drivers fourcc_conversion SOURCES fourcc_conversion_test.cc
-    DEPS raycal_drivers opencv_imgcodecs opencv_imgproc)
-endif()
-
+# The V4L2 backend (its pixel formats convert through drivers/pixel_conversion.h).
 if(NOT RAYCAL_WITH_V4L2)
   return()
 endif()

@@ -12,20 +12,37 @@
 #include <limits>
 #include <optional>
 
-#include "drivers/v4l2/fourcc_conversion.h"
+#include "drivers/pixel_conversion.h"
+#include "drivers/source_lifecycle.h"
 
 namespace raycal {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Lossless formats first: the order in which an unspecified pixel format is chosen.
-const uint32_t kPreferredFourccs[] = {
-    MakeFourcc('G', 'R', 'E', 'Y'), MakeFourcc('Y', 'U', 'Y', 'V'), MakeFourcc('R', 'G', 'B', '3'),
-    MakeFourcc('B', 'G', 'R', '3'), MakeFourcc('N', 'V', '1', '2'), MakeFourcc('B', 'A', '8', '1'),
-    MakeFourcc('G', 'B', 'R', 'G'), MakeFourcc('G', 'R', 'B', 'G'), MakeFourcc('R', 'G', 'G', 'B'),
-    MakeFourcc('M', 'J', 'P', 'G'),
+// The V4L2 fourccs converted, with their memory layouts; lossless formats first: the order in
+// which an unspecified pixel format is chosen.
+struct FourccLayout {
+  uint32_t fourcc;
+  PixelLayout layout;
 };
+constexpr FourccLayout kFourccLayouts[] = {
+    {MakeFourcc('G', 'R', 'E', 'Y'), PixelLayout::kMono8},
+    {MakeFourcc('Y', 'U', 'Y', 'V'), PixelLayout::kYuyv},
+    {MakeFourcc('R', 'G', 'B', '3'), PixelLayout::kRgb8},
+    {MakeFourcc('B', 'G', 'R', '3'), PixelLayout::kBgr8},
+    {MakeFourcc('N', 'V', '1', '2'), PixelLayout::kNv12},
+    {MakeFourcc('B', 'A', '8', '1'), PixelLayout::kBayerBggr8},
+    {MakeFourcc('G', 'B', 'R', 'G'), PixelLayout::kBayerGbrg8},
+    {MakeFourcc('G', 'R', 'B', 'G'), PixelLayout::kBayerGrbg8},
+    {MakeFourcc('R', 'G', 'G', 'B'), PixelLayout::kBayerRggb8},
+    {MakeFourcc('M', 'J', 'P', 'G'), PixelLayout::kJpeg},
+};
+
+bool IsConvertibleFourcc(uint32_t fourcc) {
+  PixelLayout unused;
+  return V4l2FourccLayout(fourcc, &unused);
+}
 
 std::string ErrnoText(int error) { return std::strerror(error); }
 
@@ -115,12 +132,12 @@ std::string FourccListText(const std::vector<uint32_t>& fourccs) {
   return text.empty() ? "none" : text;
 }
 
-class V4l2Source : public FrameSource {
+class V4l2Source final : public LifecycleSource {
  public:
   V4l2Source(V4l2Io& io, SourceUri uri, OutputColor output, uint32_t buffer_count,
              std::optional<int32_t> raw_gain)
-      : io_(io), uri_(std::move(uri)), output_(output), buffer_count_(buffer_count),
-        raw_gain_(raw_gain) {}
+      : LifecycleSource(uri.path, /*has_software_trigger=*/false), io_(io), uri_(std::move(uri)),
+        output_(output), buffer_count_(buffer_count), raw_gain_(raw_gain) {}
 
   ~V4l2Source() override {
     ReleaseBuffers();
@@ -140,23 +157,37 @@ class V4l2Source : public FrameSource {
     return Status::Ok();
   }
 
-  Status Configure(const StreamConfig& config) override {
-    if (streaming_) return Status(StatusCode::kWrongState, "Configure while streaming; call Stop first");
+  SourceInfo Info() const override {
+    SourceInfo info;
+    info.driver = "v4l2";
+    info.device_id = uri_.path + (card_.empty() ? "" : " (" + card_ + ")");
+    info.uri = uri_.ToString();
+    info.width = static_cast<int>(format_.width);
+    info.height = static_cast<int>(format_.height);
+    info.pixel_format = format_.pixelformat ? FourccName(format_.pixelformat) : "";
+    info.exposure_us = exposure_us_;
+    return info;
+  }
+
+  SourceStats Stats() const override { return stats_; }
+
+ private:
+  struct MappedBuffer {
+    void* address = MAP_FAILED;
+    size_t length = 0;
+  };
+
+  Status DoConfigure(const StreamConfig& config) override {
     if (lost_) {
       if (Status status = Reopen(); !status.ok()) return status;
     }
-    if (Status status = ApplyConfig(config); !status.ok()) return status;
-    config_ = config;
-    configured_ = true;
-    return Status::Ok();
+    return ApplyConfig(config);
   }
 
-  Status Start() override {
-    if (!configured_) return Status(StatusCode::kWrongState, "Start before Configure");
-    if (streaming_) return Status(StatusCode::kWrongState, "Start while streaming; call Stop first");
+  Status DoStart() override {
     if (lost_) {
       if (Status status = Reopen(); !status.ok()) return status;
-      if (Status status = ApplyConfig(config_); !status.ok()) return status;
+      if (Status status = ApplyConfig(config()); !status.ok()) return status;
     }
     if (Status status = MapBuffers(); !status.ok()) {
       ReleaseBuffers();
@@ -174,14 +205,12 @@ class V4l2Source : public FrameSource {
       ReleaseBuffers();
       return status;
     }
-    streaming_ = true;
     stats_ = {};
     last_sequence_.reset();
     return Status::Ok();
   }
 
-  Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
-    if (!streaming_) return Status(StatusCode::kWrongState, "NextFrame before Start");
+  Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
     if (lost_) return LostStatus();
     const Clock::time_point deadline = Clock::now() + timeout;
     while (true) {
@@ -214,40 +243,17 @@ class V4l2Source : public FrameSource {
     }
   }
 
-  Status Stop() override {
-    if (!streaming_) return Status(StatusCode::kWrongState, "Stop before Start");
+  Status DoStop() override {
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     // After a loss the node only answers ENODEV; the buffers are released all the same.
     if (io_.Ioctl(fd_, VIDIOC_STREAMOFF, &type) < 0 && !lost_) {
       const int error = errno;
       ReleaseBuffers();
-      streaming_ = false;
       return ErrnoStatus("VIDIOC_STREAMOFF", error);
     }
     ReleaseBuffers();
-    streaming_ = false;
     return Status::Ok();
   }
-
-  SourceInfo Info() const override {
-    SourceInfo info;
-    info.driver = "v4l2";
-    info.device_id = uri_.path + (card_.empty() ? "" : " (" + card_ + ")");
-    info.uri = uri_.ToString();
-    info.width = static_cast<int>(format_.width);
-    info.height = static_cast<int>(format_.height);
-    info.pixel_format = format_.pixelformat ? FourccName(format_.pixelformat) : "";
-    info.exposure_us = exposure_us_;
-    return info;
-  }
-
-  SourceStats Stats() const override { return stats_; }
-
- private:
-  struct MappedBuffer {
-    void* address = MAP_FAILED;
-    size_t length = 0;
-  };
 
   Status ErrnoStatus(const char* call, int error) {
     if (error == ENODEV || error == EIO) {
@@ -279,7 +285,7 @@ class V4l2Source : public FrameSource {
       return std::find(offered.begin(), offered.end(), fourcc) != offered.end();
     };
     if (!config.pixel_format.empty()) {
-      const uint32_t fourcc = FourccFromName(config.pixel_format);
+      const uint32_t fourcc = V4l2FourccFromName(config.pixel_format);
       if (fourcc == 0 || !IsConvertibleFourcc(fourcc)) {
         *status = Status(StatusCode::kUnsupported,
                          "pixel format '" + config.pixel_format +
@@ -292,18 +298,14 @@ class V4l2Source : public FrameSource {
       }
       return status->ok() ? fourcc : 0;
     }
-    for (uint32_t fourcc : kPreferredFourccs)
-      if (is_offered(fourcc)) return fourcc;
+    for (const FourccLayout& row : kFourccLayouts)
+      if (is_offered(row.fourcc)) return row.fourcc;
     *status = Status(StatusCode::kUnsupported, uri_.path + " offers no format raycal converts (" +
                                                    FourccListText(offered) + ")");
     return 0;
   }
 
   Status ApplyConfig(const StreamConfig& config) {
-    if (config.software_trigger) {
-      return Status(StatusCode::kUnsupported,
-                    "V4L2 cameras free-run; there is no software trigger on " + uri_.path);
-    }
     Status status;
     const uint32_t fourcc = ChooseFourcc(config, EnumerateFourccs(io_, fd_), &status);
     if (!status.ok()) return status;
@@ -499,10 +501,11 @@ class V4l2Source : public FrameSource {
       const MappedBuffer& mapped = buffers_[buffer.index];
       const size_t bytes_used = std::min<size_t>(
           buffer.bytesused ? buffer.bytesused : format_.sizeimage, mapped.length);
-      status = ConvertFourccFrame(format_.pixelformat, static_cast<const uint8_t*>(mapped.address),
-                                  bytes_used, static_cast<int>(format_.width),
-                                  static_cast<int>(format_.height), format_.bytesperline, output_,
-                                  &frame->image);
+      PixelLayout layout = PixelLayout::kMono8;
+      V4l2FourccLayout(format_.pixelformat, &layout);  // ChooseFourcc took a convertible one
+      status = ConvertToImage(layout, static_cast<const uint8_t*>(mapped.address), bytes_used,
+                              static_cast<int>(format_.width), static_cast<int>(format_.height),
+                              format_.bytesperline, output_, &frame->image);
     }
     if (status.ok()) {
       ++stats_.completed;
@@ -534,11 +537,8 @@ class V4l2Source : public FrameSource {
 
   int fd_ = -1;
   std::string card_;
-  bool configured_ = false;
-  bool streaming_ = false;
   bool requested_ = false;
   bool lost_ = false;
-  StreamConfig config_;
   v4l2_pix_format format_{};
   double exposure_us_ = std::numeric_limits<double>::quiet_NaN();
   std::vector<MappedBuffer> buffers_;
@@ -557,6 +557,24 @@ bool ParseInt(const std::string& text, int64_t* value) {
 }
 
 }  // namespace
+
+uint32_t V4l2FourccFromName(const std::string& name) {
+  if (name == "RGB24") return MakeFourcc('R', 'G', 'B', '3');
+  if (name == "BGR24") return MakeFourcc('B', 'G', 'R', '3');
+  if (name == "MJPEG") return MakeFourcc('M', 'J', 'P', 'G');
+  if (name.size() != 4) return 0;
+  return MakeFourcc(name[0], name[1], name[2], name[3]);
+}
+
+bool V4l2FourccLayout(uint32_t fourcc, PixelLayout* layout) {
+  for (const FourccLayout& row : kFourccLayouts) {
+    if (row.fourcc == fourcc) {
+      *layout = row.layout;
+      return true;
+    }
+  }
+  return false;
+}
 
 Status OpenV4l2Source(const SourceUri& uri, V4l2Io& io, std::unique_ptr<FrameSource>* source) {
   OutputColor output = OutputColor::kMono;

@@ -25,10 +25,13 @@
 #ifndef RAYCAL_DRIVERS_V4L2_V4L2_SOURCE_H_
 #define RAYCAL_DRIVERS_V4L2_V4L2_SOURCE_H_
 
+#include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "drivers/frame_source.h"
+#include "drivers/pixel_conversion.h"
 #include "drivers/v4l2/v4l2_io.h"
 
 namespace raycal {
@@ -43,6 +46,12 @@ Status OpenV4l2Source(const SourceUri& uri, std::unique_ptr<FrameSource>* source
 // after listing all the others.
 Status ListV4l2Devices(V4l2Io& io, std::vector<DeviceInfo>* devices);
 Status ListV4l2Devices(std::vector<DeviceInfo>* devices);
+
+// The V4L2 fourcc of a four-character name ("YUYV"), also of the aliases "RGB24", "BGR24" and
+// "MJPEG"; 0 for anything else.
+uint32_t V4l2FourccFromName(const std::string& name);
+// The memory layout of a fourcc this backend converts; false for the others (H264, ...).
+bool V4l2FourccLayout(uint32_t fourcc, PixelLayout* layout);
 
 }  // namespace raycal
 

@@ -240,23 +240,6 @@ TEST_P(V4l2Removal, UnpluggedMidStreamIsDeviceLostAndStartReopens) {
 
 INSTANTIATE_TEST_SUITE_P(PollErrorOrDqbufEnodev, V4l2Removal, ::testing::Bool());
 
-TEST(V4l2Source, CallsOutOfOrderAreWrongState) {
-  FakeV4l2Device device(Camera(V4L2_PIX_FMT_GREY, 16, 16));
-  auto source = Open(device, "v4l2:/dev/video0");
-  Frame frame;
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Stop().code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Configure({}).ok());
-  ASSERT_TRUE(source->Start().ok());
-  EXPECT_EQ(source->Start().code(), StatusCode::kWrongState);
-  EXPECT_EQ(source->Configure({}).code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Stop().ok());
-  EXPECT_EQ(source->NextFrame(&frame, kWait).code(), StatusCode::kWrongState);
-  ASSERT_TRUE(source->Start().ok());  // Start may follow Stop
-  EXPECT_TRUE(source->NextFrame(&frame, kWait).ok());
-}
-
 TEST(V4l2Source, ASecondUserOfAStreamingCameraIsBusy) {
   FakeV4l2Device device(Camera(V4L2_PIX_FMT_GREY, 16, 16));
   auto first = Open(device, "v4l2:/dev/video0");
@@ -369,6 +352,33 @@ TEST(V4l2Source, ListsCaptureNodesWithTheirFormats) {
   ASSERT_EQ(devices[0].formats.size(), 4u);
   EXPECT_EQ(devices[0].formats[0], "YUYV 640x480 320x240");
   EXPECT_EQ(device.OpenFileCount(), 0);
+}
+
+TEST(V4l2Formats, NamesAndLayouts) {
+  EXPECT_EQ(V4l2FourccFromName("YUYV"), static_cast<uint32_t>(V4L2_PIX_FMT_YUYV));
+  EXPECT_EQ(V4l2FourccFromName("RGB24"), static_cast<uint32_t>(V4L2_PIX_FMT_RGB24));
+  EXPECT_EQ(V4l2FourccFromName("BGR24"), static_cast<uint32_t>(V4L2_PIX_FMT_BGR24));
+  EXPECT_EQ(V4l2FourccFromName("MJPEG"), static_cast<uint32_t>(V4L2_PIX_FMT_MJPEG));
+  EXPECT_EQ(V4l2FourccFromName("toolong"), 0u);
+  EXPECT_EQ(FourccName(V4L2_PIX_FMT_YUYV), "YUYV");
+  // The kernel's codes, so that the table cannot drift from what drivers send.
+  const struct {
+    uint32_t fourcc;
+    PixelLayout layout;
+  } cases[] = {{V4L2_PIX_FMT_GREY, PixelLayout::kMono8},   {V4L2_PIX_FMT_YUYV, PixelLayout::kYuyv},
+               {V4L2_PIX_FMT_RGB24, PixelLayout::kRgb8},   {V4L2_PIX_FMT_BGR24, PixelLayout::kBgr8},
+               {V4L2_PIX_FMT_NV12, PixelLayout::kNv12},    {V4L2_PIX_FMT_MJPEG, PixelLayout::kJpeg},
+               {V4L2_PIX_FMT_SRGGB8, PixelLayout::kBayerRggb8},
+               {V4L2_PIX_FMT_SGRBG8, PixelLayout::kBayerGrbg8},
+               {V4L2_PIX_FMT_SGBRG8, PixelLayout::kBayerGbrg8},
+               {V4L2_PIX_FMT_SBGGR8, PixelLayout::kBayerBggr8}};
+  for (const auto& c : cases) {
+    PixelLayout layout = PixelLayout::kJpeg;
+    ASSERT_TRUE(V4l2FourccLayout(c.fourcc, &layout)) << FourccName(c.fourcc);
+    EXPECT_EQ(layout, c.layout) << FourccName(c.fourcc);
+  }
+  PixelLayout unused;
+  EXPECT_FALSE(V4l2FourccLayout(V4L2_PIX_FMT_H264, &unused));
 }
 
 TEST(V4l2Source, IsRegisteredForTheV4l2Scheme) {
