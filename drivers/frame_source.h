@@ -1,16 +1,19 @@
 // FrameSource: the one interface between capture hardware (or a recording) and the rest of raycal.
 //
 // Life cycle: OpenFrameSource(uri) -> Configure() -> Start() -> NextFrame()... -> Stop(). Start
-// may follow Stop again. Calls out of this order return kWrongState. All calls come from one
+// may follow Stop again. Calls out of this order return kWrongState (the exact rules:
+// drivers/source_lifecycle.h). All calls come from one
 // thread (the consumer's); a backend may run its own capture thread internally, and hands frames
 // over through NextFrame, which blocks at most `timeout`.
 //
 // Ownership: a Frame owns its pixels (cv::Mat reference counting); the source never writes into a
 // Frame after NextFrame returned it.
 //
-// Adding a backend: a folder drivers/NAME/ with a class derived from FrameSource, a factory and a
-// lister registered in drivers/frame_source.cc under its URI scheme, behind a CMake option
-// RAYCAL_WITH_NAME; tests that need hardware skip when it is absent.
+// Adding a backend: a folder drivers/NAME/ with a class derived from LifecycleSource
+// (drivers/source_lifecycle.h, which checks the call order for every backend), its pixel formats
+// mapped onto drivers/pixel_conversion.h, a factory and a lister registered in
+// drivers/frame_source.cc under its URI scheme, behind a CMake option RAYCAL_WITH_NAME, and a row
+// in drivers/frame_source_conformance_test.cc; tests that need hardware skip when it is absent.
 #ifndef RAYCAL_DRIVERS_FRAME_SOURCE_H_
 #define RAYCAL_DRIVERS_FRAME_SOURCE_H_
 

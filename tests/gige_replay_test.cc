@@ -3,10 +3,13 @@
 // inside this test's private network namespace, compared byte for byte with the PNGs.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -25,23 +28,70 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
-// A serve-gige process, ended by its PID when the test is done with it.
+// A serve-gige process, ended by its PID when the test is done with it. Its standard error comes
+// through a pipe, so that tests wait for what it says (the "serving" line) instead of sleeping.
 class ServerProcess {
  public:
   ServerProcess(const std::string& set_dir, const std::vector<std::string>& extra) {
     const std::string raycal = std::string(std::getenv("RAYCAL_BINARY_DIR")) + "/bin/raycal";
     std::vector<std::string> args = {raycal, "serve-gige", set_dir, "--address", "127.0.0.1"};
     args.insert(args.end(), extra.begin(), extra.end());
+    int pipe_fds[2];
+    if (pipe2(pipe_fds, O_CLOEXEC) != 0) return;
     pid_ = fork();
     if (pid_ == 0) {
+      dup2(pipe_fds[1], STDERR_FILENO);
       std::vector<char*> argv;
       for (std::string& arg : args) argv.push_back(arg.data());
       argv.push_back(nullptr);
       execv(raycal.c_str(), argv.data());
       _exit(127);
     }
+    close(pipe_fds[1]);
+    stderr_fd_ = pipe_fds[0];
   }
-  ~ServerProcess() { Kill(SIGKILL); }
+  ~ServerProcess() {
+    Kill(SIGKILL);
+    if (stderr_fd_ >= 0) close(stderr_fd_);
+  }
+
+  // Reads its standard error until `text` appears (true), it closes, or `timeout` passes.
+  bool WaitForText(const std::string& text, std::chrono::seconds timeout) {
+    const auto deadline = Clock::now() + timeout;
+    while (stderr_.find(text) == std::string::npos && stderr_fd_ >= 0) {
+      const auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
+      if (left.count() <= 0) return false;
+      pollfd poll_fd{stderr_fd_, POLLIN, 0};
+      if (poll(&poll_fd, 1, static_cast<int>(left.count())) <= 0) continue;
+      char buffer[4096];
+      const ssize_t got = read(stderr_fd_, buffer, sizeof buffer);
+      if (got <= 0) {
+        close(stderr_fd_);
+        stderr_fd_ = -1;
+      } else {
+        stderr_.append(buffer, static_cast<size_t>(got));
+      }
+    }
+    return stderr_.find(text) != std::string::npos;
+  }
+
+  // Waits at most `timeout` for the process to end on its own (reading all it says); its wait
+  // status, or -1 if it is still running then (it is killed).
+  int WaitForExit(std::chrono::seconds timeout) {
+    WaitForText(std::string(1, '\0'), timeout);  // text never written: reads until it closes
+    const auto deadline = Clock::now() + timeout;
+    while (pid_ > 0) {
+      int status = 0;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return status;
+      }
+      if (Clock::now() > deadline) break;
+      std::this_thread::sleep_for(milliseconds(20));
+    }
+    Kill(SIGKILL);
+    return -1;
+  }
 
   // Sends `signal` and reaps the process; returns its wait status.
   int Kill(int signal) {
@@ -53,8 +103,12 @@ class ServerProcess {
     return status;
   }
 
+  const std::string& stderr_text() const { return stderr_; }
+
  private:
   pid_t pid_ = -1;
+  int stderr_fd_ = -1;
+  std::string stderr_;
 };
 
 class GigeReplayTest : public ::testing::Test {
@@ -85,24 +139,28 @@ class GigeReplayTest : public ::testing::Test {
     }
   }
 
-  // Opens aravis:127.0.0.1 once the server answers (it starts in its own time).
-  std::unique_ptr<FrameSource> OpenWhenServed() {
+  // Opens aravis:127.0.0.1 once `server` says it serves. The retries only absorb a control
+  // packet lost to a loaded machine; the deadline ends a server that never comes up.
+  std::unique_ptr<FrameSource> OpenWhenServed(ServerProcess& server) {
+    if (!server.WaitForText("serving", std::chrono::seconds(30))) {
+      ADD_FAILURE() << "serve-gige did not say it serves: " << server.stderr_text();
+      return nullptr;
+    }
     std::unique_ptr<FrameSource> source;
     Status status;
     const auto give_up = Clock::now() + std::chrono::seconds(20);
     do {
       status = OpenFrameSource("aravis:127.0.0.1", &source);
       if (status.ok()) return source;
-      std::this_thread::sleep_for(milliseconds(100));
     } while (Clock::now() < give_up);
-    ADD_FAILURE() << "serve-gige did not come up: " << status.ToString();
+    ADD_FAILURE() << "serve-gige serves but does not answer: " << status.ToString();
     return nullptr;
   }
 
   // Starts serve-gige on the set and returns a started source receiving from it.
   std::unique_ptr<FrameSource> ServeAndStart(const std::vector<std::string>& server_options) {
     server_ = std::make_unique<ServerProcess>(set_dir_.string(), server_options);
-    std::unique_ptr<FrameSource> source = OpenWhenServed();
+    std::unique_ptr<FrameSource> source = OpenWhenServed(*server_);
     if (source == nullptr) return nullptr;
     Status status = source->Configure({});
     if (status.ok()) status = source->Start();
@@ -191,6 +249,43 @@ TEST_F(GigeReplayTest, KilledServerIsDeviceLostWithinTheHeartbeatBound) {
   EXPECT_LT(Clock::now() - killed_at, std::chrono::seconds(9));
   EXPECT_EQ(PngIndex(kept.image), kept_index) << "a frame delivered before the loss changed";
   EXPECT_TRUE(source->Stop().ok());
+}
+
+TEST_F(GigeReplayTest, ASerialNumberBeyondTheSixteenByteFieldIsRefused) {
+  WriteSet(1, 64, 48, CV_8UC1);
+  // 16 characters leave no room for the field's terminating NUL.
+  ServerProcess too_long(set_dir_.string(), {"--serial", "0123456789ABCDEF"});
+  const int status = too_long.WaitForExit(std::chrono::seconds(30));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0) << "wait status " << status;
+  const std::string& said = too_long.stderr_text();
+  EXPECT_NE(said.find("error: serial number '0123456789ABCDEF' has 16 characters"),
+            std::string::npos)
+      << said;
+  EXPECT_EQ(said.find("serving"), std::string::npos) << said;
+  EXPECT_EQ(said.find("CRITICAL"), std::string::npos) << said;
+  EXPECT_EQ(std::count(said.begin(), said.end(), '\n'), 1) << "one line: " << said;
+
+  // 15 characters fit, and the camera reports them.
+  auto source = ServeAndStart({"--serial", "0123456789ABCDE"});
+  ASSERT_NE(source, nullptr);
+  EXPECT_NE(source->Info().device_id.find("-0123456789ABCDE"), std::string::npos)
+      << source->Info().device_id;
+}
+
+TEST_F(GigeReplayTest, ASecondServerOnABusyPortIsRefusedAndTheFirstServesOn) {
+  WriteSet(2, 64, 48, CV_8UC1);
+  auto source = ServeAndStart({"--fps", "50"});
+  ASSERT_NE(source, nullptr);
+  ServerProcess second(set_dir_.string(), {});
+  const int status = second.WaitForExit(std::chrono::seconds(30));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0) << "wait status " << status;
+  const std::string& said = second.stderr_text();
+  EXPECT_NE(said.find("error: UDP port 3956 on '127.0.0.1' is in use"), std::string::npos) << said;
+  EXPECT_EQ(said.find("serving"), std::string::npos) << said;
+  Frame frame;
+  const Status next = source->NextFrame(&frame, milliseconds(5000));
+  EXPECT_TRUE(next.ok()) << next.ToString();
+  EXPECT_GE(PngIndex(frame.image), 0);
 }
 
 }  // namespace

@@ -52,7 +52,9 @@ int RunServeGige(int argc, char** argv) {
   app->add_option("SET_DIR", set_dir, "the recorded set")->required();
   app->add_option("--address", options.address,
                   "interface name or IPv4 address to listen on (default 127.0.0.1)");
-  app->add_option("--serial", options.serial_number, "serial number the camera reports");
+  app->add_option("--serial", options.serial_number,
+                  "serial number the camera reports, 1 to " +
+                      std::to_string(kMaxSerialNumberLength) + " characters (default RAYCAL01)");
   app->add_option("--pixel-format", options.pixel_format,
                   "initial pixel format: Mono8, Mono16, RGB8, BayerRG8, BayerGR8, BayerGB8, "
                   "BayerBG8 (default: from the frames)");
@@ -60,6 +62,9 @@ int RunServeGige(int argc, char** argv) {
   app->add_option("--lost-ratio", options.lost_packet_ratio,
                   "fraction of stream packets to drop, to test loss handling (default 0)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+  // Refused before the set is loaded; Start checks again, as the port may be taken meanwhile.
+  if (Status status = CheckGigeServerOptions(options); !status.ok())
+    return Fail("serve-gige", status.message());
 
   std::vector<cv::Mat> frames;
   if (Status status = LoadSet(set_dir, &frames); !status.ok())

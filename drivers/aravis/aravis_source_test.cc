@@ -260,6 +260,30 @@ TEST_F(AravisSourceTest, ImpossibleRequestsAreClearErrors) {
   EXPECT_EQ(OpenFrameSource("aravis:127.0.0.2", &other).code(), StatusCode::kNotFound);
 }
 
+TEST_F(AravisSourceTest, TheServerRefusesALongSerialNumberAndABusyPort) {
+  GigeServerOptions options = Fast();
+  options.serial_number = std::string(kMaxSerialNumberLength + 1, 'S');
+  std::unique_ptr<GigeServer> refused;
+  Status status = GigeServer::Start(RandomFrames(1, 64, 48, CV_8UC1), options, &refused);
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("16 characters"), std::string::npos) << status.message();
+  EXPECT_EQ(refused, nullptr);
+  options.serial_number = std::string(kMaxSerialNumberLength, 'S');
+  Serve(RandomFrames(1, 64, 48, CV_8UC1), options);
+  auto source = Open();
+  ASSERT_NE(source, nullptr);
+  EXPECT_NE(source->Info().device_id.find("-" + options.serial_number), std::string::npos)
+      << source->Info().device_id;
+
+  status = GigeServer::Start(RandomFrames(1, 64, 48, CV_8UC1), Fast(), &refused);
+  EXPECT_EQ(status.code(), StatusCode::kBusy);
+  EXPECT_NE(status.message().find("3956"), std::string::npos) << status.message();
+  EXPECT_EQ(CheckGigeServerOptions(Fast()).code(), StatusCode::kBusy);
+  source.reset();
+  server_.reset();
+  EXPECT_TRUE(CheckGigeServerOptions(Fast()).ok());  // free again once the first is gone
+}
+
 TEST_F(AravisSourceTest, DiscoveryIsOffUnlessAskedForAndFindsTheServerWhenAsked) {
   Serve(RandomFrames(1, 64, 48, CV_8UC1));
   unsetenv("RAYCAL_GIGE_DISCOVERY");

@@ -1,8 +1,14 @@
 #include "drivers/aravis/gige_server.h"
 
+#include <arpa/inet.h>
 #include <arv.h>
+#include <ifaddrs.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 
@@ -51,10 +57,87 @@ struct GigeServer::Impl {
   }
 };
 
+namespace {
+
+constexpr uint16_t kGvcpPort = 3956;
+
+// The IPv4 address of `address`, an interface name ("lo") or an interface's address
+// ("127.0.0.1"); false when no interface has it.
+bool InterfaceAddress(const std::string& address, in_addr* ip) {
+  ifaddrs* interfaces = nullptr;
+  if (getifaddrs(&interfaces) != 0) return false;
+  bool found = false;
+  for (const ifaddrs* it = interfaces; it != nullptr && !found; it = it->ifa_next) {
+    if (it->ifa_addr == nullptr || it->ifa_addr->sa_family != AF_INET) continue;
+    const in_addr candidate = reinterpret_cast<const sockaddr_in*>(it->ifa_addr)->sin_addr;
+    char text[INET_ADDRSTRLEN] = {};
+    inet_ntop(AF_INET, &candidate, text, sizeof text);
+    if (address == it->ifa_name || address == text) {
+      *ip = candidate;
+      found = true;
+    }
+  }
+  freeifaddrs(interfaces);
+  return found;
+}
+
+// Aravis's simulator shares its GVCP port with whatever already listens there and then "runs"
+// without receiving a packet; binding the port exclusively first finds such a listener.
+Status CheckGvcpPortFree(const std::string& address) {
+  in_addr ip{};
+  if (!InterfaceAddress(address, &ip)) return Status::Ok();  // the simulator says what is wrong
+  const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return Status::Ok();
+  sockaddr_in local{};
+  local.sin_family = AF_INET;
+  local.sin_port = htons(kGvcpPort);
+  local.sin_addr = ip;
+  const bool bound = bind(fd, reinterpret_cast<const sockaddr*>(&local), sizeof local) == 0;
+  const int error = errno;
+  close(fd);
+  if (!bound && error == EADDRINUSE) {
+    return Status(StatusCode::kBusy,
+                  "UDP port " + std::to_string(kGvcpPort) + " on '" + address +
+                      "' is in use: another GigE Vision camera (or serve-gige) listens there; "
+                      "stop it, or serve on another address");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 GigeServer::GigeServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 GigeServer::~GigeServer() = default;
 
 uint64_t GigeServer::frames_sent() const { return impl_->frames_sent.load(); }
+
+Status CheckGigeServerOptions(const GigeServerOptions& options) {
+  WireFormat format;
+  if (!options.pixel_format.empty() && !ParseWireFormat(options.pixel_format, &format)) {
+    return Status(StatusCode::kInvalidArgument,
+                  "unknown pixel format '" + options.pixel_format +
+                      "': use Mono8, Mono16, RGB8, BayerRG8, BayerGR8, BayerGB8 or BayerBG8");
+  }
+  if (!(options.frames_per_second >= 0.1 && options.frames_per_second <= 1000.0)) {
+    return Status(StatusCode::kInvalidArgument, "the frame rate must lie in 0.1..1000 frames/s");
+  }
+  if (!(options.lost_packet_ratio >= 0.0 && options.lost_packet_ratio <= 1.0)) {
+    return Status(StatusCode::kInvalidArgument, "the lost packet ratio must lie in 0..1");
+  }
+  if (!(options.trigger_poll_hz > 0.0)) {
+    return Status(StatusCode::kInvalidArgument, "the trigger poll rate must be positive");
+  }
+  // The bootstrap register holds the serial number in 16 bytes, its terminating NUL included.
+  if (options.serial_number.empty() || options.serial_number.size() > kMaxSerialNumberLength) {
+    return Status(StatusCode::kInvalidArgument,
+                  "serial number '" + options.serial_number + "' has " +
+                      std::to_string(options.serial_number.size()) +
+                      " characters; GigE Vision allows 1 to " +
+                      std::to_string(kMaxSerialNumberLength) +
+                      " (a 16-byte field with its terminating NUL)");
+  }
+  return CheckGvcpPortFree(options.address);
+}
 
 Status GigeServer::Start(std::vector<cv::Mat> frames, const GigeServerOptions& options,
                          std::unique_ptr<GigeServer>* server) {
@@ -71,25 +154,13 @@ Status GigeServer::Start(std::vector<cv::Mat> frames, const GigeServerOptions& o
                     "camera serves one format");
     }
   }
+  if (Status status = CheckGigeServerOptions(options); !status.ok()) return status;
   WireFormat format = first.type() == CV_8UC1    ? WireFormat::kMono8
                       : first.type() == CV_16UC1 ? WireFormat::kMono16
                                                  : WireFormat::kRgb8;
-  if (!options.pixel_format.empty() && !ParseWireFormat(options.pixel_format, &format)) {
-    return Status(StatusCode::kInvalidArgument,
-                  "unknown pixel format '" + options.pixel_format +
-                      "': use Mono8, Mono16, RGB8, BayerRG8, BayerGR8, BayerGB8 or BayerBG8");
-  }
+  if (!options.pixel_format.empty()) ParseWireFormat(options.pixel_format, &format);
   if (first.type() == CV_16UC1 && format != WireFormat::kMono16) {
     return Status(StatusCode::kInvalidArgument, "16-bit frames can only be served as Mono16");
-  }
-  if (!(options.frames_per_second >= 0.1 && options.frames_per_second <= 1000.0)) {
-    return Status(StatusCode::kInvalidArgument, "the frame rate must lie in 0.1..1000 frames/s");
-  }
-  if (!(options.lost_packet_ratio >= 0.0 && options.lost_packet_ratio <= 1.0)) {
-    return Status(StatusCode::kInvalidArgument, "the lost packet ratio must lie in 0..1");
-  }
-  if (!(options.trigger_poll_hz > 0.0)) {
-    return Status(StatusCode::kInvalidArgument, "the trigger poll rate must be positive");
   }
 
   auto impl = std::make_unique<Impl>();

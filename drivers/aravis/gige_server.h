@@ -14,6 +14,7 @@
 #ifndef RAYCAL_DRIVERS_ARAVIS_GIGE_SERVER_H_
 #define RAYCAL_DRIVERS_ARAVIS_GIGE_SERVER_H_
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -25,10 +26,14 @@
 
 namespace raycal {
 
+// The longest serial number a GigE Vision camera reports: its bootstrap field is 16 bytes, the
+// terminating NUL included.
+constexpr size_t kMaxSerialNumberLength = 15;
+
 struct GigeServerOptions {
   // Interface name ("lo") or IPv4 address of an interface ("127.0.0.1") to listen on.
   std::string address = "127.0.0.1";
-  std::string serial_number = "RAYCAL01";
+  std::string serial_number = "RAYCAL01";  // 1 to kMaxSerialNumberLength characters
   // Pixel format selected at start (a name of genicam_format.h); empty: Mono8 for 8-bit grey
   // frames, Mono16 for 16-bit, RGB8 for colour. The client may select another one.
   std::string pixel_format;
@@ -40,11 +45,18 @@ struct GigeServerOptions {
   double trigger_poll_hz = 1000.0;
 };
 
+// Checks `options` without the frames, so that a program can refuse them before loading any:
+// the names and ranges above, and that UDP port 3956 of the address is free (kBusy otherwise).
+// GigeServer::Start checks them again.
+Status CheckGigeServerOptions(const GigeServerOptions& options);
+
 class GigeServer {
  public:
   // Starts serving `frames` (at least one; all of one size and type: CV_8UC1, CV_16UC1 or
-  // CV_8UC3 BGR). kInvalidArgument for bad frames or options; kIoError when the address cannot
-  // be listened on (no such interface, or port 3956 in use).
+  // CV_8UC3 BGR). kInvalidArgument for bad frames or options (a serial number longer than
+  // kMaxSerialNumberLength); kBusy when UDP port 3956 of the address is in use already (another
+  // server: checked by binding it exclusively just before the simulator starts); kIoError when
+  // the address cannot be listened on (no such interface).
   static Status Start(std::vector<cv::Mat> frames, const GigeServerOptions& options,
                       std::unique_ptr<GigeServer>* server);
 
