@@ -6,6 +6,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -270,6 +271,19 @@ TEST_F(GigeReplayTest, ASerialNumberBeyondTheSixteenByteFieldIsRefused) {
   ASSERT_NE(source, nullptr);
   EXPECT_NE(source->Info().device_id.find("-0123456789ABCDE"), std::string::npos)
       << source->Info().device_id;
+}
+
+TEST_F(GigeReplayTest, AFifoAmongTheFramesIsRefusedNamingIt) {
+  WriteSet(1, 64, 48, CV_8UC1);
+  const std::string fifo = (set_dir_ / "0001.png").string();
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  ServerProcess server(set_dir_.string(), {});
+  const int status = server.WaitForExit(std::chrono::seconds(30));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0) << "wait status " << status;
+  const std::string& said = server.stderr_text();
+  EXPECT_NE(said.find("error: cannot replay: image '" + fifo + "' is a FIFO"), std::string::npos)
+      << said;
+  EXPECT_EQ(std::count(said.begin(), said.end(), '\n'), 1) << "one line: " << said;
 }
 
 TEST_F(GigeReplayTest, ASecondServerOnABusyPortIsRefusedAndTheFirstServesOn) {
