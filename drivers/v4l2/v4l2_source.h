@@ -7,7 +7,8 @@
 //   gain=N            the raw V4L2_CID_GAIN value (V4L2 defines no unit for gain, so
 //                     StreamConfig::gain_db only accepts "auto", a negative value)
 //
-// Pixel formats offered by the device and converted here: GREY, YUYV, RGB3 (RGB24), BGR3, NV12,
+// Pixel formats offered by the device and converted (drivers/pixel_conversion.h, through
+// V4l2FourccLayout below): GREY, YUYV, RGB3 (RGB24), BGR3, NV12,
 // MJPG and 8-bit Bayer; StreamConfig::pixel_format names one, empty picks the first the device
 // offers in that order (lossless first). A requested size the device cannot deliver exactly is
 // refused (a calibration is only valid at one resolution), as is a format it does not offer.
