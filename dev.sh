@@ -2,7 +2,8 @@
 # raycal's set-up and entry point on Debian 12 (run as root, or with sudo available).
 #
 #   ./dev.sh demo    install what is missing, build, run the main job on the bundled set
-#   ./dev.sh test    install what is missing, build, run the whole test suite (and under ASan+UBSan)
+#   ./dev.sh test    install what is missing, build, run the whole test suite (and under ASan+UBSan);
+#                    fails if a test skipped that is not labelled hardware
 #   ./dev.sh build   install what is missing and build build/bin/raycal
 #   ./dev.sh deps    only install the Debian packages
 #
@@ -53,13 +54,24 @@ configure_and_build() {
 
 build() { deps; configure_and_build build; }
 
+# run_suite DIR [ctest options...]: ctest in DIR (one entry per gtest case), then the skip check:
+# only cases labelled "hardware" may skip; any other skip fails, with the test and its reason.
+run_suite() {
+  local dir=$1; shift
+  local report="$PWD/$dir/ctest-junit.xml" failed=0
+  rm -f "$report"
+  (cd "$dir" && ctest --output-on-failure -j "$JOBS" --output-junit "$report" "$@") || failed=1
+  python3 cmake/check_skips.py "$dir" "$report" || failed=1
+  return "$failed"
+}
+
 run_tests() {
   build
-  (cd build && ctest --output-on-failure -j "$JOBS")
+  run_suite build
   # The same suite under AddressSanitizer and UndefinedBehaviorSanitizer, but for the tests labelled
   # "slow" (long numeric runs whose memory behaviour the fast tests already exercise).
   configure_and_build build-asan -DRAYCAL_SANITIZE=ON -DRAYCAL_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo
-  (cd build-asan && ASAN_OPTIONS=detect_leaks=1 ctest --output-on-failure -j "$JOBS" -LE slow)
+  ASAN_OPTIONS=detect_leaks=1 run_suite build-asan -LE slow
 }
 
 demo() {
@@ -74,5 +86,5 @@ case "${1:-}" in
   build) build ;;
   test) run_tests ;;
   demo) demo ;;
-  *) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  *) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac

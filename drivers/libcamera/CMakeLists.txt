@@ -13,4 +13,5 @@ target_link_libraries(raycal_fake_libcamera PUBLIC raycal_drivers PRIVATE opencv
 
 raycal_add_test(drivers libcamera_source SOURCES libcamera_source_test.cc
   DEPS raycal_fake_libcamera opencv_imgproc)
-raycal_add_test(drivers libcamera_manager SOURCES libcamera_manager_test.cc DEPS raycal_drivers)
+raycal_add_test(drivers libcamera_manager SOURCES libcamera_manager_test.cc DEPS raycal_drivers
+  LABELS hardware)

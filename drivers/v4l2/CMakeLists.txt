@@ -18,5 +18,5 @@ target_link_libraries(raycal_fake_v4l2 PUBLIC raycal_drivers PRIVATE opencv_imgc
 raycal_add_test(drivers fake_v4l2_device SOURCES fake_v4l2_device_test.cc DEPS raycal_fake_v4l2)
 raycal_add_test(drivers v4l2_source SOURCES v4l2_source_test.cc
   DEPS raycal_fake_v4l2 opencv_imgcodecs opencv_imgproc)
-raycal_add_test(drivers v4l2_hardware SOURCES v4l2_hardware_test.cc DEPS raycal_drivers)
+raycal_add_test(drivers v4l2_hardware SOURCES v4l2_hardware_test.cc DEPS raycal_drivers LABELS hardware)
 raycal_add_benchmark(v4l2 SOURCES v4l2_benchmark.cc DEPS raycal_fake_v4l2)

@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""Fails when a test that must run did not: every ctest entry that skipped (or was disabled) but
+is not labelled "hardware". Run by ./dev.sh test after each ctest run (Release and sanitizers).
+
+usage: check_skips.py BUILD_DIR JUNIT_FILE
+  BUILD_DIR   the ctest build folder (its test labels come from `ctest --show-only=json-v1`)
+  JUNIT_FILE  the report of the run, written by `ctest --output-junit JUNIT_FILE`
+
+Also fails when an entry carries no label at all (every raycal test has its module's label; one
+without was missed by the registration in cmake/raycal.cmake) or when the report is missing.
+"""
+import json
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ElementTree
+
+ALLOWED_TO_SKIP = "hardware"
+
+
+def labels_of_tests(build_dir):
+    listing = subprocess.run(["ctest", "--test-dir", build_dir, "--show-only=json-v1"],
+                             check=True, capture_output=True, text=True).stdout
+    labels = {}
+    for test in json.loads(listing)["tests"]:
+        values = []
+        for prop in test.get("properties", []):
+            if prop["name"] == "LABELS":
+                values = prop["value"]
+        labels[test["name"]] = values
+    return labels
+
+
+def skip_reason(testcase):
+    """gtest's message after "Skipped" (GTEST_SKIP() << ...), else what ctest says."""
+    output = testcase.findtext("system-out") or ""
+    match = re.search(r": Skipped\n(.*?)\n*\[  SKIPPED \]", output, re.S)
+    if match and match.group(1).strip():
+        return " / ".join(line.strip() for line in match.group(1).strip().splitlines())
+    skipped = testcase.find("skipped")
+    if skipped is not None and skipped.get("message"):
+        return skipped.get("message")
+    return testcase.get("status", "not run")
+
+
+def main(argv):
+    if len(argv) != 3:
+        sys.stderr.write(__doc__)
+        return 2
+    build_dir, junit = argv[1], argv[2]
+    try:
+        cases = ElementTree.parse(junit).getroot().iter("testcase")
+    except (OSError, ElementTree.ParseError) as error:
+        print(f"check_skips: cannot read the ctest report {junit}: {error}", file=sys.stderr)
+        return 1
+    labels = labels_of_tests(build_dir)
+    unlabelled = sorted(name for name, values in labels.items() if not values)
+    problems = [f"  {name}: has no label (not registered by raycal_add_test's properties)"
+                for name in unlabelled]
+    ran = skipped_allowed = 0
+    for testcase in cases:
+        name = testcase.get("name")
+        status = testcase.get("status")
+        ran += 1
+        if status not in ("notrun", "disabled"):
+            continue
+        if ALLOWED_TO_SKIP in labels.get(name, []):
+            skipped_allowed += 1
+            print(f"check_skips: {name} skipped (labelled {ALLOWED_TO_SKIP}): {skip_reason(testcase)}")
+            continue
+        problems.append(f"  {name}: {skip_reason(testcase)}")
+    if ran == 0:
+        problems.append(f"  the report {junit} lists no test")
+    if problems:
+        print(f"check_skips: {len(problems)} test(s) in {build_dir} did not run although only those "
+              f"labelled \"{ALLOWED_TO_SKIP}\" may skip:", file=sys.stderr)
+        print("\n".join(problems), file=sys.stderr)
+        return 1
+    print(f"check_skips: {build_dir}: {ran} tests, none skipped but {skipped_allowed} labelled "
+          f"{ALLOWED_TO_SKIP}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
