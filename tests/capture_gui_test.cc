@@ -1,6 +1,8 @@
 // The capture window under Xvfb: it opens, shows the overlay (checked on a screenshot of the
 // screen for the overlay's colours), and answers the keys: A (automatic acceptance on), U (undo),
 // SPACE (accept) and Q (finish). Skips when Xvfb, xdotool or ImageMagick's import is missing.
+// Nothing waits a fixed time: every step polls, up to a deadline, for what it waits for (a window,
+// a screenshot showing the overlay, a frame count in session.json, the status band's "auto OFF").
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,6 +15,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "acquire/capture_session.h"
 #include "acquire/captured_set.h"
@@ -53,6 +56,29 @@ int CountPixels(const cv::Mat& bgr, const std::function<bool(const cv::Vec3b&)>&
   for (int v = 0; v < bgr.rows; ++v)
     for (int u = 0; u < bgr.cols; ++u) count += test(bgr.at<cv::Vec3b>(v, u)) ? 1 : 0;
   return count;
+}
+
+// How far `text` is from anything on the screenshot (0: drawn there exactly): the text as the
+// status band draws it (acquire/capture_view.cc: FONT_HERSHEY_SIMPLEX at scale 0.45 for frames up
+// to 765 px wide, thickness 1, light grey on dark grey), matched against the whole screenshot.
+double TextDistance(const cv::Mat& shot, const std::string& text) {
+  int baseline = 0;
+  const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline);
+  cv::Mat drawn(size.height + baseline + 4, size.width + 4, CV_8UC3, cv::Scalar(30, 30, 30));
+  cv::putText(drawn, text, cv::Point(2, size.height + 2), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+              cv::Scalar(235, 235, 235), 1, cv::LINE_AA);
+  cv::Mat score;
+  cv::matchTemplate(shot, drawn, score, cv::TM_SQDIFF_NORMED);
+  double best = 0.0;
+  cv::minMaxLoc(score, &best);
+  return best;
+}
+
+// Whether the status band says automatic acceptance is off: its "auto OFF" matches the screenshot
+// better than "auto ON" does (the band's text is placed at fractions of a pixel, so neither matches
+// exactly).
+bool ShowsAutoOff(const cv::Mat& shot) {
+  return !shot.empty() && TextDistance(shot, "auto OFF") < TextDistance(shot, "auto ON");
 }
 
 class CaptureGuiTest : public ::testing::Test {
@@ -125,36 +151,48 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   ASSERT_TRUE(WaitFor(
       [&] { return X("xdotool search --name 'raycal capture' windowfocus --sync") == 0; }, 60))
       << "the capture window could not be focused";
-  std::this_thread::sleep_for(std::chrono::seconds(2));  // a few frames drawn
 
-  // Manual mode: nothing accepted yet; the overlay shows detected points, the hint and the band.
-  EXPECT_EQ(Accepted(), 0u);
-  cv::Mat shot = Screenshot();
-  ASSERT_FALSE(shot.empty()) << "import could not take a screenshot";
+  // Manual mode: nothing accepted yet; the overlay shows detected points, the hint and the band
+  // once the first frames are drawn.
   auto is = [](cv::Vec3b want) {
     return [want](const cv::Vec3b& p) {
       return std::abs(p[0] - want[0]) < 30 && std::abs(p[1] - want[1]) < 30 && std::abs(p[2] - want[2]) < 30;
     };
   };
+  const auto shows_overlay = [&](const cv::Mat& shot) {
+    return CountPixels(shot, is({255, 0, 255})) > 100 && CountPixels(shot, is({0, 255, 0})) > 100 &&
+           CountPixels(shot, is({30, 30, 30})) > 5000;
+  };
+  cv::Mat shot;
+  WaitFor([&] { return shows_overlay(shot = Screenshot()); }, 60);
+  ASSERT_FALSE(shot.empty()) << "import could not take a screenshot";
   EXPECT_GT(CountPixels(shot, is({255, 0, 255})), 100) << "no hint circle (magenta)";
   EXPECT_GT(CountPixels(shot, is({0, 255, 0})), 100) << "no joinable board points (green)";
   EXPECT_GT(CountPixels(shot, is({30, 30, 30})), 5000) << "no status band";
+  EXPECT_TRUE(ShowsAutoOff(shot)) << "the status band does not say \"auto OFF\" (--manual)";
+  EXPECT_EQ(Accepted(), 0u);
 
   // SPACE accepts the frame in view.
   ASSERT_EQ(X("xdotool key space"), 0);
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 1; }, 30)) << "SPACE did not accept";
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  shot = Screenshot();
+  // Covered once: red tint (CoverageColour(1) blended half over the frame), once drawn.
+  const auto red_pixels = [&] {
+    return CountPixels(shot, [](const cv::Vec3b& p) { return p[2] > p[1] + 50 && p[2] > p[0] + 50; });
+  };
+  WaitFor([&] { return !(shot = Screenshot()).empty() && red_pixels() > 5000; }, 30);
   ASSERT_FALSE(shot.empty());
-  // Covered once: red tint (CoverageColour(1) blended half over the frame).
-  EXPECT_GT(CountPixels(shot, [](const cv::Vec3b& p) { return p[2] > p[1] + 50 && p[2] > p[0] + 50; }), 5000)
-      << "no coverage overlay (red)";
+  EXPECT_GT(red_pixels(), 5000) << "no coverage overlay (red)";
 
   // A: automatic acceptance takes the other two poses of the loop; U takes one back.
   ASSERT_EQ(X("xdotool key a"), 0);
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30)) << "A did not turn automatic acceptance on";
+  shot = Screenshot();
+  ASSERT_FALSE(shot.empty());
+  EXPECT_FALSE(ShowsAutoOff(shot)) << "the status band does not say \"auto ON\"";
+  // Off again before U, or the loop's next frame of the undone pose would be accepted again.
   ASSERT_EQ(X("xdotool key a"), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ASSERT_TRUE(WaitFor([&] { return ShowsAutoOff(shot = Screenshot()); }, 30))
+      << "A did not turn automatic acceptance off";
   ASSERT_EQ(X("xdotool key u"), 0);
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 2; }, 30)) << "U did not undo";
 
