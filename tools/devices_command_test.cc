@@ -38,16 +38,27 @@ TEST(ListDevices, NetworkDiscoveryOnlyOnRequest) {
   EXPECT_TRUE(saw_v4l2);
 }
 
+// On a machine with cameras as on one without: the cameras are listed on stdout and the summary
+// (what was searched, and that GigE Vision needs --gige) follows, on stdout when nothing was found.
 TEST(DevicesCommand, SaysWhatItSearchedAndThatGigeNeedsTheFlag) {
-  std::string out;
-  ASSERT_EQ(RunDevicesCommand({"devices"}, &out), 0);
   std::vector<std::string> warnings;
-  if (!ListDevices(&warnings).empty()) GTEST_SKIP() << "this machine has cameras:\n" << out;
-  EXPECT_NE(out.find("No cameras found."), std::string::npos) << out;
-  EXPECT_NE(out.find("Searched: "), std::string::npos) << out;
-  EXPECT_NE(out.find("v4l2"), std::string::npos) << out;
-  EXPECT_NE(out.find("aravis ("), std::string::npos) << out;
-  EXPECT_NE(out.find("--gige"), std::string::npos) << out;
+  const std::vector<DeviceInfo> devices = ListDevices(&warnings);
+  std::string out;
+  testing::internal::CaptureStderr();
+  const int code = RunDevicesCommand({"devices"}, &out);
+  const std::string err = testing::internal::GetCapturedStderr();
+  ASSERT_EQ(code, 0) << out << err;
+  const std::string& summary = devices.empty() ? out : err;
+  if (devices.empty()) {
+    EXPECT_NE(out.find("No cameras found."), std::string::npos) << out;
+  } else {
+    EXPECT_EQ(out.find("No cameras found."), std::string::npos) << out;
+    for (const DeviceInfo& device : devices) EXPECT_NE(out.find(device.uri), std::string::npos) << out;
+  }
+  EXPECT_NE(summary.find("Searched: "), std::string::npos) << summary;
+  EXPECT_NE(summary.find("v4l2"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("aravis ("), std::string::npos) << summary;
+  EXPECT_NE(summary.find("--gige"), std::string::npos) << summary;
 }
 
 TEST(DevicesCommand, HelpWarnsThatGigeBroadcasts) {
