@@ -95,8 +95,9 @@ TEST(OpenCvBaseline, UnprojectInvertsProjectBeyondNinetyDegrees) {
   EXPECT_NEAR(direction.y(), 0.0, 1e-12);
 }
 
-// The whole synthetic evaluation on the pinhole: both methods give finite angular errors, and
-// raycal's is below a sane bound (0.3 px noise gives a few hundredths of a degree).
+// The whole synthetic evaluation on the pinhole: both methods give finite angular errors, near
+// what they give today (seed 1: raycal 0.084 deg and 0.76 px, OpenCV's rational model 0.102 deg;
+// the bounds are twice that, headroom for numeric changes, not for a regression of 2x).
 TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
   testing::internal::CaptureStdout();
   const int code = RunCommand({"evaluate", "synthetic", "--camera", "pinhole", "--images", "10",
@@ -112,9 +113,9 @@ TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
   EXPECT_EQ(model, "rational");
   EXPECT_TRUE(std::isfinite(raycal_deg) && std::isfinite(opencv_deg)) << out;
   EXPECT_GT(raycal_deg, 0.0);
-  EXPECT_LT(raycal_deg, 0.5) << out;
-  EXPECT_LT(opencv_deg, 0.5) << out;
-  EXPECT_LT(raycal_px, 5.0) << out;
+  EXPECT_LT(raycal_deg, 0.17) << out;
+  EXPECT_LT(opencv_deg, 0.2) << out;
+  EXPECT_LT(raycal_px, 1.5) << out;
 }
 
 TEST(EvaluateCommand, RealRejectsAMissingFolderWithAMessage) {
