@@ -57,11 +57,11 @@ def main(argv):
     unlabelled = sorted(name for name, values in labels.items() if not values)
     problems = [f"  {name}: has no label (not registered by raycal_add_test's properties)"
                 for name in unlabelled]
-    ran = skipped_allowed = 0
+    total = skipped_allowed = 0
     for testcase in cases:
         name = testcase.get("name")
         status = testcase.get("status")
-        ran += 1
+        total += 1
         if status not in ("notrun", "disabled"):
             continue
         if ALLOWED_TO_SKIP in labels.get(name, []):
@@ -69,14 +69,14 @@ def main(argv):
             print(f"check_skips: {name} skipped (labelled {ALLOWED_TO_SKIP}): {skip_reason(testcase)}")
             continue
         problems.append(f"  {name}: {skip_reason(testcase)}")
-    if ran == 0:
+    if total == 0:
         problems.append(f"  the report {junit} lists no test")
     if problems:
         print(f"check_skips: {len(problems)} test(s) in {build_dir} did not run although only those "
               f"labelled \"{ALLOWED_TO_SKIP}\" may skip:", file=sys.stderr)
         print("\n".join(problems), file=sys.stderr)
         return 1
-    print(f"check_skips: {build_dir}: {ran} tests, none skipped but {skipped_allowed} labelled "
+    print(f"check_skips: {build_dir}: {total} tests, none skipped but {skipped_allowed} labelled "
           f"{ALLOWED_TO_SKIP}")
     return 0
 

@@ -43,8 +43,10 @@ pid_t Spawn(const std::vector<std::string>& args, const std::string& display) {
   _exit(127);
 }
 
+// Polls `done` every 100 ms until it holds or `seconds` have passed (however long each poll takes).
 bool WaitFor(const std::function<bool()>& done, int seconds) {
-  for (int i = 0; i < seconds * 10; ++i) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
+  while (std::chrono::steady_clock::now() < deadline) {
     if (done()) return true;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
