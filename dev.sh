@@ -60,7 +60,10 @@ run_suite() {
   local dir=$1; shift
   local report="$PWD/$dir/ctest-junit.xml" failed=0
   rm -f "$report"
-  (cd "$dir" && ctest --output-on-failure -j "$JOBS" --output-junit "$report" "$@") || failed=1
+  # Skipped cases' output is capped like failed ones' (--test-output-size-failed): whole in the
+  # report, where the check reads the reason and looks for a failure after the skip.
+  (cd "$dir" && ctest --output-on-failure -j "$JOBS" --test-output-size-failed 1048576 \
+    --output-junit "$report" "$@") || failed=1
   python3 cmake/check_skips.py "$dir" "$report" || failed=1
   return "$failed"
 }

@@ -6,6 +6,10 @@ usage: check_skips.py BUILD_DIR JUNIT_FILE
   BUILD_DIR   the ctest build folder (its test labels come from `ctest --show-only=json-v1`)
   JUNIT_FILE  the report of the run, written by `ctest --output-junit JUNIT_FILE`
 
+ctest reports "Skipped" whenever a case's output holds gtest's "[  SKIPPED ]", whatever its exit
+code: a skipped case whose output also shows a failure (a sanitizer report at exit, a crash before
+gtest's summary) fails here even when labelled "hardware".
+
 Also fails when an entry carries no label at all (every raycal test has its module's label; one
 without was missed by the registration in cmake/raycal.cmake) or when the report is missing.
 """
@@ -43,6 +47,22 @@ def skip_reason(testcase):
     return testcase.get("status", "not run")
 
 
+# What a case that really skipped and then exited cleanly cannot print.
+FAILURE_MARKERS = re.compile(r"\[  FAILED  \]|ERROR: (Address|Leak|Thread|Memory)Sanitizer|runtime error:")
+
+
+def failed_after_skip(testcase):
+    """Why the skipped case's output shows a failure, or None."""
+    output = testcase.findtext("system-out") or ""
+    marker = FAILURE_MARKERS.search(output)
+    if marker:
+        return f"its output also shows a failure ({marker.group(0).strip()})"
+    if "[  SKIPPED ] 1 test, listed below" not in output:
+        return ("its output ends before gtest's summary (a crash or an abort, or ctest cut the output: "
+                "see --test-output-size-failed in dev.sh)")
+    return None
+
+
 def main(argv):
     if len(argv) != 3:
         sys.stderr.write(__doc__)
@@ -64,6 +84,10 @@ def main(argv):
         total += 1
         if status not in ("notrun", "disabled"):
             continue
+        failure = failed_after_skip(testcase) if status == "notrun" else None
+        if failure:
+            problems.append(f"  {name}: reported skipped, but {failure}")
+            continue
         if ALLOWED_TO_SKIP in labels.get(name, []):
             skipped_allowed += 1
             print(f"check_skips: {name} skipped (labelled {ALLOWED_TO_SKIP}): {skip_reason(testcase)}")
@@ -72,8 +96,8 @@ def main(argv):
     if total == 0:
         problems.append(f"  the report {junit} lists no test")
     if problems:
-        print(f"check_skips: {len(problems)} test(s) in {build_dir} did not run although only those "
-              f"labelled \"{ALLOWED_TO_SKIP}\" may skip:", file=sys.stderr)
+        print(f"check_skips: {len(problems)} problem(s) in {build_dir}: only tests labelled "
+              f"\"{ALLOWED_TO_SKIP}\" may skip, and only cleanly:", file=sys.stderr)
         print("\n".join(problems), file=sys.stderr)
         return 1
     print(f"check_skips: {build_dir}: {total} tests, none skipped but {skipped_allowed} labelled "
