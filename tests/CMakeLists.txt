@@ -7,8 +7,10 @@ raycal_add_test(tests capture_session SOURCES capture_session_test.cc
 raycal_add_test(tests capture_command SOURCES capture_command_test.cc
   DEPS raycal_capture_test_scene raycal_tools)
 add_dependencies(test_tests_capture_command raycal)
+# Renders a set and replays it through a headless session: up to 28 s a case in Release on a loaded
+# 2-core machine, so about 300 s under the sanitizers.
 raycal_add_test(tests capture_coverage_truth SOURCES capture_coverage_truth_test.cc
-  DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)
+  DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json TIMEOUT 600)
 raycal_add_test(tests capture_gui SOURCES capture_gui_test.cc
   DEPS raycal_capture_test_scene opencv_imgcodecs TIMEOUT 240)
 add_dependencies(test_tests_capture_gui raycal)
