@@ -17,9 +17,9 @@ endfunction()
 # that skips (GTEST_SKIP, ctest "Skipped") cannot hide another that fails. The cases are listed
 # when ctest starts (DISCOVERY_MODE PRE_TEST), so a binary that cannot even list its cases fails
 # ctest instead of vanishing from it. TIMEOUT (default 300 s) is per case, and must hold the case
-# in the sanitizer build too, which runs about 10 times slower (the renderer 17). Labels: MODULE, and
-# "slow" (long numeric runs, left out of the sanitizer run) or "hardware" (needs a real device and
-# skips without one: the only label whose cases may skip in `./dev.sh test`, see
+# in the sanitizer build too, which runs about 10 times slower (the renderer 17). Labels: MODULE,
+# and "slow" (long numeric runs, left out of the sanitizer run) or "hardware" (needs a real device
+# and skips without one: the only label whose cases may skip in `./dev.sh test`, see
 # cmake/check_skips.py).
 function(raycal_add_test MODULE NAME)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})

@@ -3,6 +3,7 @@
 // SPACE (accept) and Q (finish). Skips when Xvfb, xdotool or ImageMagick's import is missing.
 // Nothing waits a fixed time: every step polls, up to a deadline, for what it waits for (a window,
 // a screenshot showing the overlay, a frame count in session.json, the status band's "auto OFF").
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -11,11 +12,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
-#include <thread>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 #include "acquire/capture_session.h"
 #include "acquire/captured_set.h"
@@ -87,7 +86,8 @@ class CaptureGuiTest : public ::testing::Test {
  protected:
   void SetUp() override {
     for (const char* program : {"Xvfb", "xdotool", "import"})
-      if (!HaveProgram(program)) GTEST_SKIP() << program << " is not installed (packages xvfb, xdotool, imagemagick)";
+      if (!HaveProgram(program))
+        GTEST_SKIP() << program << " is not installed (packages xvfb, xdotool, imagemagick)";
     const char* binary_dir = std::getenv("RAYCAL_BINARY_DIR");
     if (binary_dir == nullptr) GTEST_SKIP() << "RAYCAL_BINARY_DIR is not set (run through ctest)";
     raycal_ = std::string(binary_dir) + "/bin/raycal";
@@ -99,7 +99,8 @@ class CaptureGuiTest : public ::testing::Test {
     ASSERT_FALSE(display_.empty());
     xvfb_ = Spawn({"Xvfb", display_, "-screen", "0", "1024x768x24", "-nolisten", "tcp"}, "");
     const std::string socket = "/tmp/.X11-unix/X" + display_.substr(1);
-    ASSERT_TRUE(WaitFor([&] { return std::filesystem::exists(socket); }, 20)) << "Xvfb did not start";
+    ASSERT_TRUE(WaitFor([&] { return std::filesystem::exists(socket); }, 20))
+        << "Xvfb did not start";
   }
   void TearDown() override {
     if (capture_ > 0) {
@@ -142,10 +143,12 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
     auto writer = CapturedSetWriter::Create(input_, SourceInfo(), scene.board.ToSpec(), &error);
     ASSERT_NE(writer, nullptr) << error;
     for (const double x : {-0.1, 0.0, 0.1})
-      ASSERT_TRUE(writer->AddFrame(scene.Render(scene.Pose(x, 0.0, 0.6, 20.0)), FrameRecord(), &error)) << error;
+      ASSERT_TRUE(
+          writer->AddFrame(scene.Render(scene.Pose(x, 0.0, 0.6, 20.0)), FrameRecord(), &error))
+          << error;
   }
-  capture_ = Spawn({raycal_, "capture", "--source", "replay:" + input_ + "?fps=4&loop=1", "-o", output_,
-                    "--manual"},
+  capture_ = Spawn({raycal_, "capture", "--source", "replay:" + input_ + "?fps=4&loop=1", "-o",
+                    output_, "--manual"},
                    display_);
   ASSERT_TRUE(WaitFor([&] { return X("xdotool search --name 'raycal capture'") == 0; }, 60))
       << "the capture window did not open";
@@ -158,7 +161,8 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   // once the first frames are drawn.
   auto is = [](cv::Vec3b want) {
     return [want](const cv::Vec3b& p) {
-      return std::abs(p[0] - want[0]) < 30 && std::abs(p[1] - want[1]) < 30 && std::abs(p[2] - want[2]) < 30;
+      return std::abs(p[0] - want[0]) < 30 && std::abs(p[1] - want[1]) < 30 &&
+             std::abs(p[2] - want[2]) < 30;
     };
   };
   const auto shows_overlay = [&](const cv::Mat& shot) {
@@ -179,7 +183,8 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 1; }, 30)) << "SPACE did not accept";
   // Covered once: red tint (CoverageColour(1) blended half over the frame), once drawn.
   const auto red_pixels = [&] {
-    return CountPixels(shot, [](const cv::Vec3b& p) { return p[2] > p[1] + 50 && p[2] > p[0] + 50; });
+    return CountPixels(shot,
+                       [](const cv::Vec3b& p) { return p[2] > p[1] + 50 && p[2] > p[0] + 50; });
   };
   WaitFor([&] { return !(shot = Screenshot()).empty() && red_pixels() > 5000; }, 30);
   ASSERT_FALSE(shot.empty());
@@ -187,7 +192,8 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
 
   // A: automatic acceptance takes the other two poses of the loop; U takes one back.
   ASSERT_EQ(X("xdotool key a"), 0);
-  ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30)) << "A did not turn automatic acceptance on";
+  ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30))
+      << "A did not turn automatic acceptance on";
   shot = Screenshot();
   ASSERT_FALSE(shot.empty());
   EXPECT_FALSE(ShowsAutoOff(shot)) << "the status band does not say \"auto ON\"";

@@ -53,7 +53,8 @@ TEST(DevicesCommand, SaysWhatItSearchedAndThatGigeNeedsTheFlag) {
     EXPECT_NE(out.find("No cameras found."), std::string::npos) << out;
   } else {
     EXPECT_EQ(out.find("No cameras found."), std::string::npos) << out;
-    for (const DeviceInfo& device : devices) EXPECT_NE(out.find(device.uri), std::string::npos) << out;
+    for (const DeviceInfo& device : devices)
+      EXPECT_NE(out.find(device.uri), std::string::npos) << out;
   }
   EXPECT_NE(summary.find("Searched: "), std::string::npos) << summary;
   EXPECT_NE(summary.find("v4l2"), std::string::npos) << summary;

@@ -1,10 +1,10 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "calib/board.h"
 #include "calib/synthetic/analytic_camera.h"
@@ -101,7 +101,7 @@ TEST(OpenCvBaseline, UnprojectInvertsProjectBeyondNinetyDegrees) {
 TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
   testing::internal::CaptureStdout();
   const int code = RunCommand({"evaluate", "synthetic", "--camera", "pinhole", "--images", "10",
-                        "--noise", "0.3", "--step", "8"});
+                               "--noise", "0.3", "--step", "8"});
   const std::string out = testing::internal::GetCapturedStdout();
   ASSERT_EQ(code, 0) << out;
   const size_t row = out.find("\npinhole ");
@@ -120,8 +120,8 @@ TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
 
 TEST(EvaluateCommand, RealRejectsAMissingFolderWithAMessage) {
   testing::internal::CaptureStderr();
-  const int code = RunCommand({"evaluate", "real", "/nonexistent/raycal_set", "--board",
-                        "checkerboard:9x6:0.025"});
+  const int code = RunCommand(
+      {"evaluate", "real", "/nonexistent/raycal_set", "--board", "checkerboard:9x6:0.025"});
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_EQ(code, 1);
   EXPECT_NE(err.find("/nonexistent/raycal_set"), std::string::npos) << err;
