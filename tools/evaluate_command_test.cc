@@ -1,10 +1,10 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "calib/board.h"
 #include "calib/synthetic/analytic_camera.h"
@@ -95,12 +95,13 @@ TEST(OpenCvBaseline, UnprojectInvertsProjectBeyondNinetyDegrees) {
   EXPECT_NEAR(direction.y(), 0.0, 1e-12);
 }
 
-// The whole synthetic evaluation on the pinhole: both methods give finite angular errors, and
-// raycal's is below a sane bound (0.3 px noise gives a few hundredths of a degree).
+// The whole synthetic evaluation on the pinhole: both methods give finite angular errors, near
+// what they give today (seed 1: raycal 0.084 deg and 0.76 px, OpenCV's rational model 0.102 deg;
+// the bounds are twice that, headroom for numeric changes, not for a regression of 2x).
 TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
   testing::internal::CaptureStdout();
   const int code = RunCommand({"evaluate", "synthetic", "--camera", "pinhole", "--images", "10",
-                        "--noise", "0.3", "--step", "8"});
+                               "--noise", "0.3", "--step", "8"});
   const std::string out = testing::internal::GetCapturedStdout();
   ASSERT_EQ(code, 0) << out;
   const size_t row = out.find("\npinhole ");
@@ -112,15 +113,15 @@ TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
   EXPECT_EQ(model, "rational");
   EXPECT_TRUE(std::isfinite(raycal_deg) && std::isfinite(opencv_deg)) << out;
   EXPECT_GT(raycal_deg, 0.0);
-  EXPECT_LT(raycal_deg, 0.5) << out;
-  EXPECT_LT(opencv_deg, 0.5) << out;
-  EXPECT_LT(raycal_px, 5.0) << out;
+  EXPECT_LT(raycal_deg, 0.17) << out;
+  EXPECT_LT(opencv_deg, 0.2) << out;
+  EXPECT_LT(raycal_px, 1.5) << out;
 }
 
 TEST(EvaluateCommand, RealRejectsAMissingFolderWithAMessage) {
   testing::internal::CaptureStderr();
-  const int code = RunCommand({"evaluate", "real", "/nonexistent/raycal_set", "--board",
-                        "checkerboard:9x6:0.025"});
+  const int code = RunCommand(
+      {"evaluate", "real", "/nonexistent/raycal_set", "--board", "checkerboard:9x6:0.025"});
   const std::string err = testing::internal::GetCapturedStderr();
   EXPECT_EQ(code, 1);
   EXPECT_NE(err.find("/nonexistent/raycal_set"), std::string::npos) << err;
