@@ -3,6 +3,7 @@
 raycal_add_library(raycal_acquire
   SOURCES
     aruco_dictionary.cc
+    calibration_job.cc
     captured_set.cc
     capture_session.cc
     capture_view.cc
@@ -41,6 +42,8 @@ raycal_add_test(acquire detector SOURCES detect/detector_test.cc DEPS raycal_acq
   TIMEOUT 600)
 raycal_add_test(acquire partial_checkerboard SOURCES detect/partial_checkerboard_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS raycal_acquire TIMEOUT 600)
+raycal_add_test(acquire calibration_job SOURCES calibration_job_test.cc DEPS raycal_acquire
+  TIMEOUT 600)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire dense_matching SOURCES dense_matching_test.cc DEPS raycal_acquire)

@@ -16,10 +16,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/calibration_job.h"
 #include "acquire/captured_set.h"
 #include "calib/atomic_file.h"
 #include "calib/calibrator.h"
-#include "calib/model_io.h"
 
 namespace raycal {
 namespace {
@@ -76,22 +76,16 @@ class BackgroundCalibration {
     return mask;
   }
 
-  // Waits until the queue is empty, then runs the calibrator's final step on this thread.
-  bool Finish(GenericCamera* camera, CalibrationReport* report, std::string* error) {
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
-      if (!worker_error_.empty()) {
-        *error = worker_error_;
-        return false;
-      }
-    }
-    try {
-      return calibrator_.Finish(camera, report, error);
-    } catch (const std::exception& e) {
-      *error = std::string("the calibration failed unexpectedly: ") + e.what();
+  // Waits until the worker has taken every queued image and undo. False with its error when a
+  // step threw.
+  bool WaitIdle(std::string* error) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
+    if (!worker_error_.empty()) {
+      *error = worker_error_;
       return false;
     }
+    return true;
   }
 
  private:
@@ -583,26 +577,31 @@ bool CaptureSession::Finish(CaptureResult* result, std::string* error) {
   result->frames = static_cast<int>(s.writer->set().frames.size());
   result->coverage_path = result->set_dir + "/coverage.png";
   result->summary_path = result->set_dir + "/capture.json";
+  // The summary records the background calibration once it has taken every accepted frame.
+  std::string background_error;
+  const bool background_ok = !s.calibration || s.calibration->WaitIdle(&background_error);
   if (!WriteCoverageImage(error) || !WriteSummary(error)) return false;
   if (!s.calibration || result->frames == 0) {
     result->calibration_note = "no frame was accepted, so there is nothing to calibrate";
     return true;
   }
-  GenericCamera camera;
-  CalibrationReport report;
+  // The background calibrator is the live preview of the calibration; the model is the
+  // calibration job's on the set as written (acquire/calibration_job.h), the same model
+  // `raycal calibrate SET_DIR` makes of it.
   std::string calibration_error;
-  if (!s.calibration->Finish(&camera, &report, &calibration_error)) {
+  CalibrationInput input;
+  input.set_dir = result->set_dir;
+  CalibrationJob job;
+  CalibrationOutcome outcome;
+  if (!job.Open(input, &calibration_error) || !job.Detect(nullptr, &calibration_error) ||
+      !job.Calibrate(CalibrationJobOptions(), &outcome, &calibration_error)) {
     result->calibration_note = calibration_error;
+    if (!background_ok) result->calibration_note += " (and " + background_error + ")";
     return true;
   }
-  result->statistics = report.statistics.Table();
-  ModelProvenance provenance;
-  provenance.set_dir = result->set_dir;
-  provenance.board_spec = s.board.ToSpec();
-  for (const FrameRecord& frame : s.writer->set().frames) provenance.images.push_back(frame.file);
-  provenance.raycal_version = RAYCAL_VERSION;
+  result->statistics = outcome.statistics.Table();
   result->model_path = result->set_dir + "/model.json";
-  if (!WriteModel(result->model_path, camera, report.statistics, provenance, error)) return false;
+  if (!WriteModelFile(result->model_path, outcome, error)) return false;
   result->calibrated = true;
   return true;
 }

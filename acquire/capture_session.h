@@ -171,8 +171,10 @@ class CaptureSession {
   // Writes SET_DIR/capture.json (atomically): options, counts, rejections by reason.
   bool WriteSummary(std::string* error) const;
 
-  // Ends the capture and hands off: waits for the calibrator to take every accepted frame, runs
-  // its final step, writes SET_DIR/model.json, the summary and the coverage image. A failed
+  // Ends the capture and hands off: waits for the background calibrator to take every accepted
+  // frame (its region and RMS go into the summary), writes the summary and the coverage image,
+  // then runs the calibration job (acquire/calibration_job.h) on the set as written and writes
+  // SET_DIR/model.json: the model `raycal calibrate SET_DIR` makes of the same set. A failed
   // calibration is not an error of Finish (result->calibrated false, calibration_note says why);
   // a failed write is.
   bool Finish(CaptureResult* result, std::string* error);

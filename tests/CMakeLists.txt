@@ -5,7 +5,7 @@ target_link_libraries(raycal_capture_test_scene PUBLIC raycal_acquire PRIVATE op
 raycal_add_test(tests capture_session SOURCES capture_session_test.cc
   DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)
 raycal_add_test(tests capture_command SOURCES capture_command_test.cc
-  DEPS raycal_capture_test_scene raycal_tools)
+  DEPS raycal_capture_test_scene raycal_tools nlohmann_json::nlohmann_json)
 add_dependencies(test_tests_capture_command raycal)
 raycal_add_test(tests capture_coverage_truth SOURCES capture_coverage_truth_test.cc
   DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)

@@ -8,9 +8,11 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "acquire/captured_set.h"
 #include "tests/capture_test_scene.h"
@@ -22,6 +24,11 @@ namespace {
 using testing::DefaultScene;
 using testing::PinholeScene;
 using testing::TemporaryPath;
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
 
 int RunCommand(std::vector<std::string> args) {
   for (const Command& command : Commands())
@@ -63,9 +70,53 @@ TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
   EXPECT_EQ(set.board_spec, scene.board.ToSpec());
   EXPECT_EQ(set.frames.size(), 9u);
   for (const FrameRecord& frame : set.frames) EXPECT_EQ(frame.accept_reason.rfind("auto: still shot", 0), 0u);
-  EXPECT_TRUE(std::filesystem::exists(output + "/model.json"));
   EXPECT_TRUE(std::filesystem::exists(output + "/coverage.png"));
-  EXPECT_TRUE(std::filesystem::exists(output + "/capture.json"));
+  // The background calibration, as the summary records it once it took every frame: the nine
+  // boards calibrate a third of the image (the union of their regions), to a few hundredths of a
+  // pixel (exact renders of an ideal pinhole).
+  const nlohmann::json summary = nlohmann::json::parse(ReadText(output + "/capture.json"));
+  ASSERT_TRUE(summary.contains("rms_px")) << summary.dump();
+  // Measured: calibrated 0.319 of the image, RMS 0.023 px; allowed 0.27 and 0.07 px.
+  EXPECT_GT(summary["calibrated_fraction"].get<double>(), 0.27) << summary.dump();
+  EXPECT_LT(summary["rms_px"].get<double>(), 0.07) << summary.dump();
+  // The handoff's model: every frame used, the region and RMS of a good calibration.
+  const std::string model_text = ReadText(output + "/model.json");
+  const nlohmann::json model = nlohmann::json::parse(model_text);
+  const nlohmann::json& statistics = model["statistics"];
+  EXPECT_EQ(statistics["num_images_used"], 9) << statistics.dump();
+  // Measured: calibrated 0.334 of the image, RMS 0.034 px; allowed 0.28 and 0.1 px.
+  EXPECT_GT(statistics["calibrated_fraction"].get<double>(), 0.28) << statistics.dump();
+  EXPECT_LT(statistics["rms_reprojection_px"].get<double>(), 0.1) << statistics.dump();
+
+  // `raycal calibrate` of the same set makes the same model (acquire/calibration_job.h).
+  const std::string again = TemporaryPath("command_again.json");
+  ASSERT_EQ(RunCommand({"calibrate", output, "-o", again}), 0);
+  EXPECT_EQ(ReadText(again), model_text);
+  std::filesystem::remove(again);
+  std::filesystem::remove_all(input);
+  std::filesystem::remove_all(output);
+}
+
+TEST(CaptureCommandTest, WithoutADisplayFailsBeforeCreatingTheSet) {
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "display_input");
+  const std::string output = TemporaryPath("display_output");
+  const char* display = std::getenv("DISPLAY");
+  const std::string saved_display = display ? display : "";
+  const char* wayland = std::getenv("WAYLAND_DISPLAY");
+  const std::string saved_wayland = wayland ? wayland : "";
+  unsetenv("DISPLAY");
+  unsetenv("WAYLAND_DISPLAY");
+  const int code = RunCommand({"capture", "--source", "replay:" + input, "-o", output});
+  if (display) setenv("DISPLAY", saved_display.c_str(), 1);
+  if (wayland) setenv("WAYLAND_DISPLAY", saved_wayland.c_str(), 1);
+  EXPECT_EQ(code, 1);
+  EXPECT_FALSE(std::filesystem::exists(output)) << "a failed start leaves nothing behind";
+  // A folder that is not empty is refused before the source is opened.
+  std::filesystem::create_directories(output);
+  std::ofstream(output + "/note.txt") << "mine";
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + input, "-o", output, "--headless"}), 1);
+  EXPECT_FALSE(std::filesystem::exists(output + "/session.json"));
   std::filesystem::remove_all(input);
   std::filesystem::remove_all(output);
 }

@@ -295,6 +295,32 @@ TEST_F(CaptureSessionTest, FinishCalibratesAndWritesModelCoverageAndSummary) {
   EXPECT_EQ(summary["accepted"], result.frames);
   EXPECT_EQ(summary["rejected"]["not new"], 1);
   EXPECT_EQ(summary["boards"].size(), static_cast<size_t>(result.frames));
+
+  // The background calibration took every accepted frame before the summary was written: its
+  // region and residual are the summary's, and they are those of a good calibration (exact
+  // renders of a pinhole, 11 boards over the image).
+  const CaptureProgress progress = session->Progress();
+  EXPECT_EQ(progress.calibration_pending, 0);
+  EXPECT_DOUBLE_EQ(summary["calibrated_fraction"].get<double>(), progress.calibrated_fraction);
+  ASSERT_TRUE(summary.contains("rms_px")) << text;
+  EXPECT_DOUBLE_EQ(summary["rms_px"].get<double>(), progress.rms_px);
+  // Measured: 0.353 of the image, 0.017 px; allowed 0.30 and 0.05 px.
+  EXPECT_GT(progress.calibrated_fraction, 0.30);
+  EXPECT_LT(progress.rms_px, 0.05);
+  // The region the window outlines: the calibrator's mask, as many cells as the fraction says.
+  const ValidityMask region = session->CalibratedRegion();
+  ASSERT_FALSE(region.cells.empty());
+  int cells = 0;
+  for (uint8_t cell : region.cells) cells += cell != 0;
+  EXPECT_NEAR(static_cast<double>(cells) / region.cells.size(), progress.calibrated_fraction, 0.05);
+  EXPECT_TRUE(region.Contains(Eigen::Vector2d(scene_.width / 2.0, scene_.height / 2.0)));
+  // The handoff's model (the calibration job on the set): every accepted frame used.
+  ASSERT_TRUE(ReadFile(result.model_path, &text, &error)) << error;
+  const nlohmann::json statistics = nlohmann::json::parse(text)["statistics"];
+  EXPECT_EQ(statistics["num_images_used"], result.frames);
+  // Measured: 0.372 of the image, 0.038 px; allowed 0.30 and 0.1 px.
+  EXPECT_GT(statistics["calibrated_fraction"].get<double>(), 0.30);
+  EXPECT_LT(statistics["rms_reprojection_px"].get<double>(), 0.1);
 }
 
 }  // namespace

@@ -1,85 +1,40 @@
-#include <cmath>
+// raycal calibrate SET_DIR | --corners CORNERS.vnl -o MODEL: the calibration job
+// (acquire/calibration_job.h) from the command line.
 #include <iostream>
-#include <memory>
-#include <set>
-#include <sstream>
 #include <string>
-#include <vector>
 
-#include "acquire/captured_set.h"
-#include "acquire/corners_vnl.h"
-#include "acquire/detector.h"
-#include "calib/calibrator.h"
-#include "calib/model_io.h"
+#include "acquire/calibration_job.h"
 #include "tools/command.h"
 
 namespace raycal {
-
-namespace {
-
-bool ParseImageSize(const std::string& text, int* width, int* height) {
-  char x = 0;
-  std::istringstream in(text);
-  return static_cast<bool>(in >> *width >> x >> *height) && x == 'x' && in.peek() == EOF &&
-         *width > 0 && *height > 0;
-}
-
-// The set's detections: stored in session.json where present, otherwise detected now.
-bool LoadSetMatches(const std::string& dir, std::string* board_spec, Board* board,
-                    std::vector<ImageMatches>* images, int* width, int* height, std::string* error) {
-  CapturedSet set;
-  if (!ReadCapturedSet(dir, &set, error)) return false;
-  if (board_spec->empty()) *board_spec = set.board_spec;
-  if (board_spec->empty()) {
-    *error = dir + " records no board: give it with --board SPEC";
-    return false;
-  }
-  if (!ParseBoardSpec(*board_spec, board, error)) return false;
-  *width = set.width;
-  *height = set.height;
-  std::unique_ptr<Detector> detector;
-  for (size_t i = 0; i < set.frames.size(); ++i) {
-    const FrameRecord& frame = set.frames[i];
-    Detection detection;
-    if (frame.detection.has_value() && set.board_spec == *board_spec) {
-      detection = *frame.detection;
-    } else {
-      if (detector == nullptr) {
-        detector = MakeDetector(*board, DetectorOptions{}, error);
-        if (detector == nullptr) return false;
-      }
-      cv::Mat image;
-      if (!LoadFrame(set, i, &image, error) || !detector->Detect(image, &detection, error)) {
-        return false;
-      }
-      std::cerr << "raycal calibrate: " << frame.file << ": " << detection.points.size()
-                << " points detected\n";
-    }
-    images->push_back(ToImageMatches(*board, detection, frame.file));
-  }
-  return true;
-}
-
-}  // namespace
 
 int RunCalibrate(int argc, char** argv) {
   auto app = MakeApp(
       "calibrate",
       "Calibrates a generic (one ray per pixel) camera from a captured set or a folder of board "
       "images (SET_DIR), or from detections in mrcal's corners.vnl format (--corners), writes the "
-      "model file and prints the statistics table. Method: docs/calibration.md; model file: "
-      "docs/model-file.md.");
-  std::string set_dir, board_spec, output, model = "central", corners, image_size;
+      "model file and prints the statistics table. Detections stored in a captured set for the "
+      "same board are reused, the other images detected; an unreadable image or one of another "
+      "size is refused. Method and rules: docs/calibration.md; model file: docs/model-file.md.");
+  std::string set_dir, board_spec, output, model = "central", corners, image_size, corrections;
   int holdout = 0;
   app->add_option("SET_DIR", set_dir, "captured set, or a folder of grid images (then --board)");
-  app->add_option("--board", board_spec, "board SPEC, e.g. checkerboard:9x6:0.025");
-  app->add_option("-o,--output", output, "model file to write")->required();
-  app->add_option("--model", model, "central, noncentral, axial or auto (only central is available)");
+  app->add_option("--board", board_spec,
+                  "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one SET_DIR records)");
+  app->add_option("-o,--output", output,
+                  "model file to write (a new or regular file, not an input; a link's target is "
+                  "written)")
+      ->required();
+  app->add_option("--model", model, "central, noncentral, axial or auto (only central is available)")
+      ->capture_default_str();
   app->add_option("--corners", corners, "detections in mrcal's corners.vnl format instead of SET_DIR");
-  app->add_option("--image-size", image_size, "WxH, with --corners");
+  app->add_option("--image-size", image_size, "WxH in pixels, with --corners (e.g. 1280x1024)");
+  app->add_option("--corrections", corrections,
+                  "corrections by hand applied to the detections (docs/corrections.md)");
   app->add_option("--holdout", holdout,
-                  "calibrate without N images spread over the set, then refit their poses with the "
-                  "model fixed and report their reprojection error");
+                  "calibrate without N images spread over those showing the board, then refit "
+                  "their poses with the model fixed and report their reprojection error")
+      ->capture_default_str();
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   if (model == "auto") {
@@ -96,70 +51,34 @@ int RunCalibrate(int argc, char** argv) {
   if (corners.empty() == set_dir.empty()) {
     return Fail("calibrate", "give either SET_DIR or --corners CORNERS.vnl");
   }
-  Board board;
-  std::vector<ImageMatches> images;
-  int width = 0, height = 0;
+  if (holdout < 0) return Fail("calibrate", "--holdout must be 0 or more, not " + std::to_string(holdout));
+  CalibrationInput input;
+  input.set_dir = set_dir;
+  input.corners_path = corners;
+  input.board_spec = board_spec;
+  input.corrections_path = corrections;
   std::string error;
-  if (!corners.empty()) {
-    if (board_spec.empty() || !ParseImageSize(image_size, &width, &height)) {
-      return Fail("calibrate", "--corners needs --board SPEC and --image-size WxH (e.g. 1280x1024)");
-    }
-    if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("calibrate", error);
-    std::vector<ImageDetection> detections;
-    if (!ReadCornersVnl(corners, board, &detections, &error)) return Fail("calibrate", error);
-    for (const ImageDetection& d : detections) {
-      images.push_back(ToImageMatches(board, d.detection, d.filename));
-    }
-  } else if (!LoadSetMatches(set_dir, &board_spec, &board, &images, &width, &height, &error)) {
+  if (!image_size.empty()) {
+    if (corners.empty()) return Fail("calibrate", "--image-size goes with --corners (a set knows its size)");
+    if (!ParseImageSize("--image-size", image_size, &input.width, &input.height, &error))
+      return Fail("calibrate", error);
+  }
+  CalibrationJob job;
+  if (!job.Open(input, &error)) return Fail("calibrate", error);
+  std::string model_path;
+  if (!CheckOutputPath("-o", output, false, job.input_files(), &model_path, &error))
     return Fail("calibrate", error);
-  }
-  const int n = static_cast<int>(images.size());
-  if (holdout < 0 || holdout > n - 3) {
-    return Fail("calibrate", "--holdout must leave at least three images to calibrate from (" +
-                                 std::to_string(n) + " images)");
-  }
-  std::set<int> held_out;
-  for (int k = 0; k < holdout; ++k) held_out.insert(static_cast<int>((k + 0.5) * n / holdout));
+  if (!job.Detect([](const std::string& line) { std::cerr << "raycal calibrate: " << line << "\n"; }, &error))
+    return Fail("calibrate", error);
 
-  CalibratorOptions options;
-  options.defer_to_finish = true;
-  IncrementalCalibrator calibrator(board, width, height, options);
-  std::vector<int> calibrated_index;
-  for (int i = 0; i < n; ++i) {
-    if (held_out.count(i)) continue;
-    calibrator.AddImage(images[i]);
-    calibrated_index.push_back(i);
-  }
-  std::cerr << "raycal calibrate: calibrating from " << calibrated_index.size() << " images\n";
-  GenericCamera camera;
-  CalibrationReport report;
-  if (!calibrator.Finish(&camera, &report, &error)) return Fail("calibrate", error);
-
-  // Per-image statistics in input order, held-out images evaluated with the model fixed.
-  CalibrationStatistics& stats = report.statistics;
-  std::vector<ImageStatistics> ordered(n);
-  for (size_t k = 0; k < calibrated_index.size(); ++k) ordered[calibrated_index[k]] = stats.images[k];
-  for (int i : held_out) {
-    Eigen::Isometry3d cam_from_board;
-    ImageStatistics image;
-    if (!EvaluateHeldOutImage(camera, images[i], &image, &cam_from_board, &error)) {
-      image.name = images[i].name;
-      image.role = "unused";
-      image.reason = "held out, not evaluated: " + error;
-    }
-    ordered[i] = image;
-  }
-  stats.images = ordered;
-  SummariseImages(&stats);
-  std::cout << stats.Table();
-
-  ModelProvenance provenance;
-  provenance.set_dir = corners.empty() ? set_dir : corners;
-  provenance.board_spec = board.ToSpec();
-  for (const ImageMatches& image : images) provenance.images.push_back(image.name);
-  provenance.raycal_version = RAYCAL_VERSION;
-  if (!WriteModel(output, camera, stats, provenance, &error)) return Fail("calibrate", error);
-  std::cerr << "raycal calibrate: wrote " << output << "\n";
+  CalibrationJobOptions options;
+  options.holdout = holdout;
+  std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source() << "\n";
+  CalibrationOutcome outcome;
+  if (!job.Calibrate(options, &outcome, &error)) return Fail("calibrate", error);
+  std::cout << outcome.statistics.Table();
+  if (!WriteModelFile(model_path, outcome, &error)) return Fail("calibrate", error);
+  std::cerr << "raycal calibrate: wrote " << model_path << "\n";
   return 0;
 }
 

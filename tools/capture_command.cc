@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <filesystem>
 #include <iostream>
 
 #include "acquire/capture_session.h"
@@ -114,6 +115,16 @@ int RunCapture(int argc, char** argv) {
   std::string error;
   if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("capture", error);
 
+  // Everything that can fail before the first frame is checked before the set folder is made,
+  // so that a failed start leaves nothing behind and the retry is not refused.
+  if (std::error_code ec; std::filesystem::exists(set_dir, ec) &&
+                          (!std::filesystem::is_directory(set_dir, ec) || !std::filesystem::is_empty(set_dir, ec)))
+    return Fail("capture", "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
+  std::unique_ptr<CaptureView> view;
+  if (!headless) {
+    view = CaptureView::Open("raycal capture", &error);
+    if (!view) return Fail("capture", error);
+  }
   std::unique_ptr<FrameSource> source;
   Status status = OpenFrameSource(uri, &source);
   if (status.ok()) status = source->Configure(StreamConfig());
@@ -125,11 +136,6 @@ int RunCapture(int argc, char** argv) {
   std::unique_ptr<CaptureSession> session =
       CaptureSession::Create(source.get(), board, set_dir, options, nullptr, &error);
   if (!session) return Fail("capture", error);
-  std::unique_ptr<CaptureView> view;
-  if (!headless) {
-    view = CaptureView::Open("raycal capture", &error);
-    if (!view) return Fail("capture", error);
-  }
 
   ProgressLine progress_line(std::chrono::milliseconds(1000));
   auto last_coverage_write = std::chrono::steady_clock::now();

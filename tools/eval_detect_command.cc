@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -238,10 +239,9 @@ int EvaluateReal(const std::string& datasets) {
   for (const RealSet& set : sets) {
     const std::string dir = datasets + "/" + set.folder;
     std::vector<std::string> files;
-    if (!ListImageFiles(dir, &files).ok()) {
-      std::printf("| %s | skipped: %s not found |\n", (set.folder + "/" + set.prefix).c_str(),
-                  dir.c_str());
-      continue;
+    if (Status status = ListImageFiles(dir, &files); !status.ok()) {
+      return Fail("eval-detect", "the real set " + set.folder + " is missing from --datasets " + datasets +
+                                     " (" + status.message() + "); give the folder of the real sets or --no-real");
     }
     std::string error;
     Board board;
@@ -320,7 +320,7 @@ int RunEvalDetect(int argc, char** argv) {
       "findChessboardCornersSB and the numbering across the two images of stereo pairs.");
   std::string cameras = "pinhole,fisheye,hypercata",
               boards = "checkerboard:9x6:0.04,circles:7x5:0.05";
-  std::string datasets = "/work/shared/datasets", set_dir;
+  std::string datasets, set_dir;
   int images = 20, supersample = RenderOptions().supersample;
   uint64_t seed = 1;
   bool skip_synthetic = false, skip_real = false;
@@ -339,13 +339,20 @@ int RunEvalDetect(int argc, char** argv) {
       "--set", set_dir,
       "a set written by `raycal render`: evaluate its images against its gt/ folder instead of "
       "rendering (--cameras, --boards, --images, --seed, --supersample are then unused)");
-  app->add_option("--datasets", datasets, "folder of the real sets (its README)")
-      ->capture_default_str();
+  app->add_option("--datasets", datasets,
+                  "folder of the real sets (opencv_stereo_chess, ros_fisheye_mono, "
+                  "opencv_charuco_tutorial; docs/evaluation.md); required unless --no-real");
   app->add_flag("--no-synthetic", skip_synthetic,
                 "skip the synthetic part (rendered images or --set)");
   app->add_flag("--no-real", skip_real, "skip the real sets");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   if (images < 1) return Fail("eval-detect", "--images must be at least 1");
+  // Checked before the synthetic part, which takes minutes.
+  if (!skip_real && datasets.empty())
+    return Fail("eval-detect", "the real part needs --datasets DIR (the folder of the real sets, "
+                               "docs/evaluation.md), or --no-real to skip it");
+  if (std::error_code ec; !skip_real && !std::filesystem::is_directory(datasets, ec))
+    return Fail("eval-detect", "--datasets '" + datasets + "' is not a folder");
   cv::setNumThreads(1);  // one core, as the live mode's 30 frames/s target is stated
   if (!skip_synthetic) {
     const int code = set_dir.empty() ? EvaluateSynthetic(Split(cameras), Split(boards), images,

@@ -1,7 +1,5 @@
 // `raycal evaluate`: raycal's accuracy against OpenCV's parametric calibrations (issue 4's
 // targets). Method and measured tables: docs/evaluation.md.
-#include <fnmatch.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -13,10 +11,9 @@
 #include <vector>
 
 #include <Eigen/SVD>
-#include <opencv2/imgcodecs.hpp>
 
+#include "acquire/calibration_job.h"
 #include "acquire/detection.h"
-#include "acquire/detector.h"
 #include "calib/board.h"
 #include "calib/board_interpolation.h"
 #include "calib/calibrator.h"
@@ -32,16 +29,6 @@ namespace {
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
 constexpr char kName[] = "evaluate";
-
-bool CalibrateRaycal(const CalibratorOptions& base, const Board& board, int width, int height,
-                     const std::vector<ImageMatches>& images, GenericCamera* camera,
-                     CalibrationReport* report, std::string* error) {
-  CalibratorOptions options = base;
-  options.defer_to_finish = true;
-  IncrementalCalibrator calibrator(board, width, height, options);
-  for (const ImageMatches& image : images) calibrator.AddImage(image);
-  return calibrator.Finish(camera, report, error);
-}
 
 // ---- synthetic ---------------------------------------------------------------------------------
 
@@ -104,7 +91,7 @@ bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& c
 
   GenericCamera model;
   CalibrationReport report;
-  if (!CalibrateRaycal(calibrator, board, width, height, images, &model, &report, error)) {
+  if (!CalibrateMatches(board, width, height, images, calibrator, &model, &report, error)) {
     *error = "raycal failed on the synthetic " + camera_name + " camera: " + *error;
     return false;
   }
@@ -223,49 +210,23 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::string& camera,
 
 // ---- real --------------------------------------------------------------------------------------
 
+// The images of `dir` matching `pattern` that show the board, through the calibration job's
+// input and detection rules (acquire/calibration_job.h).
 bool DetectSet(const std::string& dir, const std::string& pattern, const Board& board,
                std::vector<ImageMatches>* images, int* width, int* height, std::string* error) {
-  std::vector<std::filesystem::path> files;
-  std::error_code ec;
-  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
-    const std::string name = entry.path().filename().string();
-    const std::string ext = entry.path().extension().string();
-    if (fnmatch(pattern.c_str(), name.c_str(), 0) == 0 &&
-        (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".tif")) {
-      files.push_back(entry.path());
-    }
+  CalibrationInput input;
+  input.set_dir = dir;
+  input.glob = pattern;
+  input.board_spec = board.ToSpec();
+  CalibrationJob job;
+  if (!job.Open(input, error) || !job.Detect(nullptr, error)) return false;
+  for (size_t i = 0; i < job.detections().size(); ++i) {
+    std::string reason;
+    if (!job.Usable(i, &reason)) std::printf("  %s: %s, left out\n", job.detections()[i].filename.c_str(), reason.c_str());
   }
-  if (ec) {
-    *error = "cannot list " + dir + ": " + ec.message() + ".";
-    return false;
-  }
-  std::sort(files.begin(), files.end());
-  std::unique_ptr<Detector> detector = MakeDetector(board, {}, error);
-  if (!detector) return false;
-  *width = *height = 0;
-  for (const auto& file : files) {
-    const cv::Mat image = cv::imread(file.string(), cv::IMREAD_GRAYSCALE);
-    if (image.empty()) {
-      *error = "cannot read image " + file.string() + "; check that it is a valid image file.";
-      return false;
-    }
-    if (*width == 0) {
-      *width = image.cols;
-      *height = image.rows;
-    } else if (image.cols != *width || image.rows != *height) {
-      *error = "image " + file.string() + " is " + std::to_string(image.cols) + "x" +
-               std::to_string(image.rows) + ", the others are " + std::to_string(*width) + "x" +
-               std::to_string(*height) + "; a set must come from one camera.";
-      return false;
-    }
-    Detection detection;
-    if (!detector->Detect(image, &detection, error)) return false;
-    if (detection.points.size() < 6) {
-      std::printf("  %s: board not found, left out\n", file.filename().c_str());
-      continue;
-    }
-    images->push_back(ToImageMatches(board, detection, file.filename().string()));
-  }
+  *images = job.UsableMatches();
+  *width = job.width();
+  *height = job.height();
   if (images->size() < 4) {
     *error = "only " + std::to_string(images->size()) + " images of " + dir + " matching '" +
              pattern + "' show the board " + board.ToSpec() +
@@ -380,7 +341,7 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
       GenericCamera model;
       CalibrationReport report;
       RmsSum held;
-      if (CalibrateRaycal(calibrator, board, width, height, train, &model, &report, &error)) {
+      if (CalibrateMatches(board, width, height, train, calibrator, &model, &report, &error)) {
         for (size_t i = 0; i < held_out.size(); ++i) {
           const ImageMatches& image = held_out[i];
           ImageStatistics stats;
@@ -489,7 +450,9 @@ int RunEvaluate(int argc, char** argv) {
   synthetic->add_option("--images", num_images, "number of synthetic views")
       ->check(CLI::Range(4, 1000))
       ->capture_default_str();
-  synthetic->add_option("--noise", noise_px, "Gaussian pixel noise sigma, pixels")
+  synthetic->add_option("--noise-px,--noise", noise_px,
+                        "Gaussian noise sigma added to the exact board point positions, pixels "
+                        "(--noise: the same, kept for scripts)")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
   synthetic->add_option("--seed", seed, "seed of the poses and the noise")->capture_default_str();

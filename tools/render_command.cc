@@ -1,8 +1,8 @@
 // raycal render CAMERA OUT_DIR: the synthetic rig, a captured set with exact ground truth.
 #include <chrono>
-#include <cstdio>
 #include <iostream>
 
+#include "acquire/calibration_job.h"
 #include "acquire/render/renderer.h"
 #include "tools/command.h"
 
@@ -14,12 +14,6 @@ namespace {
 std::string DefaultBoard(const std::string& camera) {
   if (camera == "pinhole" || camera == "rig3") return "checkerboard:9x6:0.03";
   return "checkerboard:7x5:0.04";
-}
-
-bool ParseSize(const std::string& text, int* width, int* height) {
-  char x = 0;
-  char rest = 0;
-  return std::sscanf(text.c_str(), "%d%c%d%c", width, &x, height, &rest) == 3 && x == 'x';
 }
 
 }  // namespace
@@ -46,7 +40,9 @@ int RunRender(int argc, char** argv) {
                   "checkerboard:7x5:0.04 for the wide cameras)");
   app->add_option("--images", images, "number of images")->capture_default_str();
   app->add_option("--seed", seed, "seed of the pose plan and the noise")->capture_default_str();
-  app->add_option("--noise", noise, "Gaussian noise sigma, grey levels")->capture_default_str();
+  app->add_option("--noise-grey,--noise", noise,
+                  "Gaussian noise sigma added to the images, grey levels of 0..255")
+      ->capture_default_str();
   app->add_option("--blur", blur, "Gaussian blur sigma, pixels")->capture_default_str();
   app->add_option("--supersample", supersample, "K: K x K rays per pixel")->capture_default_str();
   app->add_option("--vignetting", vignetting, "brightness lost at the image corners, 0..1")
@@ -56,15 +52,13 @@ int RunRender(int argc, char** argv) {
                   "turntable: one axis, evenly spaced angles")
       ->check(CLI::IsMember({"chains", "turntable"}))
       ->capture_default_str();
-  app->add_option("--size", size, "image size WxH (default 640x480; rig3 1920x480)");
+  app->add_option("--image-size,--size", size, "image size WxH in pixels (default 640x480; rig3 1920x480)");
   app->add_flag("--no-rays", no_rays, "skip gt/rays.npy (W x H x 48 bytes)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   int width = 0, height = 0;
-  if (!size.empty() && !ParseSize(size, &width, &height)) {
-    return Fail("render", "--size '" + size + "' is not WxH, for example 640x480");
-  }
   std::string error;
+  if (!size.empty() && !ParseImageSize("--image-size", size, &width, &height, &error)) return Fail("render", error);
   const std::unique_ptr<AnalyticCamera> camera =
       MakeAnalyticCamera(camera_name, width, height, &error);
   if (camera == nullptr) return Fail("render", error);
@@ -99,7 +93,13 @@ int RunRender(int argc, char** argv) {
   std::cerr << "\rraycal render: " << views.size() << " images of " << board.ToSpec() << " seen by "
             << camera_name << " (" << camera->Width() << "x" << camera->Height() << ") in "
             << seconds << " s\n";
-  std::cout << out_dir << "\n";
+  // What was written, one path per line: the set, then the ground truth (docs/ground-truth.md).
+  std::cout << "captured set: " << out_dir << " (" << views.size() << " images, " << out_dir
+            << "/session.json)\n"
+            << "ground truth: " << out_dir << "/gt/camera.json, " << out_dir << "/gt/poses.json, " << out_dir
+            << "/gt/points.json";
+  if (!no_rays) std::cout << ", " << out_dir << "/gt/rays.npy";
+  std::cout << "\n";
   return 0;
 }
 

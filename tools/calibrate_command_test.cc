@@ -1,0 +1,291 @@
+// `raycal calibrate` through its Run function: a rendered set calibrated, then `raycal unproject`
+// and `raycal project` of its model compared with the set's ground truth (docs/ground-truth.md);
+// and the command line's bad input (docs/calibration.md, "The calibration job").
+#include <sys/stat.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <Eigen/SVD>
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "acquire/captured_set.h"
+#include "acquire/corners_vnl.h"
+#include "acquire/render/ground_truth.h"
+#include "calib/synthetic/analytic_camera.h"
+#include "calib/synthetic/synthetic_rig.h"
+#include "tools/command.h"
+
+namespace raycal {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Output {
+  int code = -1;
+  std::string out, err;
+};
+
+// Runs a subcommand in this process with `input` as its standard input.
+Output RunRaycal(std::vector<std::string> args, const std::string& input = "") {
+  Output result;
+  for (const Command& command : Commands()) {
+    if (args[0] != command.name) continue;
+    std::vector<char*> argv;
+    for (std::string& arg : args) argv.push_back(arg.data());
+    std::istringstream in(input);
+    std::streambuf* old_in = std::cin.rdbuf(in.rdbuf());
+    ::testing::internal::CaptureStdout();
+    ::testing::internal::CaptureStderr();
+    result.code = command.run(static_cast<int>(argv.size()), argv.data());
+    std::fflush(stdout);
+    result.out = ::testing::internal::GetCapturedStdout();
+    result.err = ::testing::internal::GetCapturedStderr();
+    std::cin.rdbuf(old_in);
+    return result;
+  }
+  ADD_FAILURE() << "no command " << args[0];
+  return result;
+}
+
+std::string Folder(const std::string& name) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("raycal_calibrate_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// The rotation truth_from_model best aligning paired unit directions (Kabsch).
+Eigen::Matrix3d Align(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& model_truth) {
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (const auto& [model, truth] : model_truth) h += model * truth.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  return svd.matrixV() * d * svd.matrixU().transpose();
+}
+
+// A rendered pinhole set (Brown-Conrady distortion, 640x480, noise 0.5 grey levels), calibrated
+// by `raycal calibrate`; then every visible board point of the truth: its exact pixel through
+// `raycal unproject` against the true ray, and its exact camera-frame position through `raycal
+// project` against the exact pixel, after the rotation between the two camera frames (raycal's z
+// is the mean ray, not the truth's axis).
+TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
+  const std::string dir = Folder("rendered");
+  const std::string set = dir + "/set", model = dir + "/model.json";
+  Output render = RunRaycal({"render", "pinhole", set, "--images", "12", "--supersample", "2", "--no-rays"});
+  ASSERT_EQ(render.code, 0) << render.err;
+  EXPECT_NE(render.out.find("captured set: " + set + " (12 images"), std::string::npos) << render.out;
+  EXPECT_NE(render.out.find(set + "/gt/points.json"), std::string::npos) << render.out;
+  Output calibrate = RunRaycal({"calibrate", set, "-o", model});
+  ASSERT_EQ(calibrate.code, 0) << calibrate.err;
+
+  GroundTruth truth;
+  std::string error;
+  ASSERT_TRUE(ReadGroundTruth(set, &truth, &error)) << error;
+  std::unique_ptr<AnalyticCamera> camera = GroundTruthCamera(truth, &error);
+  ASSERT_TRUE(camera) << error;
+  std::string pixels;
+  std::vector<Eigen::Vector3d> true_rays, true_points;
+  std::vector<Eigen::Vector2d> true_pixels;
+  for (const GroundTruthFrame& frame : truth.frames) {
+    for (const GroundTruthPoint& point : frame.points) {
+      Ray ray;
+      if (!point.visible || !camera->Unproject(point.pixel, &ray)) continue;
+      pixels += cv::format("%.6f %.6f\n", point.pixel.x(), point.pixel.y());
+      true_rays.push_back(ray.direction.normalized());
+      true_pixels.push_back(point.pixel);
+      true_points.push_back(BoardPointInCam(frame.cam_from_board, point.x_in_board));
+    }
+  }
+  ASSERT_GT(true_rays.size(), 500u);
+  Output unproject = RunRaycal({"unproject", model}, pixels);
+  ASSERT_EQ(unproject.code, 0) << unproject.err;
+  std::istringstream rays(unproject.out);
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> pairs;
+  std::vector<size_t> calibrated;
+  std::string line;
+  for (size_t i = 0; std::getline(rays, line); ++i) {
+    ASSERT_LT(i, true_rays.size());
+    if (line.rfind("nan", 0) == 0) continue;
+    std::istringstream in(line);
+    Eigen::Vector3d origin, direction;
+    ASSERT_TRUE(in >> origin.x() >> origin.y() >> origin.z() >> direction.x() >> direction.y() >> direction.z())
+        << line;
+    EXPECT_LT(origin.norm(), 1e-9) << "a central model's rays start at its centre";
+    pairs.emplace_back(direction, true_rays[i]);
+    calibrated.push_back(i);
+  }
+  // The board points are where the boards were: the model calibrates nearly all of them.
+  EXPECT_GE(pairs.size(), 0.95 * true_rays.size());
+  const Eigen::Matrix3d truth_from_model = Align(pairs);
+  double sum_sq_rad = 0.0;
+  for (const auto& [model_ray, true_ray] : pairs) {
+    const double angle = std::acos(std::clamp((truth_from_model * model_ray).dot(true_ray), -1.0, 1.0));
+    sum_sq_rad += angle * angle;
+  }
+  const double rms_mrad = 1e3 * std::sqrt(sum_sq_rad / pairs.size());
+  // Measured 0.092 mrad (about 0.05 px at this focal length of 500 px); allowed 0.2.
+  EXPECT_LT(rms_mrad, 0.2) << "RMS ray angle against the truth";
+  RecordProperty("rms_ray_mrad", std::to_string(rms_mrad));
+
+  std::string points;
+  for (size_t i : calibrated) {
+    const Eigen::Vector3d x_in_model = truth_from_model.transpose() * true_points[i];
+    points += cv::format("%.12g %.12g %.12g\n", x_in_model.x(), x_in_model.y(), x_in_model.z());
+  }
+  Output project = RunRaycal({"project", model}, points);
+  ASSERT_EQ(project.code, 0) << project.err;
+  std::istringstream projected(project.out);
+  double sum_sq_px = 0.0;
+  int projected_count = 0;
+  for (size_t k = 0; std::getline(projected, line); ++k) {
+    ASSERT_LT(k, calibrated.size());
+    if (line.rfind("nan", 0) == 0) continue;
+    std::istringstream in(line);
+    Eigen::Vector2d pixel;
+    ASSERT_TRUE(in >> pixel.x() >> pixel.y()) << line;
+    sum_sq_px += (pixel - true_pixels[calibrated[k]]).squaredNorm();
+    ++projected_count;
+  }
+  EXPECT_GE(projected_count, 0.95 * calibrated.size());
+  const double rms_px = std::sqrt(sum_sq_px / std::max(projected_count, 1));
+  // Measured 0.048 px; allowed 0.1 px.
+  EXPECT_LT(rms_px, 0.1) << "RMS reprojection against the exact pixels";
+  RecordProperty("rms_project_px", std::to_string(rms_px));
+  std::cerr << "rendered pinhole: ray error " << rms_mrad << " mrad, projection error " << rms_px << " px over "
+            << projected_count << " points\n";
+  fs::remove_all(dir);
+}
+
+// corners.vnl of synthetic pinhole views (exact pixels); views in `without_board` not found.
+std::string WriteSyntheticCorners(const std::string& dir, int num_views, const std::vector<int>& without_board) {
+  std::string error;
+  Board board;
+  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error));
+  auto camera = MakeAnalyticCamera("pinhole", 0, 0, &error);
+  SyntheticRigOptions rig;
+  rig.num_images = num_views;
+  std::vector<SyntheticView> views;
+  EXPECT_TRUE(MakeSyntheticViews(*camera, board, rig, &views, &error)) << error;
+  std::vector<ImageDetection> images;
+  for (size_t i = 0; i < views.size(); ++i) {
+    ImageDetection image;
+    image.filename = cv::format("%04zu.png", i);
+    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) == without_board.end())
+      for (const Match& m : views[i].matches.matches) image.detection.points.push_back({m.point_id, m.pixel});
+    images.push_back(image);
+  }
+  const std::string path = dir + "/corners.vnl";
+  EXPECT_TRUE(WriteCornersVnl(path, board, images, &error)) << error;
+  return path;
+}
+
+// The row of image `name` in the statistics table.
+std::string TableRow(const std::string& table, const std::string& name) {
+  std::istringstream in(table);
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(name + " ", 0) == 0) return line;
+  return "";
+}
+
+TEST(CalibrateCommand, HoldoutAndCorrectionsGoThroughTheJob) {
+  const std::string dir = Folder("holdout");
+  const std::string corners = WriteSyntheticCorners(dir, 12, {4, 7});
+  const std::string corrections = dir + "/corrections.json";
+  std::ofstream(corrections) << R"({"version": 1, "images": {"0005.png": {"reject": true}}})";
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
+                    "640x480", "--holdout", "3", "--corrections", corrections, "-o", dir + "/model.json"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  EXPECT_NE(TableRow(run.out, "0004.png").find("(board not found)"), std::string::npos) << run.out;
+  EXPECT_NE(TableRow(run.out, "0005.png").find("(rejected by the corrections)"), std::string::npos) << run.out;
+  // Three held out, spread over the 9 usable images (0 1 2 3 6 8 9 10 11): the 2nd, 5th and 8th,
+  // 1, 6 and 10.
+  EXPECT_NE(run.out.find("held out: 3 images"), std::string::npos) << run.out;
+  // The role column (after the 30 characters of the name) says "held out", evaluated.
+  for (const std::string held : {"0001.png", "0006.png", "0010.png"})
+    EXPECT_EQ(TableRow(run.out, held).substr(31, 9), "held out ") << held << "\n" << run.out;
+  fs::remove_all(dir);
+}
+
+TEST(CalibrateCommand, SaysWhatIsMissing) {
+  const std::string dir = Folder("missing");
+  const std::string empty = dir + "/empty.vnl";
+  std::ofstream(empty) << "";
+  const std::vector<std::string> corners_args = {"--board", "checkerboard:9x6:0.03", "--image-size", "640x480",
+                                                 "-o", dir + "/model.json"};
+  auto with = [&](std::vector<std::string> args) {
+    args.insert(args.end(), corners_args.begin(), corners_args.end());
+    return RunRaycal(args);
+  };
+  Output run = with({"calibrate", "--corners", empty});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("corners file '" + empty + "' lists no image"), std::string::npos) << run.err;
+  EXPECT_EQ(run.err.find("--holdout"), std::string::npos) << run.err;
+  const std::string two = WriteSyntheticCorners(dir, 2, {});
+  run = with({"calibrate", "--corners", two});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("at least three images showing the board, and 2 of the 2 images"), std::string::npos)
+      << run.err;
+  // A captured set without frames.
+  const std::string set = dir + "/set";
+  std::string error;
+  ASSERT_TRUE(CapturedSetWriter::Create(set, SourceInfo(), "checkerboard:9x6:0.03", &error)) << error;
+  run = RunRaycal({"calibrate", set, "-o", dir + "/model.json"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("captured set '" + set + "' lists no frames"), std::string::npos) << run.err;
+  EXPECT_FALSE(fs::exists(dir + "/model.json"));
+  fs::remove_all(dir);
+}
+
+TEST(CalibrateCommand, NamesABadImageSize) {
+  const std::string dir = Folder("size");
+  const std::string corners = WriteSyntheticCorners(dir, 3, {});
+  for (const std::string size : {"640x", "0x0", "1x1"}) {
+    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size", size,
+                      "-o", dir + "/model.json"});
+    EXPECT_EQ(run.code, 1) << size;
+    EXPECT_NE(run.err.find("--image-size '" + size + "'"), std::string::npos) << run.err;
+  }
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "-o", dir + "/m.json"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--image-size WxH"), std::string::npos) << run.err;
+  fs::remove_all(dir);
+}
+
+TEST(CalibrateCommand, OutputIsCheckedBeforeAnyWork) {
+  const std::string dir = Folder("outputs");
+  const std::string corners = WriteSyntheticCorners(dir, 12, {});
+  const std::string before = ReadText(corners);
+  const std::string fifo = dir + "/fifo";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  fs::create_symlink(corners, dir + "/link.json");
+  for (const std::string& output : std::vector<std::string>{corners, dir + "/link.json", fifo, dir, dir + "/missing/model.json", "-"}) {
+    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
+                      "640x480", "-o", output});
+    EXPECT_EQ(run.code, 1) << output;
+    EXPECT_NE(run.err.find("raycal calibrate: error: -o"), std::string::npos) << run.err;
+    EXPECT_EQ(run.err.find("calibrating"), std::string::npos) << "refused only after the work: " << run.err;
+  }
+  EXPECT_EQ(ReadText(corners), before);
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  EXPECT_TRUE(fs::is_symlink(dir + "/link.json"));
+  // A link to a new file: the link's target is written, the link stays.
+  fs::create_symlink("target.json", dir + "/latest.json");
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
+                    "640x480", "-o", dir + "/latest.json"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  EXPECT_TRUE(fs::is_symlink(dir + "/latest.json"));
+  EXPECT_TRUE(fs::is_regular_file(dir + "/target.json"));
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace raycal
