@@ -196,13 +196,13 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
     return false;
   }
   if (m - options.holdout < 3) {
-    std::string what = std::to_string(m) + " of the " + std::to_string(n) + " images of " + source_kind_ + " " +
-                       Quoted(source_) + " show the board (at least " + std::to_string(kMinUsablePoints) +
+    std::string what = "only " + std::to_string(m) + " of the " + std::to_string(n) + " images of " + source_kind_ +
+                       " " + Quoted(source_) + " show the board (at least " + std::to_string(kMinUsablePoints) +
                        " points detected)";
-    if (!first_reason.empty()) what += "; e.g. " + first_reason;
-    *error = options.holdout > 0
-                 ? "--holdout " + std::to_string(options.holdout) + " leaves fewer than three images to calibrate from: " + what
-                 : "a calibration needs at least three images showing the board, and " + what;
+    *error = options.holdout > 0 ? what + ", and --holdout " + std::to_string(options.holdout) +
+                                       " would leave fewer than three of them to calibrate from"
+                                 : what + "; a calibration needs at least three";
+    if (!first_reason.empty()) *error += " (left out: " + first_reason + ")";
     return false;
   }
   std::vector<bool> held(n, false);

@@ -204,7 +204,7 @@ TEST(CalibrationJob, SaysWhatIsMissing) {
   ASSERT_TRUE(job.Open(input, &error)) << error;
   ASSERT_TRUE(job.Detect(nullptr, &error)) << error;
   EXPECT_FALSE(job.Calibrate({}, &outcome, &error));
-  EXPECT_NE(error.find("at least three images showing the board, and 2 of the 3 images"), std::string::npos)
+  EXPECT_NE(error.find("only 2 of the 3 images"), std::string::npos)
       << error;
   EXPECT_NE(error.find("0001.png: board not found"), std::string::npos) << error;
   EXPECT_EQ(error.find("--holdout"), std::string::npos) << error;
@@ -247,8 +247,8 @@ TEST(CalibrationJob, HoldsOutUsableImagesOnly) {
   // Too many held out: what is left is said.
   options.holdout = 8;
   EXPECT_FALSE(job.Calibrate(options, &outcome, &error));
-  EXPECT_NE(error.find("--holdout 8 leaves fewer than three images to calibrate from: 10 of the 12 images"),
-            std::string::npos)
+  EXPECT_NE(error.find("only 10 of the 12 images"), std::string::npos) << error;
+  EXPECT_NE(error.find("--holdout 8 would leave fewer than three of them to calibrate from"), std::string::npos)
       << error;
   fs::remove_all(dir);
 }

@@ -232,7 +232,7 @@ TEST(CalibrateCommand, SaysWhatIsMissing) {
   const std::string two = WriteSyntheticCorners(dir, 2, {});
   run = with({"calibrate", "--corners", two});
   EXPECT_EQ(run.code, 1);
-  EXPECT_NE(run.err.find("at least three images showing the board, and 2 of the 2 images"), std::string::npos)
+  EXPECT_NE(run.err.find("only 2 of the 2 images"), std::string::npos)
       << run.err;
   // A captured set without frames.
   const std::string set = dir + "/set";
@@ -284,6 +284,51 @@ TEST(CalibrateCommand, OutputIsCheckedBeforeAnyWork) {
   ASSERT_EQ(run.code, 0) << run.err;
   EXPECT_TRUE(fs::is_symlink(dir + "/latest.json"));
   EXPECT_TRUE(fs::is_regular_file(dir + "/target.json"));
+  fs::remove_all(dir);
+}
+
+
+// Other command-line findings of issue 15: eval-detect's real sets are given, not assumed; the
+// noise options name their units; render takes calibrate's --image-size and says what it wrote.
+TEST(CommandLine, EvalDetectNeedsItsDatasets) {
+  Output run = RunRaycal({"eval-detect", "--no-synthetic"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("needs --datasets DIR"), std::string::npos) << run.err;
+  const std::string dir = Folder("datasets");
+  run = RunRaycal({"eval-detect", "--no-synthetic", "--datasets", dir});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("the real set opencv_stereo_chess is missing from --datasets " + dir), std::string::npos)
+      << run.err;
+  EXPECT_EQ(run.out, "") << "refused before any output";
+  fs::remove_all(dir);
+}
+
+TEST(CommandLine, NoiseOptionsNameTheirUnits) {
+  Output help = RunRaycal({"render", "--help"});
+  EXPECT_NE(help.out.find("--noise-grey,--noise"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("grey levels"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("--image-size,--size"), std::string::npos) << help.out;
+  help = RunRaycal({"evaluate", "synthetic", "--help"});
+  EXPECT_NE(help.out.find("--noise-px,--noise"), std::string::npos) << help.out;
+  help = RunRaycal({"calibrate", "--help"});
+  EXPECT_NE(help.out.find("--holdout INT=0"), std::string::npos) << help.out;
+  EXPECT_NE(help.out.find("--model TEXT=central"), std::string::npos) << help.out;
+
+  const std::string dir = Folder("render");
+  // DESIGN.md's spelling (--noise, grey levels) and the new ones give the same set.
+  Output a = RunRaycal({"render", "pinhole", dir + "/a", "--images", "2", "--supersample", "1", "--no-rays",
+                        "--noise", "2", "--size", "320x240"});
+  ASSERT_EQ(a.code, 0) << a.err;
+  Output b = RunRaycal({"render", "pinhole", dir + "/b", "--images", "2", "--supersample", "1", "--no-rays",
+                        "--noise-grey", "2", "--image-size", "320x240"});
+  ASSERT_EQ(b.code, 0) << b.err;
+  EXPECT_EQ(ReadText(dir + "/a/0001.png"), ReadText(dir + "/b/0001.png"));
+  EXPECT_EQ(b.out, "captured set: " + dir + "/b (2 images, " + dir + "/b/session.json)\nground truth: " + dir +
+                       "/b/gt/camera.json, " + dir + "/b/gt/poses.json, " + dir + "/b/gt/points.json\n");
+  Output bad = RunRaycal({"render", "pinhole", dir + "/c", "--image-size", "640x"});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("--image-size '640x'"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir + "/c"));
   fs::remove_all(dir);
 }
 

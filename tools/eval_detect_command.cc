@@ -227,6 +227,12 @@ int EvaluateReal(const std::string& datasets) {
                           {"opencv_stereo_chess", "right", "checkerboard:9x6:0.025"},
                           {"ros_fisheye_mono", "left", "checkerboard:8x6:0.03"},
                           {"opencv_charuco_tutorial", "img", "charuco:5x7:0.04:0.02:DICT_6X6_250"}};
+  // Every set is looked for before anything is printed.
+  for (const RealSet& set : sets) {
+    if (std::error_code ec; !std::filesystem::is_directory(datasets + "/" + set.folder, ec))
+      return Fail("eval-detect", "the real set " + set.folder + " is missing from --datasets " + datasets +
+                                     "; give the folder of the real sets (docs/evaluation.md) or --no-real");
+  }
   std::printf(
       "\n# real sets: images with the board found and points, raycal (full mode) vs OpenCV "
       "findChessboardCornersSB (CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY); pairs = stereo pairs "
@@ -239,10 +245,7 @@ int EvaluateReal(const std::string& datasets) {
   for (const RealSet& set : sets) {
     const std::string dir = datasets + "/" + set.folder;
     std::vector<std::string> files;
-    if (Status status = ListImageFiles(dir, &files); !status.ok()) {
-      return Fail("eval-detect", "the real set " + set.folder + " is missing from --datasets " + datasets +
-                                     " (" + status.message() + "); give the folder of the real sets or --no-real");
-    }
+    if (Status status = ListImageFiles(dir, &files); !status.ok()) return Fail("eval-detect", status.message());
     std::string error;
     Board board;
     std::unique_ptr<Detector> detector =
