@@ -120,16 +120,16 @@ int RunCapture(int argc, char** argv) {
   if (std::error_code ec; std::filesystem::exists(set_dir, ec) &&
                           (!std::filesystem::is_directory(set_dir, ec) || !std::filesystem::is_empty(set_dir, ec)))
     return Fail("capture", "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
-  std::unique_ptr<CaptureView> view;
-  if (!headless) {
-    view = CaptureView::Open("raycal capture", &error);
-    if (!view) return Fail("capture", error);
-  }
   std::unique_ptr<FrameSource> source;
   Status status = OpenFrameSource(uri, &source);
   if (status.ok()) status = source->Configure(StreamConfig());
   if (status.ok()) status = source->Start();
   if (!status.ok()) return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
+  std::unique_ptr<CaptureView> view;
+  if (!headless) {
+    view = CaptureView::Open("raycal capture", &error);
+    if (!view) return Fail("capture", error);
+  }
 
   options.independent_frames = source->Info().driver == "replay" && !video;
   options.auto_accept = headless || !manual;
