@@ -94,7 +94,7 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
   // Stored detections are reused only when they are of the same board.
   Board recorded;
   std::string ignored;
-  const bool reuse = !set_.board_spec.empty() && ParseBoardSpec(set_.board_spec, &recorded, &ignored) &&
+  const bool reuse = !input.redetect && !set_.board_spec.empty() && ParseBoardSpec(set_.board_spec, &recorded, &ignored) &&
                      recorded.ToSpec() == board_.ToSpec();
   width_ = set_.width;
   height_ = set_.height;

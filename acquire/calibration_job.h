@@ -9,8 +9,8 @@
 //               the board and the image size. The one list of image file names is
 //               IsImageFileName (drivers/replay/image_folder.h).
 //   detections  a detection stored in session.json is reused when the set records the same
-//               board (same canonical SPEC); every other image is detected now (full accuracy,
-//               or the live detector when asked). Corrections by hand (docs/corrections.md) are
+//               board (same canonical SPEC) and redetect is off; every other image is detected
+//               now (full accuracy, or the live detector when asked). Corrections by hand (docs/corrections.md) are
 //               applied to every detection, stored, fresh or read from corners.vnl.
 //   usable      an image is usable when at least kMinUsablePoints of its points are detected.
 //               Only usable images reach the calibrator; the others are listed in the
@@ -69,6 +69,8 @@ struct CalibrationInput {
   std::string corrections_path;
   // Images detected now use the live-preview detector (DetectorOptions::live).
   bool live_detector = false;
+  // Detect every image of a set again instead of reusing the detections it stores.
+  bool redetect = false;
 };
 
 struct CalibrationJobOptions {

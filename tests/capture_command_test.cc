@@ -93,6 +93,19 @@ TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
   ASSERT_EQ(RunCommand({"calibrate", output, "-o", again}), 0);
   EXPECT_EQ(ReadText(again), model_text);
   std::filesystem::remove(again);
+  // Its stored detections are reused (nothing detected: no per-image line), unless --redetect.
+  const std::string corners = TemporaryPath("command_corners.vnl");
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(RunCommand({"detect", output, "-o", corners}), 0);
+  EXPECT_EQ(::testing::internal::GetCapturedStderr().find("points (1/9)"), std::string::npos);
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(RunCommand({"detect", output, "--redetect", "-o", corners}), 0);
+  EXPECT_NE(::testing::internal::GetCapturedStderr().find("0000.png: 54 of 54 points (1/9)"), std::string::npos);
+  std::filesystem::remove(corners);
+  // The set's manifest is an input: refused as the output, left as it was.
+  const std::string manifest = ReadText(output + "/session.json");
+  EXPECT_EQ(RunCommand({"calibrate", output, "-o", output + "/session.json"}), 1);
+  EXPECT_EQ(ReadText(output + "/session.json"), manifest);
   std::filesystem::remove_all(input);
   std::filesystem::remove_all(output);
 }

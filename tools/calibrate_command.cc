@@ -35,6 +35,9 @@ int RunCalibrate(int argc, char** argv) {
                   "calibrate without N images spread over those showing the board, then refit "
                   "their poses with the model fixed and report their reprojection error")
       ->capture_default_str();
+  bool redetect = false;
+  app->add_flag("--redetect", redetect,
+                "detect every image again instead of reusing the detections a captured set stores");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   if (model == "auto") {
@@ -56,6 +59,7 @@ int RunCalibrate(int argc, char** argv) {
   input.set_dir = set_dir;
   input.corners_path = corners;
   input.board_spec = board_spec;
+  input.redetect = redetect;
   input.corrections_path = corrections;
   std::string error;
   if (!image_size.empty()) {

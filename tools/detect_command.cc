@@ -23,11 +23,15 @@ int RunDetect(int argc, char** argv) {
       ->required();
   app->add_option("--corrections", corrections_path, "corrections by hand to apply (docs/corrections.md)");
   app->add_flag("--live", live, "use the fast live-preview detector instead of the accurate one");
+  bool redetect = false;
+  app->add_flag("--redetect", redetect,
+                "detect every image again instead of reusing the detections a captured set stores");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   CalibrationInput input;
   input.set_dir = set_dir;
   input.board_spec = board_spec;
+  input.redetect = redetect;
   input.corrections_path = corrections_path;
   input.live_detector = live;
   std::string error, corners_path;
