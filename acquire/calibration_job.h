@@ -51,7 +51,7 @@ inline constexpr int kMaxImageSide = 65535;
 
 // Parses "WxH" (pixels) for option `option` (e.g. "--image-size"). False with a sentence naming
 // the option and the value otherwise (not WxH, or a side outside [kMinImageSide, kMaxImageSide]).
-bool ParseImageSize(const std::string& option, const std::string& text, int* width, int* height,
+[[nodiscard]] bool ParseImageSize(const std::string& option, const std::string& text, int* width, int* height,
                     std::string* error);
 
 struct CalibrationInput {
@@ -92,7 +92,7 @@ class CalibrationJob {
  public:
   // Reads the input (the set's manifest and frames, or the corners file) and the board, and the
   // corrections file. Detects nothing yet. False with a sentence naming the file and the problem.
-  bool Open(const CalibrationInput& input, std::string* error);
+  [[nodiscard]] bool Open(const CalibrationInput& input, std::string* error);
 
   // Every file the job reads: its outputs must not replace them (CheckOutputPath).
   const std::vector<std::string>& input_files() const { return input_files_; }
@@ -106,7 +106,7 @@ class CalibrationJob {
   // (`log`, when set, gets one line per image detected now), corrections applied. False with a
   // sentence naming the image when a detector cannot be made or a correction does not fit the
   // board.
-  bool Detect(const std::function<void(const std::string&)>& log, std::string* error);
+  [[nodiscard]] bool Detect(const std::function<void(const std::string&)>& log, std::string* error);
   const std::vector<ImageDetection>& detections() const { return detections_; }
   // Whether detection `index` can join the calibration (at least kMinUsablePoints points), and
   // if not, why.
@@ -117,7 +117,7 @@ class CalibrationJob {
   // Calibrates from the detections (Detect first): usable images without the held-out ones.
   // False with a sentence saying what is missing (no images, too few usable ones for the
   // holdout) or why the calibrator failed.
-  bool Calibrate(const CalibrationJobOptions& options, CalibrationOutcome* outcome,
+  [[nodiscard]] bool Calibrate(const CalibrationJobOptions& options, CalibrationOutcome* outcome,
                  std::string* error) const;
 
  private:
@@ -141,7 +141,7 @@ class CalibrationJob {
 // The job's calibrator on matches already made (the synthetic rig, the folds of an evaluation):
 // `options` with defer_to_finish, every image added, Finish. Calibrate runs it on the usable,
 // not held-out images.
-bool CalibrateMatches(const Board& board, int width, int height, const std::vector<ImageMatches>& images,
+[[nodiscard]] bool CalibrateMatches(const Board& board, int width, int height, const std::vector<ImageMatches>& images,
                       const CalibratorOptions& options, GenericCamera* camera, CalibrationReport* report,
                       std::string* error);
 
@@ -151,15 +151,15 @@ bool CalibrateMatches(const Board& board, int width, int height, const std::vect
 // (and checked). "-" is standard output, allowed when `stdout_allowed`. Sets *resolved to the path
 // to write (the link's target for a link; "-" for standard output). False with a sentence naming
 // `option` and the path.
-bool CheckOutputPath(const std::string& option, const std::string& path, bool stdout_allowed,
+[[nodiscard]] bool CheckOutputPath(const std::string& option, const std::string& path, bool stdout_allowed,
                      const std::vector<std::string>& inputs, std::string* resolved,
                      std::string* error);
 
 // The writers, one per output format, to a path CheckOutputPath resolved.
 // The model file (docs/model-file.md), atomically.
-bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome, std::string* error);
+[[nodiscard]] bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome, std::string* error);
 // corners.vnl (docs/corners-vnl.md), atomically, or to standard output for "-".
-bool WriteCornersFile(const std::string& path, const Board& board,
+[[nodiscard]] bool WriteCornersFile(const std::string& path, const Board& board,
                       const std::vector<ImageDetection>& detections, std::string* error);
 
 }  // namespace raycal
