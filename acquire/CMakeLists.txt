@@ -1,5 +1,5 @@
-# raycal_acquire: grid detection, dense pixel-to-board matching, coverage, captured sets, the
-# image renderer of the synthetic rig and the capture session.
+# raycal_acquire: grid detection, coverage, captured sets, the image renderer of the synthetic rig
+# and the capture session.
 raycal_add_library(raycal_acquire
   SOURCES
     aruco_dictionary.cc
@@ -8,7 +8,6 @@ raycal_add_library(raycal_acquire
     capture_view.cc
     coverage.cc
     corners_vnl.cc
-    dense_matching.cc
     detection.cc
     detection_corrections.cc
     render/renderer.cc
@@ -21,7 +20,7 @@ raycal_add_library(raycal_acquire
     detect/grid_orientation.cc
     detect/grower.cc
     detect/make_detector.cc
-  PUBLIC_DEPS raycal_calib raycal_drivers opencv_core opencv_imgproc opencv_imgcodecs
+  PUBLIC_DEPS raycal_calib raycal_synthetic raycal_drivers opencv_core opencv_imgproc opencv_imgcodecs
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_link_libraries(raycal_acquire PRIVATE opencv_highgui)
 target_link_libraries(raycal_acquire PRIVATE opencv_calib3d opencv_features2d opencv_aruco)
@@ -43,4 +42,3 @@ raycal_add_test(acquire partial_checkerboard SOURCES detect/partial_checkerboard
 raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS raycal_acquire TIMEOUT 600)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)
-raycal_add_test(acquire dense_matching SOURCES dense_matching_test.cc DEPS raycal_acquire)

@@ -4,8 +4,6 @@ raycal_add_library(raycal_calib
   SOURCES
     atomic_file.cc
     board.cc
-    synthetic/analytic_camera.cc
-    synthetic/synthetic_rig.cc
     board_interpolation.cc
     central_init.cc
     ray_pose.cc
@@ -14,19 +12,29 @@ raycal_add_library(raycal_calib
     statistics.cc
     anchor_camera.cc
     calibrator.cc
+    central_kind.cc
     model_io.cc
-    ground_truth_error.cc
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json raycal_cholmod)
 
+# The synthetic rig: analytic cameras and pose plans with their exact matches, for tests, the
+# renderer and `raycal evaluate`, and the comparison of a model with them (ground_truth_error);
+# not part of calibration.
+raycal_add_library(raycal_synthetic
+  SOURCES
+    synthetic/analytic_camera.cc
+    synthetic/synthetic_rig.cc
+    ground_truth_error.cc
+  PUBLIC_DEPS raycal_calib Eigen3::Eigen)
+
 # Synthetic scenes shared by calib/'s tests and benchmarks.
-raycal_add_library(raycal_calib_testing SOURCES testing/synthetic_scene.cc PUBLIC_DEPS raycal_calib)
+raycal_add_library(raycal_calib_testing SOURCES testing/synthetic_scene.cc PUBLIC_DEPS raycal_synthetic)
 
 raycal_add_test(calib board SOURCES board_test.cc DEPS raycal_calib)
 raycal_add_test(calib board_interpolation SOURCES board_interpolation_test.cc DEPS raycal_calib)
 raycal_add_test(calib atomic_file SOURCES atomic_file_test.cc DEPS raycal_calib)
-raycal_add_test(calib analytic_camera SOURCES synthetic/analytic_camera_test.cc DEPS raycal_calib)
-raycal_add_test(calib synthetic_rig SOURCES synthetic/synthetic_rig_test.cc DEPS raycal_calib)
+raycal_add_test(calib analytic_camera SOURCES synthetic/analytic_camera_test.cc DEPS raycal_synthetic)
+raycal_add_test(calib synthetic_rig SOURCES synthetic/synthetic_rig_test.cc DEPS raycal_synthetic)
 raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_calib)
 raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS raycal_calib)
 raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)

@@ -91,16 +91,7 @@ bool FitRationalMap(const std::vector<Eigen::Vector2d>& pixels,
 
 }  // namespace
 
-bool BoardInterpolator::RationalFit::Evaluate(const Eigen::Vector2d& pixel,
-                                              Eigen::Vector2d* x_in_board) const {
-  const Eigen::Vector3d h = board_from_lifted * Lift((pixel - pixel_center) * pixel_scale, degree);
-  if (!(std::abs(h.z()) > 1e-12 * h.head<2>().norm())) return false;
-  *x_in_board = h.head<2>() / h.z();
-  return x_in_board->allFinite();
-}
-
-BoardInterpolator::BoardInterpolator(const Board& board, const ImageMatches& detected,
-                                     const BoardInterpolationOptions& options)
+BoardInterpolator::BoardInterpolator(const Board& board, const ImageMatches& detected)
     : board_(board) {
   const int cols = board.PointCols(), rows = board.PointRows();
   if (cols < 2 || rows < 2) return;
@@ -145,66 +136,10 @@ BoardInterpolator::BoardInterpolator(const Board& board, const ImageMatches& det
       lifted_from_pixel << 0.0, 0.0, 1.0, scale, 0.0, -scale * center.x(), 0.0, scale,
           -scale * center.y();
       cell.unit_from_pixel = unit_from_lifted * lifted_from_pixel;
-      for (int c = 0; c < kCorners; ++c) cell.corner_residual[c].setZero();
       cells_.push_back(cell);
     }
   }
   if (cells_.empty()) return;
-
-  // Collinearity models: rational fits whose residuals at the corners are spread over the cell.
-  auto attach_fit = [&](Cell* cell, int fit_index) {
-    const RationalFit& fit = fits_[fit_index];
-    const double cell_size = (cell->corner_board[2] - cell->corner_board[0]).norm();
-    Eigen::Vector2d residual[kCorners];
-    for (int c = 0; c < kCorners; ++c) {
-      Eigen::Vector2d x;
-      // A fit that misses a corner by a sizeable part of the cell is not trusted there (a pole of
-      // the rational map nearby, or a detection the model cannot follow).
-      if (!fit.Evaluate(cell->corner_pixel[c], &x) || (cell->corner_board[c] - x).norm() > 0.25 * cell_size)
-        return;
-      residual[c] = cell->corner_board[c] - x;
-    }
-    cell->fit = fit_index;
-    for (int c = 0; c < kCorners; ++c) cell->corner_residual[c] = residual[c];
-  };
-  auto make_fit = [&](const std::vector<Eigen::Vector2d>& pixels,
-                      const std::vector<Eigen::Vector2d>& boards, int degree) {
-    RationalFit fit;
-    fit.degree = degree;
-    if (!FitRationalMap(pixels, boards, degree, &fit.board_from_lifted, &fit.pixel_center,
-                        &fit.pixel_scale))
-      return -1;
-    fits_.push_back(std::move(fit));
-    return static_cast<int>(fits_.size()) - 1;
-  };
-  using Collinearity = BoardInterpolationOptions::Collinearity;
-  if (options.collinearity == Collinearity::kGlobal) {
-    std::vector<Eigen::Vector2d> pixels, boards;
-    for (int id = 0; id < board.NumPoints(); ++id) {
-      if (match_of_point[id] < 0) continue;
-      pixels.push_back(detected.matches[match_of_point[id]].pixel);
-      boards.push_back(board.PointInBoard(id));
-    }
-    const int fit = make_fit(pixels, boards, 3);
-    if (fit >= 0)
-      for (Cell& cell : cells_) attach_fit(&cell, fit);
-  } else if (options.collinearity == Collinearity::kLocal) {
-    constexpr int kMinLocalPoints = 12;
-    for (Cell& cell : cells_) {
-      std::vector<Eigen::Vector2d> pixels, boards;
-      for (int row = cell.row - 1; row <= cell.row + 2; ++row) {
-        for (int col = cell.col - 1; col <= cell.col + 2; ++col) {
-          const Eigen::Vector2d* pixel = pixel_of(row, col);
-          if (pixel == nullptr) continue;
-          pixels.push_back(*pixel);
-          boards.push_back(board.PointInBoard(row * cols + col));
-        }
-      }
-      if (static_cast<int>(pixels.size()) < kMinLocalPoints) continue;
-      const int fit = make_fit(pixels, boards, 2);
-      if (fit >= 0) attach_fit(&cell, fit);
-    }
-  }
 
   // Bucket grid: buckets about one cell wide.
   bounds_min_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::max());
@@ -254,14 +189,7 @@ bool BoardInterpolator::CellCoordinates(const Cell& cell, const Eigen::Vector2d&
   if (!(std::abs(h.z()) > 0.0)) return false;
   const double s = h.x() / h.z(), t = h.y() / h.z();
   const auto& b = cell.corner_board;
-  Eigen::Vector2d x = b[0] + s * (b[1] - b[0]) + t * (b[3] - b[0]);
-  if (cell.fit >= 0) {
-    Eigen::Vector2d x_fit;
-    if (fits_[cell.fit].Evaluate(pixel, &x_fit)) {
-      const auto& r = cell.corner_residual;
-      x = x_fit + (1 - s) * (1 - t) * r[0] + s * (1 - t) * r[1] + s * t * r[2] + (1 - s) * t * r[3];
-    }
-  }
+  const Eigen::Vector2d x = b[0] + s * (b[1] - b[0]) + t * (b[3] - b[0]);
   if (!x.allFinite()) return false;
   *x_in_board = x;
   return true;

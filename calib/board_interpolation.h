@@ -1,6 +1,6 @@
 // Board coordinates of any pixel inside the image of a detected board: the interpolation that turns
 // a sparse detection into dense pixel-to-board matches (the paper's section 4, "dense image-to-grid
-// matching" and its interpolation with collinearity constraints).
+// matching").
 //
 // Frames and units: pixels (u, v), integer values at pixel centres (calib/match.h); board
 // coordinates x_in_board in metres on the board plane (calib/board.h).
@@ -13,23 +13,12 @@
 // row-major order wins. Cell lookup uses a bucket grid over the detection's bounding box: O(1) per
 // pixel for boards whose cells are of similar size.
 //
-// Interpolation models, all exact at the four corners of the cell:
-//   kNone    the cell's 4-point homography: exact for a pinhole camera without distortion (any
-//            board pose), first-order accurate under distortion.
-//   kGlobal  for central cameras: the image of the board plane seen by a central camera is one
-//            smooth map for the whole image, in which board lines become smooth curves consistent
-//            with one bundle of rays. It is modelled by one rational map per image,
-//            x_in_board ~ M * chi3(u, v), with chi3 the ten monomials of degree <= 3 (the rational
-//            function model of Claus and Fitzgibbon generalised to degree 3; degree 1 is a
-//            homography), fitted to every detected point; the fit's residuals at the cell's four
-//            corners are then interpolated bilinearly across the cell so that detected points are
-//            reproduced exactly.
-//   kLocal   for non-central cameras, where no single bundle exists: the same construction per
-//            cell, with a degree-2 rational map (x_in_board ~ M * chi2(u, v), board lines become
-//            conics) fitted to the 4x4 board points around the cell (fewer at the board's border;
-//            kNone for a cell with fewer than 9 such points).
-// A fit that is degenerate (too few points, collinear pixels) falls back to kNone for the cells
-// it would have served; Interpolate never returns non-finite coordinates.
+// Interpolation: the cell's 4-point homography, exact at its four corners and for a pinhole camera
+// without distortion (any board pose), first-order accurate under distortion. (The paper's
+// collinearity-constrained interpolation, a rational map per image or per cell, was tried: it is
+// better only on noise-free data; at 0.1 to 0.5 px of detection noise it follows the noise, and the
+// calibrated rays were 10 times worse at 0.3 px, docs/calibration.md.) Interpolate never returns
+// non-finite coordinates.
 #ifndef RAYCAL_CALIB_BOARD_INTERPOLATION_H_
 #define RAYCAL_CALIB_BOARD_INTERPOLATION_H_
 
@@ -42,18 +31,11 @@
 
 namespace raycal {
 
-struct BoardInterpolationOptions {
-  // kNone: local 4-point homography of the grid cell containing the pixel.
-  // kGlobal: central cameras; kLocal: non-central (the paper's section 4 collinearity constraint).
-  enum class Collinearity { kNone, kLocal, kGlobal } collinearity = Collinearity::kNone;
-};
-
 class BoardInterpolator {
  public:
   // `detected` holds the board's detected points (Match::point_id >= 0, row-major ids of `board`);
   // matches with point_id < 0 or out of range are ignored, a repeated id keeps its first match.
-  BoardInterpolator(const Board& board, const ImageMatches& detected,
-                    const BoardInterpolationOptions& options = {});
+  BoardInterpolator(const Board& board, const ImageMatches& detected);
 
   // Board coordinates (metres) of the board point seen at `pixel`, from the grid cell (four
   // detected neighbouring points) whose image contains it; false outside every such cell.
@@ -74,15 +56,6 @@ class BoardInterpolator {
     // The cell's 4-point homography from pixels to the unit square (s, t) in [0, 1]^2, s along
     // the row, t along the column; board cells are parallelograms, so x_in_board is affine in (s, t).
     Eigen::Matrix3d unit_from_pixel;
-    int fit = -1;                       // index into fits_, or -1 for kNone
-    Eigen::Vector2d corner_residual[4]; // x_in_board - fit at the corners, metres
-  };
-  struct RationalFit {
-    int degree = 1;
-    Eigen::Matrix<double, 3, Eigen::Dynamic> board_from_lifted;  // on normalised pixels
-    Eigen::Vector2d pixel_center = Eigen::Vector2d::Zero();
-    double pixel_scale = 1.0;
-    bool Evaluate(const Eigen::Vector2d& pixel, Eigen::Vector2d* x_in_board) const;
   };
 
   bool InCell(const Cell& cell, const Eigen::Vector2d& pixel) const;
@@ -90,7 +63,6 @@ class BoardInterpolator {
 
   Board board_;
   std::vector<Cell> cells_;
-  std::vector<RationalFit> fits_;
   // Bucket grid over [bounds_min_, bounds_max_]: bucket (bx, by) lists the cells whose pixel
   // bounding boxes touch it.
   Eigen::Vector2d bounds_min_ = Eigen::Vector2d::Constant(1.0);

@@ -1,7 +1,6 @@
 #include "calib/board_interpolation.h"
 
 #include <cmath>
-#include <cstdio>
 #include <functional>
 #include <string>
 
@@ -11,7 +10,6 @@
 namespace raycal {
 namespace {
 
-using Collinearity = BoardInterpolationOptions::Collinearity;
 using Projection = std::function<Eigen::Vector2d(const Eigen::Vector3d& x_in_cam)>;
 
 Board MakeBoard(const std::string& spec) {
@@ -97,18 +95,16 @@ TEST(BoardInterpolation, ExactForPinholeWithoutDistortion) {
   }
 }
 
-TEST(BoardInterpolation, ReproducesDetectedPointsForEveryModel) {
+TEST(BoardInterpolation, ReproducesDetectedPoints) {
   const Board board = MakeBoard("checkerboard:9x6:0.025");
   const Eigen::Isometry3d pose = TiltedPose(board);
   const ImageMatches detected = Detect(board, pose, Fisheye);
-  for (Collinearity c : {Collinearity::kNone, Collinearity::kLocal, Collinearity::kGlobal}) {
-    const BoardInterpolator interpolator(board, detected, {c});
-    for (const Match& match : detected.matches) {
-      Eigen::Vector2d x;
-      // Corners of the board belong to a cell too; every detected point is inside some cell.
-      ASSERT_TRUE(interpolator.Interpolate(match.pixel, &x)) << match.point_id;
-      EXPECT_LT((x - match.x_in_board).norm(), 1e-9) << match.point_id;
-    }
+  const BoardInterpolator interpolator(board, detected);
+  for (const Match& match : detected.matches) {
+    Eigen::Vector2d x;
+    // Corners of the board belong to a cell too; every detected point is inside some cell.
+    ASSERT_TRUE(interpolator.Interpolate(match.pixel, &x)) << match.point_id;
+    EXPECT_LT((x - match.x_in_board).norm(), 1e-9) << match.point_id;
   }
 }
 
@@ -145,32 +141,10 @@ TEST(BoardInterpolation, EmptyAndDegenerateDetections) {
   ImageMatches collapsed;
   for (int id = 0; id < board.NumPoints(); ++id)
     collapsed.matches.push_back({Eigen::Vector2d(5, 5), board.PointInBoard(id), id});
-  for (Collinearity c : {Collinearity::kNone, Collinearity::kLocal, Collinearity::kGlobal}) {
-    const BoardInterpolator interpolator(board, collapsed, {c});
-    if (interpolator.Interpolate(Eigen::Vector2d(5, 5), &x)) {
-      EXPECT_TRUE(x.allFinite());
-    }
+  const BoardInterpolator interpolator(board, collapsed);
+  if (interpolator.Interpolate(Eigen::Vector2d(5, 5), &x)) {
+    EXPECT_TRUE(x.allFinite());
   }
-}
-
-TEST(BoardInterpolation, CollinearityModelsImproveAccuracyUnderDistortion) {
-  const Board board = MakeBoard("checkerboard:9x6:0.04");
-  const Eigen::Isometry3d pose = TiltedPose(board);
-  const ImageMatches detected = Detect(board, pose, Fisheye);
-  double rms[3];
-  int i = 0;
-  for (Collinearity c : {Collinearity::kNone, Collinearity::kLocal, Collinearity::kGlobal}) {
-    const BoardInterpolator interpolator(board, detected, {c});
-    int outside = 0;
-    rms[i++] = InterpolationRms(board, pose, Fisheye, interpolator, &outside);
-    // Straight-edged cells on curved grid lines leave thin gaps near the board's outline only.
-    EXPECT_LT(outside, 59 * 59 / 20);
-  }
-  std::printf("interpolation RMS on fisheye: none %.3g m, local %.3g m, global %.3g m\n", rms[0],
-              rms[1], rms[2]);
-  EXPECT_GT(rms[0], 1e-5);  // the distortion is strong enough to matter
-  EXPECT_LT(rms[1], 0.5 * rms[0]);
-  EXPECT_LT(rms[2], 0.5 * rms[0]);
 }
 
 }  // namespace

@@ -29,33 +29,9 @@
 #include <Eigen/Geometry>
 
 #include "calib/generic_camera.h"
+#include "calib/solver_options.h"
 
 namespace raycal {
-
-struct BundleAdjustmentOptions {
-  // Robust loss: 0 = plain least squares; otherwise a Huber loss with this scale, in the
-  // residual's units (metres for CentralResidual::kPointToRay, radians for kAngle, pixels for
-  // the spline).
-  double huber_scale = 0.0;
-  int max_iterations = 50;
-  // Residuals above this many times the final RMS are reported as outliers.
-  double outlier_factor = 4.0;
-  double function_tolerance = 1e-10;
-
-  bool IsValid(std::string* error) const;
-};
-
-struct BundleAdjustmentSummary {
-  int iterations = 0;
-  bool converged = false;
-  int num_residuals = 0;
-  double initial_rms = 0.0;  // residual units (see the problem)
-  double final_rms = 0.0;
-  // Indices into the problem's observations whose residual norm exceeds outlier_factor * final_rms.
-  std::vector<int> outliers;
-
-  std::string BriefReport() const;
-};
 
 // A grid point seen by a calibrated ray.
 struct RayObservation {

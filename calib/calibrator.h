@@ -31,11 +31,9 @@
 #include <Eigen/Geometry>
 
 #include "calib/board.h"
-#include "calib/bundle_adjustment.h"
-#include "calib/central_init.h"
 #include "calib/generic_camera.h"
 #include "calib/match.h"
-#include "calib/ray_pose.h"
+#include "calib/solver_options.h"
 #include "calib/statistics.h"
 
 namespace raycal {

@@ -12,6 +12,8 @@
 #include <Eigen/SVD>
 #include <ceres/ceres.h>
 
+#include "calib/board_interpolation.h"
+
 namespace raycal {
 namespace {
 
@@ -534,7 +536,7 @@ bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grid
   }
   std::vector<BoardInterpolator> interpolators;
   interpolators.reserve(n);
-  for (const ImageMatches& grid : grids) interpolators.emplace_back(board, grid, options.interpolation);
+  for (const ImageMatches& grid : grids) interpolators.emplace_back(board, grid);
 
   SharedPointTable shared(n, std::vector<std::vector<SharedPoint>>(n));
   for (int k = 0; k < n; ++k) {

@@ -20,53 +20,10 @@
 #include <Eigen/Geometry>
 
 #include "calib/board.h"
-#include "calib/board_interpolation.h"
 #include "calib/match.h"
+#include "calib/solver_options.h"
 
 namespace raycal {
-
-struct CentralInitOptions {
-  // Reference grid points whose pixels must also see another grid (inside its interpolated region)
-  // for that grid to take part; at least 9 (the tensors have 8 degrees of freedom, two equations
-  // per point, and the rest averages noise).
-  int min_shared_points = 12;
-  // A grid's matching tensors are rejected as degenerate when the ratio of the second smallest to
-  // the largest singular value of its linear system is below this (shared points nearly collinear
-  // or repeated).
-  double min_tensor_conditioning = 1e-9;
-  // The stacked orthonormality rows in (|O|^2, O1, O2, 1) (each grid's from its unit-norm tensors
-  // in normalised board coordinates) are rank-deficient when their third singular value is below
-  // this (the fourth vanishes on exact data): every grid parallel to the reference gives zero
-  // rows, grids parallel to one another give proportional rows.
-  double min_centre_conditioning = 1e-8;
-  // Fails with "too nearly parallel" when the centre's 1-sigma uncertainty (CentralInit::
-  // centre_uncertainty_m) exceeds this fraction of its distance from the reference grid. Measured
-  // with bench_calib_init (docs/central-init.md, "Numbers"): sets of the synthetic rig stay below
-  // 0.2 up to 1 px (hypercata, 3 to 5 grids; pinhole 0.03 at 0.3 px), board planes within 4
-  // degrees of one another have a median above 0.5.
-  double max_centre_uncertainty = 0.2;
-  // Fails with "too nearly parallel" when the largest angle between the planes of two used grids
-  // (CentralInit::largest_tilt_rad) is below this: nearly parallel boards leave a flat valley of
-  // centres that fit the matches about equally well, and a covariance taken at one point of it
-  // can look small (bench_calib_init's BM_NearlyParallel, docs/central-init.md).
-  double min_tilt_rad = 10.0 * 3.14159265358979323846 / 180.0;
-  // Polish the linear solution by non-linear least squares (Ceres) of the transfer error: for every
-  // pair of used grids (k, y) and pixel of grid k's matches inside grid y, the line from the centre
-  // through grid k's point, cut with grid y's plane, against grid y's interpolated point (metres on
-  // grid y). The reference pose stays fixed. Exact data stay exact.
-  bool polish = true;
-  int polish_max_iterations = 50;
-  // The polish uses at most this many points of each pair of grids (evenly spread over the pair's
-  // shared points), which keeps it fast when many grids overlap (24 grids: 552 pairs); the
-  // linear steps use every shared point.
-  int polish_points_per_pair = 32;
-  // How a grid's board coordinates are interpolated at another grid's pixels. The cell homography
-  // (kNone) is the least sensitive to pixel noise (measured with bench_calib_init: at 0.1-0.5 px it
-  // beats the global rational map, which is better only on noise-free data).
-  BoardInterpolationOptions interpolation;
-
-  bool IsValid(std::string* error) const;
-};
 
 struct CentralInit {
   int reference = -1;                                    // index into `grids` of the reference grid

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/board_interpolation.h"
 #include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
@@ -289,7 +290,7 @@ TEST(CentralInit, ChoosesTheMostOverlappingReference) {
   // Overlaps counted here from the interpolators: no grid shares 12 points with more grids.
   const CentralInitOptions options;
   std::vector<BoardInterpolator> interpolators;
-  for (const ImageMatches& grid : grids) interpolators.emplace_back(scene.board, grid, options.interpolation);
+  for (const ImageMatches& grid : grids) interpolators.emplace_back(scene.board, grid);
   std::vector<int> sharing(n, 0);
   for (int k = 0; k < n; ++k) {
     for (int y = 0; y < n; ++y) {

@@ -20,6 +20,7 @@
 #include <Eigen/Geometry>
 
 #include "calib/ray.h"
+#include "calib/solver_options.h"
 
 namespace raycal {
 
@@ -32,28 +33,6 @@ namespace raycal {
 int SolveThreeRayPose(const std::array<Ray, 3>& rays_in_ref,
                       const std::array<Eigen::Vector3d, 3>& x_in_board,
                       std::vector<Eigen::Isometry3d>* ref_from_board);
-
-struct RayPoseOptions {
-  // A ray and a point agree when the angle between the ray's direction and the direction from the
-  // ray's origin to the point is below this, radians.
-  double inlier_angle_rad = 2e-3;
-  int max_iterations = 500;
-  // Stop early once a sample free of outliers has been drawn with this probability.
-  double confidence = 0.999;
-  uint64_t seed = 1;
-  // Fewer inliers than this fails with "no consensus".
-  int min_inliers = 6;
-  // Board triangles whose area is below this fraction of 4 s1 s2 (s1, s2: the board points'
-  // principal standard deviations; a third of the area of a uniformly covered rectangle) are not
-  // sampled: nearly collinear points make the minimal solver unstable.
-  double min_sample_area_fraction = 0.01;
-  // Refine the best pose on its inliers (Ceres: rotation on EigenQuaternionManifold, translation;
-  // residual the sine of each ray-to-point angle), then recompute the inliers.
-  bool refine = true;
-  int refine_max_iterations = 50;
-
-  bool IsValid(std::string* error) const;
-};
 
 // RANSAC over SolveThreeRayPose: every candidate is scored on all rays (a solution's inliers count
 // only points at positive depth), the best refined on its inliers. rays_in_ref[i] sees x_in_board[i].
