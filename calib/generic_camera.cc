@@ -165,6 +165,18 @@ bool SearchResidual(const GenericCamera& camera, const Eigen::Vector3d& x_in_cam
 bool GenericCamera::Project(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
                             Eigen::Vector2d* pixel) const {
   if (samples.empty() || directions.empty() || !x_in_cam.allFinite()) return false;
+  // A central camera sees only the point's direction: scaled so that its largest coordinate is 1,
+  // the norms below neither overflow (1e160) nor underflow (1e-160).
+  if (origins.empty()) {
+    const double largest = x_in_cam.cwiseAbs().maxCoeff();
+    if (!(largest > 0.0)) return false;
+    return ProjectPoint(x_in_cam / largest, options, pixel);
+  }
+  return ProjectPoint(x_in_cam, options, pixel);
+}
+
+bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
+                                 Eigen::Vector2d* pixel) const {
   // The starting sample: the one whose ray points closest to x_in_cam.
   double best_cos = -2.0;
   Eigen::Vector2d p = samples.front().pixel;

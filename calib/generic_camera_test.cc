@@ -167,6 +167,24 @@ TEST(GenericCameraTest, ProjectInvertsUnproject) {
   }
 }
 
+// A central camera projects a direction: the point's scale does not matter, from 1e-160 to 1e160
+// (whose squared norms underflow to 0 and overflow to infinity).
+TEST(GenericCameraTest, ProjectionIsScaleInvariant) {
+  const GenericCamera camera = FittedPinhole(false);
+  for (const Eigen::Vector3d& direction :
+       {Eigen::Vector3d(0.0, 0.0, 1.0), Eigen::Vector3d(0.1, -0.05, 1.0), Eigen::Vector3d(-0.3, 0.2, 0.9)}) {
+    Eigen::Vector2d at_unit;
+    ASSERT_TRUE(camera.Project(direction, &at_unit)) << direction.transpose();
+    for (double scale : {1e-160, 1e-20, 1e20, 1e160}) {
+      Eigen::Vector2d q;
+      ASSERT_TRUE(camera.Project(scale * direction, &q)) << direction.transpose() << " x " << scale;
+      EXPECT_LT((q - at_unit).norm(), 1e-9) << direction.transpose() << " x " << scale;
+    }
+  }
+  Eigen::Vector2d q;
+  EXPECT_FALSE(camera.Project(Eigen::Vector3d::Zero(), &q));
+}
+
 TEST(GenericCameraTest, OutsideTheCalibratedFieldOfViewIsRefused) {
   const GenericCamera camera = FittedPinhole(true);
   Ray ray;
