@@ -1,5 +1,6 @@
 #include "calib/bundle_adjustment.h"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -259,6 +260,7 @@ bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolv
 
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = solver_type;
+  if (solver_type == ceres::ITERATIVE_SCHUR) solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
   solver_options.max_num_iterations = options.max_iterations;
   solver_options.function_tolerance = options.function_tolerance;
   solver_options.num_threads = 1;
@@ -349,7 +351,14 @@ bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem
     *error = "the angular ray residual needs a constant centre (with a free centre it is degenerate)";
     return false;
   }
-  if (!SolveAndSummarise(options, ceres::DENSE_SCHUR, &ceres_problem, data, summary, error)) {
+  // The rays are eliminated; the reduced system over the poses is dense (overlapping grids share
+  // rays): (6 n)^2 doubles, 288 MB for 1,000 grids. Beyond kMaxDenseSchurGrids it is not formed
+  // (conjugate gradients on the Schur complement, memory linear in the observations).
+  constexpr int kMaxDenseSchurGrids = 100;
+  const int grids_seen = static_cast<int>(std::count(grid_seen.begin(), grid_seen.end(), true));
+  const ceres::LinearSolverType solver =
+      grids_seen > kMaxDenseSchurGrids ? ceres::ITERATIVE_SCHUR : ceres::DENSE_SCHUR;
+  if (!SolveAndSummarise(options, solver, &ceres_problem, data, summary, error)) {
     return false;
   }
   for (size_t g = 0; g < num_grids; ++g) {

@@ -22,9 +22,11 @@ bool CalibratorOptions::IsValid(std::string* error) const {
     return false;
   }
   if (ray_spacing_px < 0 || min_shared_rays < 4 || !(min_inlier_fraction >= 0.0) ||
-      global_adjustment_every < 1 || validation_folds < 2 || !(anchor_tolerance >= 0.0)) {
+      global_adjustment_every < 1 || max_initial_grids < 3 || validation_folds < 2 ||
+      !(anchor_tolerance >= 0.0)) {
     *error = "the calibrator options are out of range (ray_spacing_px >= 0, min_shared_rays >= 4, "
-             "global_adjustment_every >= 1, validation_folds >= 2, anchor_tolerance >= 0)";
+             "global_adjustment_every >= 1, max_initial_grids >= 3, validation_folds >= 2, "
+             "anchor_tolerance >= 0)";
     return false;
   }
   if (knot_spacing_fractions.empty() || curvature_penalties.empty() || lifting_xis.empty() ||
@@ -193,6 +195,9 @@ class IncrementalCalibrator::Impl {
                  std::to_string(candidates.size()) + ")";
       return false;
     }
+    if (candidates.size() > static_cast<size_t>(state_.options.max_initial_grids)) {
+      candidates = InitialGrids(candidates);
+    }
     std::vector<int> used;
     std::vector<std::string> unused_reason;
     std::string error;
@@ -217,6 +222,45 @@ class IncrementalCalibrator::Impl {
       return false;
     }
     return true;
+  }
+
+  // At most max_initial_grids of `candidates` for the initial calibration: the grid whose lattice
+  // nodes the others cover most often (the reference), and grids that cover at least a quarter of
+  // its nodes, spread evenly over the set (the grids sharing the most nodes would be the
+  // reference's near-copies, consecutive frames of a video, too parallel to give the centre).
+  // Linear in the grids' coverage.
+  std::vector<int> InitialGrids(const std::vector<int>& candidates) const {
+    const std::vector<CalibrationGrid>& grids = state_.grids;
+    std::vector<int> multiplicity(state_.lattice.size(), 0);
+    for (int g : candidates) {
+      for (const auto& entry : grids[g].coverage) ++multiplicity[entry.first];
+    }
+    int reference = candidates.front();
+    long best_overlap = -1;
+    for (int g : candidates) {
+      long overlap = 0;
+      for (const auto& entry : grids[g].coverage) overlap += multiplicity[entry.first] - 1;
+      if (overlap > best_overlap) {
+        best_overlap = overlap;
+        reference = g;
+      }
+    }
+    std::vector<uint8_t> in_reference(state_.lattice.size(), 0);
+    for (const auto& entry : grids[reference].coverage) in_reference[entry.first] = 1;
+    std::vector<int> overlapping;
+    for (int g : candidates) {
+      if (g == reference) continue;
+      size_t shared = 0;
+      for (const auto& entry : grids[g].coverage) shared += in_reference[entry.first];
+      if (4 * shared >= grids[reference].coverage.size()) overlapping.push_back(g);
+    }
+    std::vector<int> chosen = {reference};
+    const size_t others = std::min<size_t>(state_.options.max_initial_grids - 1, overlapping.size());
+    for (size_t k = 0; k < others; ++k) {
+      chosen.push_back(overlapping[k * overlapping.size() / others]);
+    }
+    std::sort(chosen.begin(), chosen.end());
+    return chosen;
   }
 
   // Poses the pending grid that shares the most calibrated rays. False when none can be posed.
@@ -260,7 +304,11 @@ class IncrementalCalibrator::Impl {
     for (int node : new_nodes) state_.ray_calibrated[node] = 1;
     BundleAdjustmentSummary summary;
     std::string error;
-    const bool global = ++added_since_global_ >= state_.options.global_adjustment_every;
+    // Every global_adjustment_every grids, or every tenth of the used grids when that is more:
+    // the global adjustments of n grids then cost O(n log n), not O(n^2).
+    const int used = static_cast<int>(state_.UsedGrids().size());
+    const bool global =
+        ++added_since_global_ >= std::max(state_.options.global_adjustment_every, used / 10);
     const bool adjusted = global ? kind_->AdjustAll(&summary, &error)
                                  : kind_->AdjustLocal(best, new_nodes, &error);
     if (global) added_since_global_ = 0;

@@ -48,8 +48,14 @@ struct CalibratorOptions {
   // Fraction of its shared rays that a posed grid's RANSAC inliers must reach; otherwise the grid
   // is rejected as inconsistent with the calibration.
   double min_inlier_fraction = 0.5;
-  // Global bundle adjustment after every this many added grids (local adjustment after each).
+  // Global bundle adjustment after every this many added grids, or a tenth of the used grids
+  // when that is more (local adjustment after each).
   int global_adjustment_every = 4;
+  // The initial calibration sees at most this many grids (the one whose lattice nodes the others
+  // cover most often, and grids covering a quarter of its nodes, spread over the set); the others
+  // join one by one (step 3). Its cost grows with the square of its grids (every pair of overlapping grids): 200
+  // images took 0.84 GB, 1,000 exhausted the memory.
+  int max_initial_grids = 24;
   // Only store images in AddImage; run the whole pipeline in Finish (batch calibration, where the
   // reference grid is chosen among all images).
   bool defer_to_finish = false;

@@ -146,6 +146,60 @@ TEST(CalibratorTest, TheAnchorPosesBoardsOutsideTheCalibratedRegion) {
   EXPECT_EQ(used[1], 20);
 }
 
+// The initial calibration sees at most max_initial_grids grids (its cost grows with the square of
+// its grids); the others join one by one from the calibrated rays, and the set calibrates as well.
+TEST(CalibratorTest, GridsBeyondTheInitialOnesJoinOneByOne) {
+  const Rig rig = MakeRig("pinhole", 20, kNoisePx);
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  options.max_initial_grids = 4;
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  EXPECT_GE(report.statistics.num_images_used, 19);
+  const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+  EXPECT_GE(truth.union_calibrated_fraction, 0.99);
+  EXPECT_LT(truth.rms_angle_rad, 3.0 * kNoisePx * RadiansPerPixelAtCentre(*rig.camera));
+}
+
+// The camera frame (docs/calibration.md, "Camera frame") is the camera's, not the images': the
+// same set without four of its images (another reference grid, other calibrated rays) gives a
+// frame turned by a small angle only. Before x was fixed along the image's u direction, the turn
+// about z followed the reference grid's board frame.
+TEST(CalibratorTest, TheCameraFrameIsStableAcrossImageSubsets) {
+  for (const std::string name : {"pinhole", "fisheye"}) {
+    const Rig rig = MakeRig(name, 20, kNoisePx);
+    CalibratorOptions options;
+    options.defer_to_finish = true;
+    std::vector<Eigen::Matrix3d> cam_from_board0;
+    for (int skip : {-1, 0}) {
+      IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(), options);
+      // All images, then the set without images 1, 6, 11 and 16 (image 0 stays in both).
+      for (size_t i = 0; i < rig.noisy.size(); ++i) {
+        if (skip >= 0 && i % 5 == 1) continue;
+        calibrator.AddImage(rig.noisy[i]);
+      }
+      GenericCamera camera;
+      CalibrationReport report;
+      std::string error;
+      ASSERT_TRUE(calibrator.Finish(&camera, &report, &error)) << error;
+      ASSERT_EQ(report.state[0], ImageState::kUsed) << name;
+      cam_from_board0.push_back(report.cam_from_board[0].linear());
+    }
+    const Eigen::Matrix3d cam_all_from_cam_subset = cam_from_board0[0] * cam_from_board0[1].transpose();
+    const Eigen::Vector3d x = cam_all_from_cam_subset * Eigen::Vector3d::UnitX();
+    const double x_angle_rad = std::acos(std::clamp(x.x(), -1.0, 1.0));
+    const double turn_rad = Eigen::AngleAxisd(cam_all_from_cam_subset).angle();
+    const double z_angle_rad =
+        std::acos(std::clamp((cam_all_from_cam_subset * Eigen::Vector3d::UnitZ()).z(), -1.0, 1.0));
+    std::cout << name << ": z axes " << z_angle_rad * 180.0 / M_PI << ", x axes " << x_angle_rad * 180.0 / M_PI << " degrees apart, frames "
+              << turn_rad * 180.0 / M_PI << " degrees\n";
+    EXPECT_LT(x_angle_rad, 0.2 * M_PI / 180.0) << name;
+    EXPECT_LT(turn_rad, 0.2 * M_PI / 180.0) << name;
+  }
+}
+
 TEST(CalibratorTest, FewerThanThreeGridsIsExplained) {
   const Rig rig = MakeRig("pinhole", 4, kNoisePx);
   IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height());

@@ -195,16 +195,26 @@ class CentralKindSolver : public CameraKindSolver {
         ++count[node];
       }
     }
-    // Re-centre z on the refined rays' mean (the refinement turns the frame slightly).
-    Eigen::Vector3d refined_mean = Eigen::Vector3d::Zero();
-    for (int node = 0; node < s_.lattice.size(); ++node) {
-      if (count[node] > 0) refined_mean += sum[node].normalized();
+    // The camera frame (docs/calibration.md, "Camera frame"): z along the ray of the image centre
+    // when a used grid covers it (else the refined rays' mean), x along the image's u direction
+    // there. The mean ray followed the images: 2 to 6.6 degrees between a set and the set
+    // without a fifth of its images (calibrator_test, TheCameraFrameIsStableAcrossImageSubsets).
+    const Eigen::Vector2d image_centre((s_.width - 1) / 2.0, (s_.height - 1) / 2.0);
+    const int centre_node = s_.lattice.CellOf(image_centre);
+    Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+    if (centre_node >= 0 && count[centre_node] > 0) {
+      axis = camera->directions.Evaluate(image_centre);
+    } else {
+      for (int node = 0; node < s_.lattice.size(); ++node) {
+        if (count[node] > 0) axis += sum[node].normalized();
+      }
     }
-    const Eigen::Matrix3d turn =
-        refined_mean.norm() > 1e-9
-            ? Eigen::Quaterniond::FromTwoVectors(refined_mean.normalized(), Eigen::Vector3d::UnitZ())
+    Eigen::Matrix3d turn =
+        axis.norm() > 1e-9 && axis.allFinite()
+            ? Eigen::Quaterniond::FromTwoVectors(axis.normalized(), Eigen::Vector3d::UnitZ())
                   .toRotationMatrix()
             : Eigen::Matrix3d::Identity();
+    turn = AlongImageU(camera->directions, turn) * turn;
     for (Eigen::Vector3d& c : camera->directions.control) c = turn * c;
     for (Eigen::Isometry3d& pose : cam_from_board) pose.prerotate(turn);
     for (int node = 0; node < s_.lattice.size(); ++node) {
@@ -461,6 +471,20 @@ class CentralKindSolver : public CameraKindSolver {
       if (joined && !RefineAnchorFit(*observations, anchor)) return false;
     }
     return true;
+  }
+
+  // The turn about z after `turn` that puts x along the image's u direction at the image centre:
+  // the part orthogonal to z of the difference between the rays of the pixels (cu + 1, cv) and
+  // (cu, cv), (cu, cv) = ((W - 1) / 2, (H - 1) / 2), from the interpolant. Identity when that
+  // difference is (nearly) along z.
+  Eigen::Matrix3d AlongImageU(const PixelSpline& directions, const Eigen::Matrix3d& turn) const {
+    const Eigen::Vector2d centre((s_.width - 1) / 2.0, (s_.height - 1) / 2.0);
+    const Eigen::Vector3d at = (turn * directions.Evaluate(centre)).normalized();
+    const Eigen::Vector3d right =
+        (turn * directions.Evaluate(centre + Eigen::Vector2d(1.0, 0.0))).normalized();
+    const Eigen::Vector2d u = (right - at).head<2>();
+    if (!(u.norm() > 1e-12) || !u.allFinite()) return Eigen::Matrix3d::Identity();
+    return Eigen::AngleAxisd(-std::atan2(u.y(), u.x()), Eigen::Vector3d::UnitZ()).toRotationMatrix();
   }
 
   // One pose per added grid (the scheduler adds and removes grids between calls).

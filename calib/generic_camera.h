@@ -2,7 +2,8 @@
 // as calibrated ray samples plus a smooth interpolant over the pixel plane.
 //
 // Frames and units: rays are in the camera frame, metres. For a central camera the optical centre
-// is the origin and the z axis is the mean viewing direction of the calibrated rays. Pixels (u, v)
+// is the origin, the z axis is the mean viewing direction of the calibrated rays, the x axis the
+// image's u direction at the image centre (docs/calibration.md, "Camera frame") and y = z x x. Pixels (u, v)
 // have integer values at pixel centres (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
 //
 // The interpolant (DirectionField) is a uniform bicubic B-spline over the pixel plane whose control
@@ -102,7 +103,8 @@ struct GenericCamera {
   bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const;
 
   // The pixel whose ray passes through x_in_cam (metres): Gauss-Newton on the interpolant from the
-  // sample whose ray is closest in angle. False when no pixel inside the validity mask sees the
+  // sample whose ray is closest in angle. For a central camera only the direction of x_in_cam
+  // matters (any finite non-zero scale, 1e-160 to 1e160 alike). False when no pixel inside the validity mask sees the
   // point (outside the calibrated field of view, behind the rays, or the search fails to converge).
   struct ProjectOptions {
     int max_iterations = 30;
@@ -117,6 +119,11 @@ struct GenericCamera {
 
   // Checks the sizes of every part against each other. False with a sentence in *error.
   bool IsValid(std::string* error) const;
+
+ private:
+  // Project for a point whose norm can be taken without overflow or underflow.
+  bool ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
+                    Eigen::Vector2d* pixel) const;
 };
 
 // ---- Fitting the interpolant ------------------------------------------------------------------
