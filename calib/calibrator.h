@@ -1,5 +1,6 @@
 // The incremental generic calibrator (Ramalingam, Sturm, Lodha 2005, sections 2.1 to 2.3), central
-// model. Method, options and statistics: docs/calibration.md.
+// model. Method, options and statistics: docs/calibration.md. The scheduler lives here
+// (calib/calibrator.cc); each camera kind's geometry behind calib/camera_kind_solver.h.
 //
 // Pipeline, run as far as the images allow after each AddImage (or only in Finish, see
 // CalibratorOptions::defer_to_finish):
@@ -13,8 +14,9 @@
 //  4. Finish: a global bundle adjustment; the pose anchor (calib/anchor_camera.h), a parametric
 //     camera that fixes the poses when it fits as well as the interpolant and poses the grids
 //     still pending; then the model (calib/generic_camera.h): camera frame at the optical centre
-//     with z along the mean ray, the interpolant's stiffness chosen by k-fold validation over
-//     images, and its refinement on every detected point (jointly with the poses when the anchor
+//     with z along the ray of the image centre and x along the image's u direction there
+//     (docs/calibration.md, "Camera frame"), the interpolant's stiffness chosen by k-fold
+//     validation over images, and its refinement on every detected point (jointly with the poses when the anchor
 //     does not fit).
 //
 // Threads: AddImage, RemoveLastImage and Finish must be called from one thread at a time (they

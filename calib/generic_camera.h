@@ -2,9 +2,10 @@
 // as calibrated ray samples plus a smooth interpolant over the pixel plane.
 //
 // Frames and units: rays are in the camera frame, metres. For a central camera the optical centre
-// is the origin, the z axis is the mean viewing direction of the calibrated rays, the x axis the
-// image's u direction at the image centre (docs/calibration.md, "Camera frame") and y = z x x. Pixels (u, v)
-// have integer values at pixel centres (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
+// is the origin, the z axis the ray of the image centre (the mean calibrated ray where no board
+// covers the centre), the x axis the image's u direction at the centre and y = z x x
+// (docs/calibration.md, "Camera frame"). Pixels (u, v) have integer values at pixel centres
+// (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
 //
 // The interpolant (DirectionField) is a uniform bicubic B-spline over the pixel plane whose control
 // points are 3-vectors; a pixel's ray direction is the normalised spline value. Its knot spacing
@@ -144,8 +145,8 @@ template <typename Visit>
 void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit);
 
 // The spline value s is a direction up to scale. Its scale is not unit length but that of the
-// unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, camera frame
-// with z along the mean ray. For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
+// unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, in the frame
+// of the fit (the calibrator's: z along the mean calibrated ray). For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
 // s is affine in the pixel (K^-1 (u, v, 1), zero curvature); xi = 1 is the paraboloid of a
 // para-catadioptric camera; larger xi straighten a fisheye's field. With a lifting that makes the
 // true field nearly affine, a stiff curvature penalty pulls towards the true camera family rather
