@@ -1,5 +1,6 @@
 // The incremental generic calibrator (Ramalingam, Sturm, Lodha 2005, sections 2.1 to 2.3), central
-// model. Method, options and statistics: docs/calibration.md.
+// model. Method, options and statistics: docs/calibration.md. The scheduler lives here
+// (calib/calibrator.cc); each camera kind's geometry behind calib/camera_kind_solver.h.
 //
 // Pipeline, run as far as the images allow after each AddImage (or only in Finish, see
 // CalibratorOptions::defer_to_finish):
@@ -13,8 +14,9 @@
 //  4. Finish: a global bundle adjustment; the pose anchor (calib/anchor_camera.h), a parametric
 //     camera that fixes the poses when it fits as well as the interpolant and poses the grids
 //     still pending; then the model (calib/generic_camera.h): camera frame at the optical centre
-//     with z along the mean ray, the interpolant's stiffness chosen by k-fold validation over
-//     images, and its refinement on every detected point (jointly with the poses when the anchor
+//     with z along the ray of the image centre and x along the image's u direction there
+//     (docs/calibration.md, "Camera frame"), the interpolant's stiffness chosen by k-fold
+//     validation over images, and its refinement on every detected point (jointly with the poses when the anchor
 //     does not fit).
 //
 // Threads: AddImage, RemoveLastImage and Finish must be called from one thread at a time (they
@@ -31,11 +33,9 @@
 #include <Eigen/Geometry>
 
 #include "calib/board.h"
-#include "calib/bundle_adjustment.h"
-#include "calib/central_init.h"
 #include "calib/generic_camera.h"
 #include "calib/match.h"
-#include "calib/ray_pose.h"
+#include "calib/solver_options.h"
 #include "calib/statistics.h"
 
 namespace raycal {
@@ -50,8 +50,14 @@ struct CalibratorOptions {
   // Fraction of its shared rays that a posed grid's RANSAC inliers must reach; otherwise the grid
   // is rejected as inconsistent with the calibration.
   double min_inlier_fraction = 0.5;
-  // Global bundle adjustment after every this many added grids (local adjustment after each).
+  // Global bundle adjustment after every this many added grids, or a tenth of the used grids
+  // when that is more (local adjustment after each).
   int global_adjustment_every = 4;
+  // The initial calibration sees at most this many grids (the one whose lattice nodes the others
+  // cover most often, and grids covering a quarter of its nodes, spread over the set); the others
+  // join one by one (step 3). Its cost grows with the square of its grids (every pair of overlapping grids): 200
+  // images took 0.84 GB, 1,000 exhausted the memory.
+  int max_initial_grids = 24;
   // Only store images in AddImage; run the whole pipeline in Finish (batch calibration, where the
   // reference grid is chosen among all images).
   bool defer_to_finish = false;

@@ -2,8 +2,10 @@
 // as calibrated ray samples plus a smooth interpolant over the pixel plane.
 //
 // Frames and units: rays are in the camera frame, metres. For a central camera the optical centre
-// is the origin and the z axis is the mean viewing direction of the calibrated rays. Pixels (u, v)
-// have integer values at pixel centres (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
+// is the origin, the z axis the ray of the image centre (the mean calibrated ray where no board
+// covers the centre), the x axis the image's u direction at the centre and y = z x x
+// (docs/calibration.md, "Camera frame"). Pixels (u, v) have integer values at pixel centres
+// (OpenCV); the image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
 //
 // The interpolant (DirectionField) is a uniform bicubic B-spline over the pixel plane whose control
 // points are 3-vectors; a pixel's ray direction is the normalised spline value. Its knot spacing
@@ -102,7 +104,8 @@ struct GenericCamera {
   bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const;
 
   // The pixel whose ray passes through x_in_cam (metres): Gauss-Newton on the interpolant from the
-  // sample whose ray is closest in angle. False when no pixel inside the validity mask sees the
+  // sample whose ray is closest in angle. For a central camera only the direction of x_in_cam
+  // matters (any finite non-zero scale, 1e-160 to 1e160 alike). False when no pixel inside the validity mask sees the
   // point (outside the calibrated field of view, behind the rays, or the search fails to converge).
   struct ProjectOptions {
     int max_iterations = 30;
@@ -117,6 +120,11 @@ struct GenericCamera {
 
   // Checks the sizes of every part against each other. False with a sentence in *error.
   bool IsValid(std::string* error) const;
+
+ private:
+  // Project for a point whose norm can be taken without overflow or underflow.
+  bool ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
+                    Eigen::Vector2d* pixel) const;
 };
 
 // ---- Fitting the interpolant ------------------------------------------------------------------
@@ -137,8 +145,8 @@ template <typename Visit>
 void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit);
 
 // The spline value s is a direction up to scale. Its scale is not unit length but that of the
-// unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, camera frame
-// with z along the mean ray. For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
+// unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, in the frame
+// of the fit (the calibrator's: z along the mean calibrated ray). For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
 // s is affine in the pixel (K^-1 (u, v, 1), zero curvature); xi = 1 is the paraboloid of a
 // para-catadioptric camera; larger xi straighten a fisheye's field. With a lifting that makes the
 // true field nearly affine, a stiff curvature penalty pulls towards the true camera family rather
