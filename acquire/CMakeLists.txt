@@ -3,6 +3,7 @@
 raycal_add_library(raycal_acquire
   SOURCES
     aruco_dictionary.cc
+    board_kinds.cc
     captured_set.cc
     capture_session.cc
     capture_view.cc
@@ -11,6 +12,7 @@ raycal_add_library(raycal_acquire
     dense_matching.cc
     detection.cc
     detection_corrections.cc
+    render/board_pattern.cc
     render/renderer.cc
     render/ground_truth.cc
     render/render_set.cc

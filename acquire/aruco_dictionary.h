@@ -1,5 +1,6 @@
-// The names of OpenCV's predefined ArUco dictionaries (the `DICT` field of a ChArUco board SPEC,
-// calib/board.h), shared by the ChArUco detector and the renderer so both accept the same names.
+// OpenCV's predefined ArUco dictionaries for the `DICT` names of a ChArUco board SPEC (calib's
+// kArucoDictionaries, calib/board.h), shared by the ChArUco detector and the renderer so both
+// accept the same names.
 #ifndef RAYCAL_ACQUIRE_ARUCO_DICTIONARY_H_
 #define RAYCAL_ACQUIRE_ARUCO_DICTIONARY_H_
 

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/aruco/dictionary.hpp>
 
+#include "calib/board.h"
+
 namespace raycal {
 namespace {
 
@@ -20,6 +22,24 @@ TEST(ArucoDictionary, NamesMapToOpenCvsDictionaries) {
   const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
   EXPECT_EQ(dictionary->markerSize, 6);
   EXPECT_EQ(dictionary->bytesList.rows, 250);
+}
+
+// calib's table of names and sizes (which the SPEC parser checks a board's markers against) is
+// OpenCV's: every name reaches the dictionary of its size and, for DICT_NXN_*, of its bits.
+TEST(ArucoDictionary, CalibsTableIsOpenCvs) {
+  for (const ArucoDictionarySpec& spec : kArucoDictionaries) {
+    std::string error;
+    int id = -1;
+    ASSERT_TRUE(ArucoDictionaryId(std::string(spec.name), &id, &error)) << error;
+    const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
+    EXPECT_EQ(dictionary->bytesList.rows, spec.markers) << spec.name;
+    if (spec.name.substr(0, 5) == "DICT_" && spec.name[6] == 'X')
+      EXPECT_EQ(dictionary->markerSize, spec.name[5] - '0') << spec.name;
+  }
+  std::string error;
+  int id = -1;
+  ASSERT_TRUE(ArucoDictionaryId("DICT_ARUCO_ORIGINAL", &id, &error));
+  EXPECT_EQ(id, cv::aruco::DICT_ARUCO_ORIGINAL);
 }
 
 TEST(ArucoDictionary, UnknownNameIsReportedWithTheValidOnes) {

@@ -83,8 +83,8 @@ class LocalMap {
 
 class CircleGridDetector : public Detector {
  public:
-  CircleGridDetector(const Board& board, const DetectorOptions& options)
-      : board_(board), options_(options) {
+  CircleGridDetector(const Board& board, const DetectorOptions& options, CircleGridLayout layout)
+      : board_(board), options_(options), asymmetric_(layout == CircleGridLayout::kAsymmetric) {
     // Nearest board distance between two centres: the patch radius stays within half of it.
     double nearest = INFINITY;
     for (int id = 1; id < board.NumPoints(); ++id)
@@ -96,8 +96,7 @@ class CircleGridDetector : public Detector {
     cv::Mat gray;
     if (!ToGray8(image, &gray, error)) return false;
     const cv::Size size(board_.PointCols(), board_.PointRows());
-    const int flags = board_.kind == BoardKind::kAsymmetricCircles ? cv::CALIB_CB_ASYMMETRIC_GRID
-                                                                   : cv::CALIB_CB_SYMMETRIC_GRID;
+    const int flags = asymmetric_ ? cv::CALIB_CB_ASYMMETRIC_GRID : cv::CALIB_CB_SYMMETRIC_GRID;
     // Blobs are found on thresholds from dark up to near white by default. On a small, distant
     // board the anti-aliased gaps between neighbouring circles fall below the brighter thresholds,
     // four circles merge into one convex blob there and the grid is lost; a second search stops at
@@ -159,8 +158,7 @@ class CircleGridDetector : public Detector {
     blobs->detect(gray, keypoints);
     std::vector<Eigen::Vector2d> features;
     for (const cv::KeyPoint& k : keypoints) features.emplace_back(k.pt.x, k.pt.y);
-    if (board_.kind == BoardKind::kAsymmetricCircles)
-      return GrowAsymmetricGrid(board_, features, detection);
+    if (asymmetric_) return GrowAsymmetricGrid(board_, features, detection);
     // Room for a stray row or column of blobs beyond the board, which LatticeToDetection drops.
     const Lattice lattice = GrowLattice(
         features, std::max(board_.PointCols(), board_.PointRows()) + 2, board_.NumPoints());
@@ -325,14 +323,15 @@ class CircleGridDetector : public Detector {
 
   const Board board_;
   const DetectorOptions options_;
+  const bool asymmetric_;  // the layout of acircles (calib/board.h)
   double patch_radius_m_ = 0.0;
 };
 
 }  // namespace
 
-std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board,
-                                                 const DetectorOptions& options) {
-  return std::make_unique<CircleGridDetector>(board, options);
+std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options,
+                                                 CircleGridLayout layout) {
+  return std::make_unique<CircleGridDetector>(board, options, layout);
 }
 
 }  // namespace raycal

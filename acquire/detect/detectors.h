@@ -1,5 +1,5 @@
-// Private to acquire/detect/: the detectors behind MakeDetector (acquire/detector.h) and the image
-// helpers they share.
+// Private to acquire/: the detectors behind MakeDetector (acquire/detector.h), one per board kind
+// family, chosen by acquire/board_kinds.cc, and the image helpers they share.
 #ifndef RAYCAL_ACQUIRE_DETECT_DETECTORS_H_
 #define RAYCAL_ACQUIRE_DETECT_DETECTORS_H_
 
@@ -25,7 +25,9 @@ bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
 void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection);
 
 std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options);
-std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options);
+enum class CircleGridLayout { kSymmetric, kAsymmetric };
+std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options,
+                                                 CircleGridLayout layout);
 // nullptr and a sentence in *error for an unknown dictionary name.
 std::unique_ptr<Detector> MakeCharucoDetector(const Board& board, const DetectorOptions& options,
                                               std::string* error);

@@ -42,7 +42,7 @@ bool IsSymmetry(const Board& board, const Relabelling& r) {
 }  // namespace
 
 void OrientDetection(const Board& board, Detection* detection) {
-  if (board.kind == BoardKind::kCharuco || detection->points.empty()) return;
+  if (board.Spec().numbered_by_markers || detection->points.empty()) return;
   const int rows = board.PointRows(), cols = board.PointCols();
   std::vector<const Eigen::Vector2d*> pixel_of(board.NumPoints(), nullptr);
   for (const DetectedPoint& p : detection->points) pixel_of[p.point_id] = &p.pixel;
@@ -130,7 +130,7 @@ bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* d
 bool PartialLatticeToDetection(const Board& board, const Lattice& lattice,
                                const LatticeEvidence& evidence, Detection* detection) {
   detection->points.clear();
-  if (board.kind != BoardKind::kCheckerboard || lattice.empty()) return false;
+  if (lattice.empty()) return false;
   const int cols = board.PointCols(), rows = board.PointRows();
   const std::array<int, 4> extent = LatticeExtent(lattice);  // i_min, i_max, j_min, j_max
   // A lattice point just beyond each side (the order of LatticeEvidence::board_edge).

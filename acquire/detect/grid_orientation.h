@@ -57,6 +57,7 @@ bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* d
 // points the same way up to the relabellings of that rule; otherwise (no placement, or two that
 // differ: for instance a board cut on two opposite sides) false and nothing is guessed. The points
 // keep their board ids, so partial views mix with full ones in a set.
+// Only for checkerboards: their partial views are numbered by their edges and square colours.
 bool PartialLatticeToDetection(const Board& board, const Lattice& lattice,
                                const LatticeEvidence& evidence, Detection* detection);
 

@@ -5,6 +5,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/board_kinds.h"
 #include "acquire/detect/detectors.h"
 
 namespace raycal {
@@ -221,21 +222,11 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
 
 std::unique_ptr<Detector> MakeDetector(const Board& board, const DetectorOptions& options,
                                        std::string* error) {
-  if (board.PointCols() < 2 || board.PointRows() < 2) {
-    *error = "the board " + board.ToSpec() + " has fewer than 2x2 points";
+  if (board.cols < board.Spec().min_size || board.rows < board.Spec().min_size) {
+    *error = "the board " + board.ToSpec() + " is smaller than ParseBoardSpec accepts";
     return nullptr;
   }
-  switch (board.kind) {
-    case BoardKind::kCheckerboard:
-      return MakeCheckerboardDetector(board, options);
-    case BoardKind::kCircles:
-    case BoardKind::kAsymmetricCircles:
-      return MakeCircleGridDetector(board, options);
-    case BoardKind::kCharuco:
-      return MakeCharucoDetector(board, options, error);
-  }
-  *error = "unknown board kind";
-  return nullptr;
+  return KindSupport(board.kind).make_detector(board, options, error);
 }
 
 }  // namespace raycal

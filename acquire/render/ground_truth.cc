@@ -68,10 +68,11 @@ bool ParseFrames(const json& poses, const json& points, GroundTruth* truth) {
 std::vector<std::vector<int>> LatticeRelabellings(const Board& board) {
   const int cols = board.PointCols(), rows = board.PointRows();
   std::vector<std::vector<int>> maps;
-  const bool square = cols == rows && board.kind != BoardKind::kCharuco;
+  const bool by_markers = board.Spec().numbered_by_markers;
+  const bool square = cols == rows && !by_markers;
   for (int map = 0; map < 8; ++map) {
     const bool flip_cols = map & 1, flip_rows = map & 2, transpose = map & 4;
-    if (board.kind == BoardKind::kCharuco && map != 0) break;
+    if (by_markers && map != 0) break;
     if (transpose && !square) break;
     std::vector<int> ids(board.NumPoints());
     for (int row = 0; row < rows; ++row) {

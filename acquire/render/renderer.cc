@@ -3,139 +3,15 @@
 #include <algorithm>
 #include <cmath>
 
-#include <opencv2/aruco/charuco.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "acquire/aruco_dictionary.h"
+#include "acquire/board_kinds.h"
 
 namespace raycal {
 namespace {
 
 constexpr float kBlack = 25.0f, kWhite = 230.0f, kBackground = 128.0f;
-
-// The board's shade (0 black .. 1 white) at a point of its plane, or a negative value off the
-// board. See renderer.h for the patterns.
-class BoardPattern {
- public:
-  bool Init(const Board& board, std::string* error) {
-    board_ = board;
-    const double s = board.square_m;
-    if (board.kind == BoardKind::kCharuco) {
-      int id = 0;
-      if (!ArucoDictionaryId(board.dictionary, &id, error)) return false;
-      const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
-      const cv::Ptr<cv::aruco::CharucoBoard> charuco = cv::aruco::CharucoBoard::create(
-          board.cols, board.rows, static_cast<float>(s), static_cast<float>(board.marker_m),
-          dictionary);
-      if (static_cast<int>(charuco->ids.size()) > dictionary->bytesList.rows) {
-        *error = "the dictionary " + board.dictionary + " has too few markers for the board " +
-                 board.ToSpec();
-        return false;
-      }
-      marker_of_square_.assign(board.cols * board.rows, -1);
-      for (size_t m = 0; m < charuco->ids.size(); ++m) {
-        Marker marker;
-        const std::vector<cv::Point3f>& c = charuco->objPoints[m];
-        marker.corner0 = {c[0].x, c[0].y};
-        marker.along_bits_col = Eigen::Vector2d(c[1].x, c[1].y) - marker.corner0;
-        marker.along_bits_row = Eigen::Vector2d(c[3].x, c[3].y) - marker.corner0;
-        marker.bits = cv::aruco::Dictionary::getBitsFromByteList(
-            dictionary->bytesList.rowRange(charuco->ids[m], charuco->ids[m] + 1),
-            dictionary->markerSize);
-        const Eigen::Vector2d centre = 0.25 * Eigen::Vector2d(c[0].x + c[1].x + c[2].x + c[3].x,
-                                                              c[0].y + c[1].y + c[2].y + c[3].y);
-        const int col = static_cast<int>(std::floor(centre.x() / s));
-        const int row = static_cast<int>(std::floor(centre.y() / s));
-        if (col >= 0 && col < board.cols && row >= 0 && row < board.rows) {
-          marker_of_square_[row * board.cols + col] = static_cast<int>(markers_.size());
-        }
-        markers_.push_back(marker);
-      }
-      lo_ = Eigen::Vector2d(-s, -s);
-      hi_ = Eigen::Vector2d((board.cols + 1) * s, (board.rows + 1) * s);
-      return true;
-    }
-    Eigen::Vector2d points_lo = board.PointInBoard(0), points_hi = points_lo;
-    for (const Eigen::Vector2d& p : board.PointsInBoard()) {
-      points_lo = points_lo.cwiseMin(p);
-      points_hi = points_hi.cwiseMax(p);
-    }
-    if (board.kind == BoardKind::kCheckerboard) {
-      lo_ = points_lo - Eigen::Vector2d::Constant(2 * s);
-      hi_ = points_hi + Eigen::Vector2d::Constant(2 * s);
-    } else {
-      radius_ = (board.kind == BoardKind::kCircles ? 0.3 : 0.35) * s;
-      lo_ = points_lo - Eigen::Vector2d::Constant(s + radius_);
-      hi_ = points_hi + Eigen::Vector2d::Constant(s + radius_);
-    }
-    return true;
-  }
-
-  float Shade(double x, double y) const {
-    if (x < lo_.x() || y < lo_.y() || x > hi_.x() || y > hi_.y()) return -1.0f;
-    const double s = board_.square_m;
-    switch (board_.kind) {
-      case BoardKind::kCheckerboard: {
-        const int col = static_cast<int>(std::floor(x / s));
-        const int row = static_cast<int>(std::floor(y / s));
-        if (col < -1 || row < -1 || col >= board_.cols || row >= board_.rows) return 1.0f;
-        return (col + row) % 2 == 0 ? 0.0f : 1.0f;
-      }
-      case BoardKind::kCircles: {
-        const int col = std::clamp(static_cast<int>(std::lround(x / s)), 0, board_.cols - 1);
-        const int row = std::clamp(static_cast<int>(std::lround(y / s)), 0, board_.rows - 1);
-        return std::hypot(x - col * s, y - row * s) <= radius_ ? 0.0f : 1.0f;
-      }
-      case BoardKind::kAsymmetricCircles: {
-        const int nearest_row = static_cast<int>(std::lround(y / s));
-        for (int row = std::max(0, nearest_row - 1);
-             row <= std::min(board_.rows - 1, nearest_row + 1); ++row) {
-          const int col = std::clamp(static_cast<int>(std::lround((x / s - row % 2) / 2.0)), 0,
-                                     board_.cols - 1);
-          if (std::hypot(x - (2 * col + row % 2) * s, y - row * s) <= radius_) return 0.0f;
-        }
-        return 1.0f;
-      }
-      case BoardKind::kCharuco:
-        return CharucoShade(x, y);
-    }
-    return -1.0f;
-  }
-
- private:
-  struct Marker {
-    Eigen::Vector2d corner0, along_bits_col, along_bits_row;  // board frame, metres
-    cv::Mat bits;                                            // markerSize^2, 1 = white
-  };
-
-  float CharucoShade(double x, double y) const {
-    const double s = board_.square_m;
-    const int col = static_cast<int>(std::floor(x / s));
-    const int row = static_cast<int>(std::floor(y / s));
-    if (col < 0 || row < 0 || col >= board_.cols || row >= board_.rows) return 1.0f;
-    const int m = marker_of_square_[row * board_.cols + col];
-    if (m < 0) return 0.0f;
-    const Marker& marker = markers_[m];
-    const Eigen::Vector2d offset = Eigen::Vector2d(x, y) - marker.corner0;
-    const double a = offset.dot(marker.along_bits_col) / marker.along_bits_col.squaredNorm();
-    const double b = offset.dot(marker.along_bits_row) / marker.along_bits_row.squaredNorm();
-    if (a < 0.0 || a >= 1.0 || b < 0.0 || b >= 1.0) return 1.0f;
-    const int cells = marker.bits.cols + 2;  // a border of one black bit
-    const int bit_col = static_cast<int>(a * cells) - 1;
-    const int bit_row = static_cast<int>(b * cells) - 1;
-    if (bit_col < 0 || bit_row < 0 || bit_col >= marker.bits.cols || bit_row >= marker.bits.rows) {
-      return 0.0f;
-    }
-    return marker.bits.at<uint8_t>(bit_row, bit_col) ? 1.0f : 0.0f;
-  }
-
-  Board board_;
-  Eigen::Vector2d lo_, hi_;  // the board's extent, margin included
-  double radius_ = 0.0;      // circles
-  std::vector<Marker> markers_;
-  std::vector<int> marker_of_square_;  // charuco: marker index per square (row-major), or -1
-};
 
 }  // namespace
 
@@ -157,7 +33,7 @@ bool RenderOptions::IsValid(std::string* error) const {
 struct BoardRenderer::Impl {
   int width = 0, height = 0, k = 1;
   RenderOptions options;
-  BoardPattern pattern;
+  std::unique_ptr<BoardPattern> pattern;
   bool central = true;
   // Per supersample, pixel-major (k * k per pixel): ray direction and (non-central) origin, and
   // whether the camera has a ray there. Floats: 24 bytes a sample at most.
@@ -176,7 +52,8 @@ std::unique_ptr<BoardRenderer> BoardRenderer::Create(const AnalyticCamera& camer
                                                      std::string* error) {
   if (!options.IsValid(error)) return nullptr;
   auto impl = std::make_unique<Impl>();
-  if (!impl->pattern.Init(board, error)) return nullptr;
+  impl->pattern = KindSupport(board.kind).make_pattern(board, error);
+  if (!impl->pattern) return nullptr;
   impl->width = camera.Width();
   impl->height = camera.Height();
   impl->k = options.supersample;
@@ -242,7 +119,7 @@ cv::Mat BoardRenderer::Render(const Eigen::Isometry3d& cam_from_board, int image
         float value = kBackground;
         if (d.z() > 0.0f && o.z() < 0.0f) {
           const double t = -static_cast<double>(o.z()) / d.z();
-          const float shade_value = m.pattern.Shade(o.x() + t * d.x(), o.y() + t * d.y());
+          const float shade_value = m.pattern->Shade(o.x() + t * d.x(), o.y() + t * d.y());
           if (shade_value >= 0.0f) value = kBlack + (kWhite - kBlack) * shade_value;
         }
         sum += value;

@@ -14,14 +14,7 @@
 //   5. rounding to 8-bit grey. Pixels none of whose supersamples has a ray stay exactly 0.
 // Shades (grey levels): black 25, white 230, background 128 (mid grey).
 //
-// Board patterns, in the board frame of calib/board.h (metres):
-//   checkerboard  squares of side SQUARE with corners at the points, the square before point 0
-//                 black, a white margin of one square around the squares;
-//   circles       black disks of radius 0.3 * SPACING (acircles: 0.35 * SPACING) on white, a
-//                 margin of one spacing around the points' outline plus the radius;
-//   charuco       the squares and markers of OpenCV's cv::aruco::CharucoBoard (its marker corners
-//                 and the dictionary's bits, border of one bit), black squares where it has no
-//                 marker, a white margin of one square.
+// Board patterns: acquire/render/board_pattern.h, chosen per board kind by acquire/board_kinds.h.
 #ifndef RAYCAL_ACQUIRE_RENDER_RENDERER_H_
 #define RAYCAL_ACQUIRE_RENDER_RENDERER_H_
 

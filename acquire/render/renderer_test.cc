@@ -14,6 +14,7 @@
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "acquire/board_kinds.h"
 #include "acquire/captured_set.h"
 #include "acquire/detector.h"
 #include "acquire/render/ground_truth.h"
@@ -167,7 +168,7 @@ TEST(Renderer, CircleCentroidsAreWhereThePinholeProjectsTheCentres) {
         // Perspective and distortion move the centroid of the imaged disk off the image of its
         // centre; the truth to compare with is the area centroid of the disk's projected outline.
         const double radius =
-            (scene.board.kind == BoardKind::kCircles ? 0.3 : 0.35) * scene.board.square_m;
+            KindSupport(scene.board.kind).circle_radius_in_squares * scene.board.square_m;
         std::vector<Eigen::Vector2d> outline;
         for (int a = 0; a < 720; ++a) {
           const double angle = a * 2.0 * 3.14159265358979323846 / 720;
