@@ -14,6 +14,12 @@
 // opposite sides, is not detected: never a guessed numbering. Points keep their board ids, so a
 // partial view mixes with full ones in a set (in corners.vnl its unseen points' rows read
 // `- - -`, docs/corners-vnl.md). The live mode returns complete boards only.
+//
+// Larger boards. OpenCV's detectors, given a SPEC smaller than the board in view (7x5 for a 9x6
+// board), find a 7x5 block of its corners in every image. A complete detection is refused when
+// the lattice goes on beyond one of its sides: most next corners predicted beyond that side's
+// cells, inside the image, are X-junctions too (LatticeEvidence::continues, grower.h), where a
+// board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin.
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -70,6 +76,16 @@ bool GridIsSmooth(const Board& board, const Detection& detection, double toleran
   return true;
 }
 
+// True when the complete `detection` is a block of a larger checkerboard (see the top of the file).
+bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detection& detection) {
+  Lattice lattice;
+  for (const DetectedPoint& p : detection.points)
+    lattice[{p.point_id % board.PointCols(), p.point_id / board.PointCols()}] = p.pixel;
+  const LatticeEvidence evidence = ExamineCheckerboardLattice(gray, lattice);
+  return std::any_of(std::begin(evidence.continues), std::end(evidence.continues),
+                     [](bool continues) { return continues; });
+}
+
 class CheckerboardDetector : public Detector {
  public:
   CheckerboardDetector(const Board& board, const DetectorOptions& options)
@@ -91,23 +107,30 @@ class CheckerboardDetector : public Detector {
   }
 
  private:
-  // *partial: the detection is a partial board of the grower's (set only then).
+  // A complete detection refined, or none when it is part of a larger board.
+  Detection Complete(const cv::Mat& gray, Detection detection) const {
+    RefineCheckerboardCorners(gray, board_, &detection);
+    if (IsPartOfALargerBoard(gray, board_, detection)) return {};
+    return detection;
+  }
+
+  // *partial: the detection is a partial board of the grower's (set only then). A larger board
+  // found by one detector is not looked for again by the next.
   Detection DetectFull(const cv::Mat& gray, bool* partial) const {
     std::vector<cv::Point2f> corners;
     if (cv::findChessboardCornersSB(gray, size_, corners,
                                     cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY | cv::CALIB_CB_NORMALIZE_IMAGE)) {
       // The sector detector finds boards robustly but places corners less precisely than the
       // gradient-orthogonality refinement (measured by `raycal eval-detect`).
-      Detection detection = FromOpenCv(corners);
-      RefineCheckerboardCorners(gray, board_, &detection);
-      return detection;
+      return Complete(gray, FromOpenCv(corners));
     }
     corners.clear();
-    if (cv::findChessboardCorners(gray, size_, corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
-      Detection detection = FromOpenCv(corners);
-      RefineCheckerboardCorners(gray, board_, &detection);
-      return detection;
-    }
+    // The classic detector's adaptive thresholds take seconds on an image without a board (6.3 s
+    // of CPU on 640x480 noise): it runs only where its fast check sees a checkerboard-like
+    // pattern (5 ms).
+    if (cv::findChessboardCorners(gray, size_, corners,
+                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
+      return Complete(gray, FromOpenCv(corners));
     return DetectByGrowing(gray, partial);
   }
 
@@ -168,12 +191,10 @@ class CheckerboardDetector : public Detector {
     // Room for a stray row or column beyond the board, which LatticeToDetection drops.
     const Lattice lattice = GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
     Detection detection;
-    if (!LatticeToDetection(board_, lattice, &detection)) {
-      if (!PartialLatticeToDetection(board_, lattice, ExamineCheckerboardLattice(gray, lattice),
-                                     &detection))
-        return {};
-      *partial = true;
-    }
+    if (LatticeToDetection(board_, lattice, &detection)) return Complete(gray, std::move(detection));
+    if (!PartialLatticeToDetection(board_, lattice, ExamineCheckerboardLattice(gray, lattice), &detection))
+      return {};
+    *partial = true;
     RefineCheckerboardCorners(gray, board_, &detection);
     return detection;
   }
@@ -216,9 +237,7 @@ class CheckerboardDetector : public Detector {
         return {};
       scale *= 2.0;
     }
-    Detection detection = FromOpenCv(corners, scale);
-    RefineCheckerboardCorners(gray, board_, &detection);
-    return detection;
+    return Complete(gray, FromOpenCv(corners, scale));
   }
 
   const Board board_;

@@ -25,6 +25,8 @@ namespace raycal {
 namespace {
 
 constexpr int kPatch = 48;  // samples across the rectified patch
+// Blobs above which an image is taken to hold no circle grid (or ten per circle of a larger board).
+constexpr int kMaxBlobs = 400;
 // The outer part of the patch's inscribed disc, beyond this fraction of its radius, must be free of
 // dark: the circle covers at most 0.7 of the radius (its radius is at most 0.35 grid spacings, the
 // disc's half the nearest distance between two centres).
@@ -105,6 +107,11 @@ class CircleGridDetector : public Detector {
     for (const float max_threshold : {cv::SimpleBlobDetector::Params().maxThreshold, 120.0f}) {
       detection->points.clear();
       const cv::Ptr<cv::SimpleBlobDetector> blobs = MakeBlobDetector(gray, size, max_threshold);
+      std::vector<cv::KeyPoint> keypoints;
+      blobs->detect(gray, keypoints);
+      // findCirclesGrid's search grows with the blobs: on 640x480 noise it ran for minutes. An
+      // image with far more blobs than the board has circles shows no circle grid to find.
+      if (static_cast<int>(keypoints.size()) > std::max(kMaxBlobs, 10 * board_.NumPoints())) continue;
       std::vector<cv::Point2f> centres;
       if (cv::findCirclesGrid(gray, size, centres, flags, blobs)) {
         for (size_t i = 0; i < centres.size(); ++i)
@@ -112,7 +119,7 @@ class CircleGridDetector : public Detector {
               {static_cast<int>(i), Eigen::Vector2d(centres[i].x, centres[i].y)});
         found = true;
       } else {
-        found = GrowFromBlobs(gray, blobs, detection);
+        found = GrowFromBlobs(keypoints, detection);
       }
       if (found) break;
     }
@@ -152,10 +159,7 @@ class CircleGridDetector : public Detector {
   // where the board bends (fisheye, catadioptric) or recedes steeply; the grower follows the grid
   // cell by cell, on the square lattice of a symmetric grid's rows and columns or on the diagonal
   // one of an asymmetric grid (asymmetric_grower.h).
-  bool GrowFromBlobs(const cv::Mat& gray, const cv::Ptr<cv::SimpleBlobDetector>& blobs,
-                     Detection* detection) const {
-    std::vector<cv::KeyPoint> keypoints;
-    blobs->detect(gray, keypoints);
+  bool GrowFromBlobs(const std::vector<cv::KeyPoint>& keypoints, Detection* detection) const {
     std::vector<Eigen::Vector2d> features;
     for (const cv::KeyPoint& k : keypoints) features.emplace_back(k.pt.x, k.pt.y);
     if (asymmetric_) return GrowAsymmetricGrid(board_, features, detection);

@@ -1,6 +1,8 @@
 #include "acquire/detector.h"
 
 #include <cmath>
+#include <cstdio>
+#include <ctime>
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -20,8 +22,9 @@ namespace raycal {
 namespace {
 
 // Two supersamples per pixel and axis, no blur or noise: fast, and enough to check detection and
-// numbering with a half-pixel tolerance (accuracy is measured by `raycal eval-detect` on finer
-// renders).
+// numbering. Their coarse edges leave corners up to 0.36 px off on a clean pinhole render (accuracy,
+// 0.03 to 0.05 px RMS, is asserted on 4 and 6 supersamples below and measured by `raycal
+// eval-detect`); each bound on these renders is the largest error measured plus 10 to 25%.
 std::unique_ptr<BoardRenderer> FastRenderer(const AnalyticCamera& camera, const Board& board) {
   RenderOptions options;
   options.supersample = 2;
@@ -118,7 +121,7 @@ TEST(Detector, CheckerboardOnPinholeIsCompleteAndAccurate) {
   const Detection detection = Detect(board, image);
   ASSERT_EQ(detection.points.size(), 54u);
   // Board held level: the rule keeps the board's own numbering (point 0 at the top-left).
-  EXPECT_LT(MaxError(*camera, board, pose, detection), 0.5);
+  EXPECT_LT(MaxError(*camera, board, pose, detection), 0.40);  // measured 0.356
 }
 
 TEST(Detector, NumberingFollowsTheImageNotTheBoardTurn) {
@@ -133,7 +136,7 @@ TEST(Detector, NumberingFollowsTheImageNotTheBoardTurn) {
     const Eigen::Vector2d y_axis = detection.points[45].pixel - detection.points[0].pixel;
     EXPECT_GT(x_axis.x(), 0) << roll;
     EXPECT_GT(y_axis.y(), 0) << roll;
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5) << roll;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.40) << roll;  // measured 0.356
   }
 }
 
@@ -143,7 +146,7 @@ TEST(Detector, CheckerboardOnFisheye) {
   const Eigen::Isometry3d pose = Pose(board, 0.35, 0.1, 0.5);
   const Detection detection = Detect(board, RenderFast(*camera, board, pose));
   ASSERT_EQ(detection.points.size(), 54u);
-  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.30);  // measured 0.266
 }
 
 TEST(Detector, GrowerFollowsAStronglyDistortedBoard) {
@@ -155,7 +158,8 @@ TEST(Detector, GrowerFollowsAStronglyDistortedBoard) {
   const Lattice lattice = GrowLattice(FindSaddlePoints(image), 11, board.NumPoints());
   Detection detection;
   ASSERT_TRUE(LatticeToDetection(board, lattice, &detection)) << lattice.size() << " points grown";
-  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+  // Saddle points, not refined: measured 0.412.
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.45);
 }
 
 // View `index` of the pose plan `raycal eval-detect` renders (the synthetic rig's defaults).
@@ -179,7 +183,8 @@ TEST(Detector, GrowerFindsTheSmallSquaresOfADistantCatadioptricBoard) {
   const Lattice lattice = GrowLattice(FindSaddlePoints(image), 11, board.NumPoints());
   Detection detection;
   ASSERT_TRUE(LatticeToDetection(board, lattice, &detection)) << lattice.size() << " points grown";
-  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+  // Saddle points, not refined: measured 0.380.
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.42);
 }
 
 TEST(Detector, GrowerRejectsAStrayFeatureOffTheGrid) {
@@ -205,7 +210,7 @@ TEST(Detector, CircleGrids) {
     const Eigen::Isometry3d pose = Pose(board, 0.8, 0.05, 0.5);
     const Detection detection = Detect(board, RenderFast(*camera, board, pose));
     ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints()) << spec;
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.2) << spec;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.10) << spec;  // measured 0.049, 0.080
   }
 }
 
@@ -311,7 +316,8 @@ TEST(Detector, CheckerboardCornersBeyondTheImageCircleAreDropped) {
   for (size_t i = 0; i < plan.views.size(); ++i) {
     const bool partial = static_cast<int>(plan.views[i].matches.matches.size()) < board.NumPoints();
     partial_views_found += partial && detections[i].found();
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.5) << "view " << i;
+    // Measured at most 0.176 (view 4).
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.20) << "view " << i;
   }
   EXPECT_GT(partial_views_found, 0) << "the plan has no partly visible board the detector finds";
 }
@@ -331,7 +337,8 @@ TEST(Detector, CircleGridsOnCatadioptricRenders) {
     if (!detections[i].found()) continue;
     ++found;
     EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints()) << "view " << i;
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 1.0) << "view " << i;
+    // Measured at most 0.157 (view 19).
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.18) << "view " << i;
   }
   EXPECT_GE(found, static_cast<int>(0.8 * plan.views.size()));
 }
@@ -346,7 +353,7 @@ TEST(Detector, SmallCircleGridWhoseCirclesMergeAtBrightThresholds) {
   const Eigen::Isometry3d pose = EvalDetectPose(*camera, board, 4);
   const Detection detection = Detect(board, RenderFast(*camera, board, pose));
   ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints());
-  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5);
+  EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.12);  // measured 0.106
 }
 
 TEST(Detector, CharucoPartialView) {
@@ -384,6 +391,7 @@ TEST(Detector, LiveModeTracksAMovingBoard) {
     Detection detection;
     ASSERT_TRUE(detector->Detect(renderer->Render(pose, frame), &detection, &error));
     ASSERT_EQ(detection.points.size(), 54u) << frame;
+    // Measured at most 0.456 (frame 1): the live mode's tracking refines less.
     EXPECT_LT(MaxError(*camera, board, pose, detection), 0.5) << frame;
   }
 }
@@ -407,7 +415,8 @@ TEST(Detector, LiveModeFindsABoardThatJumped) {
         ASSERT_TRUE(detector->Detect(plan.images[i], &before, &error));
         ASSERT_TRUE(detector->Detect(plan.images[j], &after, &error));
         EXPECT_EQ(after.found(), Detect(board, plan.images[j], true).found()) << camera_name << " " << i << " " << j;
-        EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after), 0.5)
+        // Measured at most 0.421 over the 180 pairs.
+        EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after), 0.47)
             << camera_name << " " << i << " " << j;
       }
     }
@@ -429,6 +438,80 @@ TEST(Detector, NoBoardAndBadInput) {
   charuco.dictionary = "DICT_NOPE";
   EXPECT_EQ(MakeDetector(charuco, {}, &error), nullptr);
   EXPECT_NE(error.find("DICT_NOPE"), std::string::npos);
+}
+
+// The smallest board of each kind that ParseBoardSpec accepts (calib/board.h) is found whole.
+TEST(Detector, SmallestBoardOfEachKindIsFound) {
+  const auto camera = Camera("pinhole");
+  for (const std::string spec : {"checkerboard:3x3:0.08", "circles:3x3:0.08", "acircles:3x3:0.06",
+                                 "charuco:3x3:0.1:0.07:DICT_4X4_50"}) {
+    const Board board = MakeBoard(spec);
+    const Eigen::Isometry3d pose = Pose(board, 0.8, 0.05, 0.3);
+    const Detection detection = Detect(board, RenderFast(*camera, board, pose));
+    ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints()) << spec;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.5) << spec;
+  }
+}
+
+// A SPEC smaller than the board in view (7x5 for a 9x6 board) finds a block of its corners; such
+// detections are refused, in full and live modes, while the right SPEC finds it. (5x4 is still
+// found in full mode on these renders: not yet understood, see docs/boards.md.)
+TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  const auto camera = Camera("pinhole");
+  for (const double roll : {0.0, 0.3}) {
+    const Eigen::Isometry3d pose = Pose(board, 0.7, roll);
+    const cv::Mat image = RenderFast(*camera, board, pose);
+    EXPECT_EQ(Detect(board, image).points.size(), 54u) << roll;
+    for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04", "checkerboard:8x6:0.04"}) {
+      for (const bool live : {false, true})
+        EXPECT_FALSE(Detect(MakeBoard(smaller), image, live).found()) << smaller << " live " << live << " roll " << roll;
+    }
+  }
+}
+
+TEST(Detector, BlockOfARealLargerCheckerboardIsRefused) {
+  std::string dir;
+  for (const char* candidate : {"/usr/share/doc/opencv-doc/examples/data", "/work/shared/datasets/opencv_stereo_chess"})
+    if (std::filesystem::exists(std::string(candidate) + "/left01.jpg")) dir = candidate;
+  if (dir.empty()) GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const Board board = MakeBoard("checkerboard:9x6:0.025"), smaller = MakeBoard("checkerboard:7x5:0.025");
+  int images = 0, found = 0, found_smaller = 0;
+  for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07", "left08", "left09",
+                           "left11", "left12", "left13", "left14"}) {
+    const cv::Mat image = cv::imread(dir + "/" + name + ".jpg", cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(image.empty()) << name;
+    ++images;
+    found += Detect(board, image).points.size() == 54u;
+    found_smaller += Detect(smaller, image).found();
+  }
+  EXPECT_EQ(found, images);
+  // Before the check, 7x5 was "found" in 12 of the 13 images; 3 remain (left02, left09, left14),
+  // where the sector detector places one row or column of its 7x5 block off the board, beyond
+  // the reach of the check (docs/boards.md).
+  EXPECT_LE(found_smaller, 3);
+}
+
+// Pure noise holds no board: each detector says so within a bound of CPU time. Before, on this
+// 640x480 image, the checkerboard detector's classic fallback took 6.3 s (now 0.65 s with its fast
+// check first) and the circle grid detectors ran for more than 150 s (now 2.4 s: no grid search
+// among more than 400 blobs); ChArUco took 0.2 s.
+TEST(Detector, NoiseIsRejectedQuickly) {
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr double kBoundS = 100.0;  // ASan runs the detectors 8 to 17 times slower
+#else
+  constexpr double kBoundS = 5.0;
+#endif
+  cv::Mat noise(480, 640, CV_8UC1);
+  cv::RNG(7).fill(noise, cv::RNG::UNIFORM, 0, 256);
+  for (const std::string spec : {"checkerboard:9x6:0.04", "circles:7x5:0.05", "acircles:4x11:0.03",
+                                 "charuco:5x7:0.04:0.02:DICT_6X6_250"}) {
+    const std::clock_t start = std::clock();
+    EXPECT_FALSE(Detect(MakeBoard(spec), noise).found()) << spec;
+    const double cpu_s = static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
+    std::cout << spec << ": " << cpu_s << " s of CPU on noise\n";
+    EXPECT_LT(cpu_s, kBoundS) << spec;
+  }
 }
 
 // Real images: OpenCV's stereo sample (Debian package opencv-doc, or the shared datasets folder).

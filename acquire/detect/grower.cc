@@ -336,6 +336,38 @@ bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, Ce
   return tested >= 2 && 2 * tested >= cells_on_side;
 }
 
+// LatticeEvidence::continues[side], tested like SideIsBoardEdge.
+bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
+                   int side, const std::array<int, 4>& extent) {
+  const bool runs_along_j = side < 2;
+  const int outwards = side % 2 == 0 ? -1 : 1;
+  const int edge = extent[side];
+  const int first = extent[runs_along_j ? 2 : 0], last = extent[runs_along_j ? 3 : 1];
+  const int cell_normal = outwards > 0 ? edge - 1 : edge;
+  int tested = 0, continued = 0;
+  for (int a = first; a < last; ++a) {
+    const auto it =
+        cells.find(runs_along_j ? std::pair{cell_normal, a} : std::pair{a, cell_normal});
+    if (it == cells.end()) continue;
+    const CellMap& cell = it->second;
+    auto pixel = [&](double t, double along) {
+      const double normal = edge + outwards * t;
+      return runs_along_j ? cell.Pixel(normal, along) : cell.Pixel(along, normal);
+    };
+    const auto side0 = pixel(0, a), side1 = pixel(0, a + 1), next0 = pixel(1, a),
+               next1 = pixel(1, a + 1);
+    if (!side0 || !side1 || !next0 || !next1) continue;
+    const double spacing =
+        std::min({(*side1 - *side0).norm(), (*next0 - *side0).norm(), (*next1 - *side1).norm()});
+    if (!(spacing > 4.0) || !InImage(gray, *next0, spacing) || !InImage(gray, *next1, spacing))
+      continue;
+    ++tested;
+    const double radius = std::max(2.5, 0.25 * spacing);
+    continued += IsCheckerboardCorner(gray, *next0, radius) && IsCheckerboardCorner(gray, *next1, radius);
+  }
+  return tested >= 2 && 2 * continued > tested;
+}
+
 }  // namespace
 
 Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent, int target,
@@ -491,6 +523,7 @@ LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& l
     if (const auto h = CellHomography(lattice, ij.first, ij.second))
       cells[ij] = CellMap{ij.first, ij.second, *h};
   }
+  for (int side = 0; side < 4; ++side) evidence.continues[side] = SideContinues(gray, cells, side, extent);
   // The cells' shades by parity of i + j: two clearly different levels, nearly every cell on its
   // parity's side of the level between them (a checkerboard, not saddles of some other pattern).
   std::vector<float> shades[2];

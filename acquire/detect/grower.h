@@ -61,6 +61,12 @@ struct LatticeEvidence {
   // that is white like the board's margin. True when at least two cells and half of the side's
   // cells could be tested and every tested cell passes.
   bool board_edge[4] = {false, false, false, false};
+  // Per side, in the same order: the lattice goes on beyond it, so it is part of a larger
+  // checkerboard (a board SPEC smaller than the board seen). Tested cell by cell along the side
+  // like board_edge: both next corners inside the image at least a cell from its border show an
+  // X-junction. True when at least two cells could be tested and more than half of those tested
+  // pass. Found even where the squares' colours are unclear.
+  bool continues[4] = {false, false, false, false};
   // Parity of i + j of the lattice's black cells (a cell named by its corner of smallest i and j),
   // or -1 when the cells do not show two clearly different shades in a checkerboard pattern.
   int black_parity = -1;
