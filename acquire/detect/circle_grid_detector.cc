@@ -25,6 +25,8 @@ namespace raycal {
 namespace {
 
 constexpr int kPatch = 48;  // samples across the rectified patch
+// Blobs above which an image is taken to hold no circle grid (or ten per circle of a larger board).
+constexpr int kMaxBlobs = 400;
 // The outer part of the patch's inscribed disc, beyond this fraction of its radius, must be free of
 // dark: the circle covers at most 0.7 of the radius (its radius is at most 0.35 grid spacings, the
 // disc's half the nearest distance between two centres).
@@ -83,8 +85,8 @@ class LocalMap {
 
 class CircleGridDetector : public Detector {
  public:
-  CircleGridDetector(const Board& board, const DetectorOptions& options)
-      : board_(board), options_(options) {
+  CircleGridDetector(const Board& board, const DetectorOptions& options, CircleGridLayout layout)
+      : board_(board), options_(options), asymmetric_(layout == CircleGridLayout::kAsymmetric) {
     // Nearest board distance between two centres: the patch radius stays within half of it.
     double nearest = INFINITY;
     for (int id = 1; id < board.NumPoints(); ++id)
@@ -96,8 +98,7 @@ class CircleGridDetector : public Detector {
     cv::Mat gray;
     if (!ToGray8(image, &gray, error)) return false;
     const cv::Size size(board_.PointCols(), board_.PointRows());
-    const int flags = board_.kind == BoardKind::kAsymmetricCircles ? cv::CALIB_CB_ASYMMETRIC_GRID
-                                                                   : cv::CALIB_CB_SYMMETRIC_GRID;
+    const int flags = asymmetric_ ? cv::CALIB_CB_ASYMMETRIC_GRID : cv::CALIB_CB_SYMMETRIC_GRID;
     // Blobs are found on thresholds from dark up to near white by default. On a small, distant
     // board the anti-aliased gaps between neighbouring circles fall below the brighter thresholds,
     // four circles merge into one convex blob there and the grid is lost; a second search stops at
@@ -106,6 +107,11 @@ class CircleGridDetector : public Detector {
     for (const float max_threshold : {cv::SimpleBlobDetector::Params().maxThreshold, 120.0f}) {
       detection->points.clear();
       const cv::Ptr<cv::SimpleBlobDetector> blobs = MakeBlobDetector(gray, size, max_threshold);
+      std::vector<cv::KeyPoint> keypoints;
+      blobs->detect(gray, keypoints);
+      // findCirclesGrid's search grows with the blobs: on 640x480 noise it ran for minutes. An
+      // image with far more blobs than the board has circles shows no circle grid to find.
+      if (static_cast<int>(keypoints.size()) > std::max(kMaxBlobs, 10 * board_.NumPoints())) continue;
       std::vector<cv::Point2f> centres;
       if (cv::findCirclesGrid(gray, size, centres, flags, blobs)) {
         for (size_t i = 0; i < centres.size(); ++i)
@@ -113,7 +119,7 @@ class CircleGridDetector : public Detector {
               {static_cast<int>(i), Eigen::Vector2d(centres[i].x, centres[i].y)});
         found = true;
       } else {
-        found = GrowFromBlobs(gray, blobs, detection);
+        found = GrowFromBlobs(keypoints, detection);
       }
       if (found) break;
     }
@@ -153,14 +159,10 @@ class CircleGridDetector : public Detector {
   // where the board bends (fisheye, catadioptric) or recedes steeply; the grower follows the grid
   // cell by cell, on the square lattice of a symmetric grid's rows and columns or on the diagonal
   // one of an asymmetric grid (asymmetric_grower.h).
-  bool GrowFromBlobs(const cv::Mat& gray, const cv::Ptr<cv::SimpleBlobDetector>& blobs,
-                     Detection* detection) const {
-    std::vector<cv::KeyPoint> keypoints;
-    blobs->detect(gray, keypoints);
+  bool GrowFromBlobs(const std::vector<cv::KeyPoint>& keypoints, Detection* detection) const {
     std::vector<Eigen::Vector2d> features;
     for (const cv::KeyPoint& k : keypoints) features.emplace_back(k.pt.x, k.pt.y);
-    if (board_.kind == BoardKind::kAsymmetricCircles)
-      return GrowAsymmetricGrid(board_, features, detection);
+    if (asymmetric_) return GrowAsymmetricGrid(board_, features, detection);
     // Room for a stray row or column of blobs beyond the board, which LatticeToDetection drops.
     const Lattice lattice = GrowLattice(
         features, std::max(board_.PointCols(), board_.PointRows()) + 2, board_.NumPoints());
@@ -325,14 +327,15 @@ class CircleGridDetector : public Detector {
 
   const Board board_;
   const DetectorOptions options_;
+  const bool asymmetric_;  // the layout of acircles (calib/board.h)
   double patch_radius_m_ = 0.0;
 };
 
 }  // namespace
 
-std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board,
-                                                 const DetectorOptions& options) {
-  return std::make_unique<CircleGridDetector>(board, options);
+std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options,
+                                                 CircleGridLayout layout) {
+  return std::make_unique<CircleGridDetector>(board, options, layout);
 }
 
 }  // namespace raycal
