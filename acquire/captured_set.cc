@@ -16,6 +16,7 @@
 
 #include "calib/atomic_file.h"
 #include "calib/board.h"
+#include "calib/json_input.h"
 #include "drivers/replay/image_folder.h"
 
 namespace raycal {
@@ -27,6 +28,8 @@ using nlohmann::ordered_json;
 
 constexpr char kManifestName[] = "session.json";
 constexpr char kFormatName[] = "raycal-captured-set";
+// The largest image side a manifest may give, pixels.
+constexpr int kMaxImageSide = 1 << 16;
 
 std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
@@ -39,8 +42,9 @@ std::string FrameFileName(size_t index) {
 }
 
 // What a Detection must satisfy to be stored: ids at most once, increasing, on the board when the
-// board is known (`board` may be null), pixels finite.
-bool CheckDetection(const Detection& detection, const Board* board, std::string* problem) {
+// board is known (`board` may be null), pixels on the width x height image (PixelOnImage).
+bool CheckDetection(const Detection& detection, const Board* board, int width, int height,
+                    std::string* problem) {
   int previous_id = -1;
   for (const DetectedPoint& point : detection.points) {
     if (point.point_id <= previous_id) {
@@ -53,8 +57,10 @@ bool CheckDetection(const Detection& detection, const Board* board, std::string*
                  board->ToSpec() + " has " + std::to_string(board->NumPoints()) + " points";
       return false;
     }
-    if (!point.pixel.allFinite()) {
-      *problem = "has a non-finite pixel for point " + std::to_string(point.point_id);
+    if (!PixelOnImage(point.pixel, width, height)) {
+      *problem = "has point " + std::to_string(point.point_id) + " at (" +
+                 std::to_string(point.pixel.x()) + ", " + std::to_string(point.pixel.y()) +
+                 ") px, off the " + SizeText(width, height) + " image";
       return false;
     }
     previous_id = point.point_id;
@@ -134,186 +140,157 @@ std::string ManifestText(const CapturedSet& set) {
 // ("frames[3].timestamp_ns") in every error.
 class ManifestReader {
  public:
-  ManifestReader(std::string path, std::string* error) : path_(std::move(path)), error_(error) {}
+  ManifestReader(const std::string& path, std::string* error)
+      : in_("captured set manifest '" + path + "'", error) {}
 
-  bool Fail(const std::string& field, const std::string& problem) {
-    *error_ = "captured set manifest '" + path_ + "': " + field + " " + problem;
-    return false;
-  }
-
-  bool Member(const json& object, const std::string& where, const char* key, const json** value) {
-    const std::string field = where.empty() ? std::string(key) : where + "." + key;
-    const auto it = object.find(key);
-    if (it == object.end()) return Fail(field, "is missing");
-    *value = &*it;
-    return true;
-  }
-
-  bool String(const json& object, const std::string& where, const char* key, std::string* out) {
-    const json* value;
-    if (!Member(object, where, key, &value)) return false;
-    if (!value->is_string()) return Fail(Field(where, key), "is not a string");
-    *out = value->get<std::string>();
-    return true;
-  }
-
-  bool Integer(const json& object, const std::string& where, const char* key, int64_t* out) {
-    const json* value;
-    if (!Member(object, where, key, &value)) return false;
-    if (!value->is_number_integer()) return Fail(Field(where, key), "is not an integer");
-    *out = value->get<int64_t>();
-    return true;
-  }
-
-  bool Int(const json& object, const std::string& where, const char* key, int* out) {
-    int64_t wide = 0;
-    if (!Integer(object, where, key, &wide)) return false;
-    if (wide < 0 || wide > std::numeric_limits<int>::max())
-      return Fail(Field(where, key), "is out of range (" + std::to_string(wide) + ")");
-    *out = static_cast<int>(wide);
-    return true;
-  }
-
-  bool NumberOrNull(const json& object, const std::string& where, const char* key, double* out) {
-    const json* value;
-    if (!Member(object, where, key, &value)) return false;
-    if (value->is_null()) {
-      *out = std::numeric_limits<double>::quiet_NaN();
-      return true;
-    }
-    if (!value->is_number()) return Fail(Field(where, key), "is neither a number nor null");
-    *out = value->get<double>();
-    return true;
+  bool Parse(const std::string& text, json* manifest) {
+    return in_.Parse(text, manifest);
   }
 
   bool Source(const json& manifest, SourceInfo* source) {
     const json* value;
-    if (!Member(manifest, "", "source", &value)) return false;
+    if (!in_.Member(manifest, "", "source", &value)) return false;
     if (value->is_null()) return true;  // a set made without a camera, e.g. by a program
-    if (!value->is_object()) return Fail("source", "is neither an object nor null");
-    return String(*value, "source", "driver", &source->driver) &&
-           String(*value, "source", "device_id", &source->device_id) &&
-           String(*value, "source", "uri", &source->uri) &&
-           Int(*value, "source", "width", &source->width) &&
-           Int(*value, "source", "height", &source->height) &&
-           String(*value, "source", "pixel_format", &source->pixel_format) &&
-           NumberOrNull(*value, "source", "exposure_us", &source->exposure_us) &&
-           NumberOrNull(*value, "source", "gain_db", &source->gain_db);
+    if (!value->is_object())
+      return in_.Fail("source", "is " + JsonInput::Show(*value) + ", expected an object or null");
+    constexpr int kMax = std::numeric_limits<int>::max();
+    return in_.String(*value, "source", "driver", &source->driver) &&
+           in_.String(*value, "source", "device_id", &source->device_id) &&
+           in_.String(*value, "source", "uri", &source->uri) &&
+           in_.Int(*value, "source", "width", 0, kMax, &source->width) &&
+           in_.Int(*value, "source", "height", 0, kMax, &source->height) &&
+           in_.String(*value, "source", "pixel_format", &source->pixel_format) &&
+           in_.NumberOrNull(*value, "source", "exposure_us", &source->exposure_us) &&
+           in_.NumberOrNull(*value, "source", "gain_db", &source->gain_db);
   }
 
-  bool Detection(const json& frame, const std::string& where, const Board* board,
-                 std::optional<raycal::Detection>* detection) {
+  bool Detection(const json& frame, const std::string& where, const Board* board, int width,
+                 int height, std::optional<raycal::Detection>* detection) {
     const json* value;
-    if (!Member(frame, where, "detection", &value)) return false;
+    if (!in_.Member(frame, where, "detection", &value)) return false;
     detection->reset();
     if (value->is_null()) return true;
     const std::string field = where + ".detection";
-    if (!value->is_object()) return Fail(field, "is neither an object nor null");
+    if (!value->is_object())
+      return in_.Fail(field, "is " + JsonInput::Show(*value) + ", expected an object or null");
     const json* points;
-    if (!Member(*value, field, "points", &points)) return false;
-    if (!points->is_array()) return Fail(field + ".points", "is not an array");
+    if (!in_.Member(*value, field, "points", &points)) return false;
+    if (!points->is_array())
+      return in_.Fail(field + ".points", "is " + JsonInput::Show(*points) + ", expected an array");
     raycal::Detection parsed;
     for (size_t i = 0; i < points->size(); ++i) {
       const json& p = (*points)[i];
-      if (!p.is_array() || p.size() != 3 || !p[0].is_number_integer() || !p[1].is_number() ||
-          !p[2].is_number()) {
-        return Fail(field + ".points[" + std::to_string(i) + "]", "is not [id, u, v]");
+      const std::string at = JsonInput::Path(field + ".points", i);
+      if (!p.is_array() || p.size() != 3) return in_.Fail(at, "is not [id, u, v]");
+      DetectedPoint point;
+      if (!in_.ToInt(p[0], at + "[0] (the point id)", 0, std::numeric_limits<int>::max(),
+                     &point.point_id) ||
+          !in_.ToNumber(p[1], at + "[1] (u, pixels)", &point.pixel.x()) ||
+          !in_.ToNumber(p[2], at + "[2] (v, pixels)", &point.pixel.y())) {
+        return false;
       }
-      parsed.points.push_back({p[0].get<int>(), {p[1].get<double>(), p[2].get<double>()}});
+      parsed.points.push_back(point);
     }
     std::string problem;
-    if (!CheckDetection(parsed, board, &problem)) return Fail(field, problem);
+    if (!CheckDetection(parsed, board, width, height, &problem)) return in_.Fail(field, problem);
     *detection = std::move(parsed);
     return true;
   }
 
-  bool Frames(const json& manifest, const Board* board, std::vector<FrameRecord>* frames) {
+  bool Frames(const json& manifest, const Board* board, int width, int height,
+              std::vector<FrameRecord>* frames) {
     const json* value;
-    if (!Member(manifest, "", "frames", &value)) return false;
-    if (!value->is_array()) return Fail("frames", "is not an array");
+    if (!in_.Member(manifest, "", "frames", &value)) return false;
+    if (!value->is_array())
+      return in_.Fail("frames", "is " + JsonInput::Show(*value) + ", expected an array");
     std::set<std::string> files;
     for (size_t i = 0; i < value->size(); ++i) {
-      const std::string where = "frames[" + std::to_string(i) + "]";
+      const std::string where = JsonInput::Path("frames", i);
       const json& frame = (*value)[i];
-      if (!frame.is_object()) return Fail(where, "is not an object");
+      if (!frame.is_object())
+        return in_.Fail(where, "is " + JsonInput::Show(frame) + ", expected an object");
       FrameRecord record;
-      if (!String(frame, where, "file", &record.file) ||
-          !Integer(frame, where, "timestamp_ns", &record.timestamp_ns) ||
-          !String(frame, where, "accept_reason", &record.accept_reason) ||
-          !Detection(frame, where, board, &record.detection)) {
+      if (!in_.String(frame, where, "file", &record.file) ||
+          !in_.Integer(frame, where, "timestamp_ns", std::numeric_limits<int64_t>::min(),
+                       std::numeric_limits<int64_t>::max(), &record.timestamp_ns) ||
+          !in_.String(frame, where, "accept_reason", &record.accept_reason) ||
+          !Detection(frame, where, board, width, height, &record.detection)) {
         return false;
       }
       if (record.file.empty() || record.file.find('/') != std::string::npos ||
           record.file == "." || record.file == ".." || !IsImageFileName(record.file)) {
-        return Fail(where + ".file", "'" + record.file +
-                                         "' is not the name of an image file in the set's folder");
+        return in_.Fail(where + ".file",
+                        "'" + record.file + "' is not the name of an image file in the set's folder");
       }
       if (!files.insert(record.file).second)
-        return Fail(where + ".file", "'" + record.file + "' is listed twice");
+        return in_.Fail(where + ".file", "'" + record.file + "' is listed twice");
       frames->push_back(std::move(record));
     }
     return true;
   }
 
   bool Read(const json& manifest, CapturedSet* set) {
-    if (!manifest.is_object()) return Fail("the document", "is not a JSON object");
+    if (!manifest.is_object())
+      return in_.Fail("the document", "is " + JsonInput::Show(manifest) + ", expected an object");
     std::string format;
-    if (!String(manifest, "", "format", &format)) return false;
+    if (!in_.String(manifest, "", "format", &format)) return false;
     if (format != kFormatName)
-      return Fail("format", "is '" + format + "', not '" + kFormatName + "'");
+      return in_.Fail("format", "is '" + format + "', not '" + kFormatName + "'");
     int64_t version;
-    if (!Integer(manifest, "", "version", &version)) return false;
+    if (!in_.Integer(manifest, "", "version", std::numeric_limits<int64_t>::min(),
+                     std::numeric_limits<int64_t>::max(), &version)) {
+      return false;
+    }
     if (version != kCapturedSetVersion) {
-      return Fail("version", "is " + std::to_string(version) + ", but this raycal reads version " +
-                                 std::to_string(kCapturedSetVersion) +
-                                 " only; read the set with the raycal that wrote it");
+      return in_.Fail("version", "is " + std::to_string(version) +
+                                     ", but this raycal reads version " +
+                                     std::to_string(kCapturedSetVersion) +
+                                     " only; read the set with the raycal that wrote it");
     }
     set->version = static_cast<int>(version);
     if (!Source(manifest, &set->source)) return false;
     const json* board;
-    if (!Member(manifest, "", "board", &board)) return false;
-    if (!board->is_null() && !board->is_string()) return Fail("board", "is neither a SPEC nor null");
+    if (!in_.Member(manifest, "", "board", &board)) return false;
+    if (!board->is_null() && !board->is_string())
+      return in_.Fail("board", "is " + JsonInput::Show(*board) + ", expected a board SPEC or null");
     if (board->is_string()) set->board_spec = board->get<std::string>();
     std::optional<Board> parsed_board;
     std::string board_error;
     if (!ParseSetBoard(set->board_spec, &parsed_board, &board_error))
-      return Fail("board", "is not a board SPEC: " + board_error);
+      return in_.Fail("board", "is not a board SPEC: " + board_error);
     const json* size;
-    if (!Member(manifest, "", "image_size", &size)) return false;
-    if (!size->is_array() || size->size() != 2 || !(*size)[0].is_number_unsigned() ||
-        !(*size)[1].is_number_unsigned()) {
-      return Fail("image_size", "is not [width, height] in pixels");
+    if (!in_.Member(manifest, "", "image_size", &size)) return false;
+    if (!size->is_array() || size->size() != 2)
+      return in_.Fail("image_size", "is " + JsonInput::Show(*size) + ", expected [width, height] in pixels");
+    if (!in_.ToInt((*size)[0], "image_size[0] (width, pixels)", 0, kMaxImageSide, &set->width) ||
+        !in_.ToInt((*size)[1], "image_size[1] (height, pixels)", 0, kMaxImageSide, &set->height)) {
+      return false;
     }
-    set->width = (*size)[0].get<int>();
-    set->height = (*size)[1].get<int>();
-    if (!Frames(manifest, parsed_board ? &*parsed_board : nullptr, &set->frames)) return false;
-    if (!set->frames.empty() && (set->width <= 0 || set->height <= 0))
-      return Fail("image_size", "is " + SizeText(set->width, set->height) + " but frames are listed");
+    if (!Frames(manifest, parsed_board ? &*parsed_board : nullptr, set->width, set->height,
+                &set->frames)) {
+      return false;
+    }
+    if (!set->frames.empty() && (set->width <= 0 || set->height <= 0)) {
+      return in_.Fail("image_size",
+                      "is " + SizeText(set->width, set->height) + " but frames are listed");
+    }
     return true;
   }
 
  private:
-  static std::string Field(const std::string& where, const char* key) {
-    return where.empty() ? std::string(key) : where + "." + key;
-  }
-
-  std::string path_;
-  std::string* error_;
+  JsonInput in_;
 };
 
 bool ReadManifest(const std::string& path, CapturedSet* set, std::string* error) {
   std::string content;
-  if (!ReadFile(path, &content, error)) return false;
+  if (!ReadFile(path, &content, error, kMaxManifestBytes)) return false;
+  ManifestReader reader(path, error);
   json manifest;
-  try {
-    manifest = json::parse(content);
-  } catch (const json::parse_error& e) {
-    *error = "captured set manifest '" + path + "' is truncated or not valid JSON (at byte " +
-             std::to_string(e.byte) + " of " + std::to_string(content.size()) +
-             "); restore it, or delete it to read the folder as plain images";
+  if (!reader.Parse(content, &manifest)) {
+    *error += "; restore it, or delete it to read the folder as plain images";
     return false;
   }
-  return ManifestReader(path, error).Read(manifest, set);
+  return reader.Read(manifest, set);
 }
 
 // Decodes every frame: proves each whole and of the set's one size (taken from the first frame
@@ -480,7 +457,8 @@ bool CapturedSetWriter::AddFrame(const cv::Mat& image, FrameRecord record, std::
     std::optional<Board> board;
     std::string problem;
     if (!ParseSetBoard(set_.board_spec, &board, &problem) ||
-        !CheckDetection(*record.detection, board ? &*board : nullptr, &problem)) {
+        !CheckDetection(*record.detection, board ? &*board : nullptr, image.cols, image.rows,
+                        &problem)) {
       *error = refused + "its detection " + problem;
       return false;
     }
@@ -509,7 +487,7 @@ bool CapturedSetWriter::AddFrame(const cv::Mat& image, FrameRecord record, std::
     set_.width = old_width;
     set_.height = old_height;
     std::string ignored;  // the manifest error is the one to report
-    RemoveFileDurably(path, &ignored);
+    (void)RemoveFileDurably(path, &ignored);
     return false;
   }
   return true;
@@ -523,7 +501,7 @@ bool CapturedSetWriter::SetDetection(size_t index, const Detection& detection, s
   std::optional<Board> board;
   std::string problem;
   if (!ParseSetBoard(set_.board_spec, &board, &problem) ||
-      !CheckDetection(detection, board ? &*board : nullptr, &problem)) {
+      !CheckDetection(detection, board ? &*board : nullptr, set_.width, set_.height, &problem)) {
     *error = "cannot store the detection of '" + set_.FramePath(index) + "': it " + problem;
     return false;
   }

@@ -10,6 +10,7 @@
 #ifndef RAYCAL_ACQUIRE_CAPTURED_SET_H_
 #define RAYCAL_ACQUIRE_CAPTURED_SET_H_
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -24,6 +25,9 @@
 namespace raycal {
 
 inline constexpr int kCapturedSetVersion = 1;
+// The largest session.json ReadCapturedSet reads: 64 MiB (1,000 frames of 100 detected points
+// take about 5 MB).
+inline constexpr size_t kMaxManifestBytes = size_t{64} << 20;
 
 struct FrameRecord {
   std::string file;           // relative to the set folder, e.g. "0007.png"
@@ -46,8 +50,9 @@ struct CapturedSet {
   std::string FramePath(size_t index) const { return dir + "/" + frames[index].file; }
 };
 
-// Reads a captured set, or a plain folder of images. Checks the manifest (present and complete,
-// known version, frames listed exist) and decodes every image (whole, one size for all), so it
+// Reads a captured set, or a plain folder of images. Checks the manifest (a regular file of at most
+// kMaxManifestBytes; complete; known version; every field of its type and range, named by its path
+// in errors; stored detections on the image; frames listed exist) and decodes every image (whole, one size for all), so it
 // costs about one decode per frame. Returns false and a sentence naming the file and the problem
 // in *error.
 bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 #include <stdlib.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <filesystem>
@@ -379,6 +380,77 @@ TEST_F(CapturedSetTest, ManifestErrorsNameTheFileAndTheProblem) {
   ASSERT_TRUE(cv::imwrite(dir_ + "/0001.png", RandomImage(CV_8UC1)));
   CapturedSet set;
   EXPECT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
+}
+
+TEST_F(CapturedSetTest, ManifestNumbersOfTheWrongTypeOrRangeNameTheField) {
+  WriteSet(3);
+  const std::string manifest_path = dir_ + "/session.json";
+  const std::string good = Manifest().dump();
+  auto read_with = [&](const std::string& from, const std::string& to) {
+    std::string text = good, error;
+    const size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) text.replace(at, from.size(), to);
+    EXPECT_TRUE(WriteFileAtomically(manifest_path, text, &error)) << error;
+    return ReadError(dir_);
+  };
+  // A number beyond a double: nlohmann refuses it while parsing, before any field is read.
+  std::string problem = read_with("\"exposure_us\":8000.0", "\"exposure_us\":1e999");
+  EXPECT_MENTIONS(problem, "captured set manifest '" + manifest_path + "': source.exposure_us is 1e999, a number out of range");
+  problem = read_with("\"exposure_us\":8000.0", "\"exposure_us\":\"fast\"");
+  EXPECT_MENTIONS(problem, "source.exposure_us is \"fast\", expected a number or null");
+  problem = read_with("\"image_size\":[40,30]", "\"image_size\":[10000000000,30]");
+  EXPECT_MENTIONS(problem, "image_size[0] (width, pixels) is 10000000000, expected an integer from 0 to 65536");
+  problem = read_with("\"timestamp_ns\":17", "\"timestamp_ns\":18446744073709551615");
+  EXPECT_MENTIONS(problem, "frames[0].timestamp_ns is 18446744073709551615, expected an integer from");
+  problem = read_with("\"width\":40", "\"width\":4.5");
+  EXPECT_MENTIONS(problem, "source.width is 4.5, expected an integer from 0 to 2147483647");
+  problem = read_with("[0,1.25,2.5]", "[4294967296,1.25,2.5]");
+  EXPECT_MENTIONS(problem, "frames[1].detection.points[0][0] (the point id) is 4294967296, expected an integer");
+  problem = read_with("\"frames\":[", "\"frames\":[[[[[");
+  EXPECT_MENTIONS(problem, "is not JSON: a syntax error at line 1");
+}
+
+TEST_F(CapturedSetTest, StoredDetectionsOffTheImageAreRefused) {
+  WriteSet(3);
+  nlohmann::json bad = Manifest();
+  bad["frames"][1]["detection"]["points"][0] = {0, -50.0, 2.5};
+  WriteManifest(bad);
+  EXPECT_MENTIONS(ReadError(dir_), "frames[1].detection has point 0 at (-50.000000, 2.500000) px, off the 40x30 image");
+  bad["frames"][1]["detection"]["points"][0] = {0, 39.5, 29.5};  // the far edge of the last pixel
+  WriteManifest(bad);
+  CapturedSet set;
+  std::string error;
+  EXPECT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
+  bad["frames"][1]["detection"]["points"][0] = {0, 39.5, 29.51};
+  WriteManifest(bad);
+  EXPECT_MENTIONS(ReadError(dir_), "off the 40x30 image");
+
+  fs::remove_all(dir_);
+  WriteSet(1);
+  auto writer = CapturedSetWriter::Open(dir_, &error);
+  ASSERT_NE(writer, nullptr) << error;
+  EXPECT_FALSE(writer->SetDetection(0, Detection{{{3, {40.0, 6.0}}}}, &error));
+  EXPECT_MENTIONS(error, "off the 40x30 image");
+  FrameRecord record;
+  record.detection = Detection{{{3, {5.0, -1.0}}}};
+  EXPECT_FALSE(writer->AddFrame(RandomImage(CV_8UC1), record, &error));
+  EXPECT_MENTIONS(error, "off the 40x30 image");
+}
+
+TEST_F(CapturedSetTest, AManifestThatIsNotARegularFileOrTooLargeIsRefusedUnread) {
+  WriteSet(1);
+  const std::string manifest_path = dir_ + "/session.json";
+  fs::remove(manifest_path);
+  fs::create_symlink("/dev/zero", manifest_path);
+  EXPECT_MENTIONS(ReadError(dir_), "cannot read '" + manifest_path + "': it is a character device, not a regular file");
+  fs::remove(manifest_path);
+  ASSERT_EQ(::mkfifo(manifest_path.c_str(), 0644), 0);  // opening it must not wait for a writer
+  EXPECT_MENTIONS(ReadError(dir_), "it is a FIFO, not a regular file");
+  fs::remove(manifest_path);
+  std::ofstream(manifest_path).close();
+  fs::resize_file(manifest_path, kMaxManifestBytes + 1);  // sparse: nothing is written
+  EXPECT_MENTIONS(ReadError(dir_), "cannot read '" + manifest_path + "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
 }
 
 }  // namespace

@@ -27,15 +27,21 @@ struct ImageDetection {
 // The file's text for `images` of `board`.
 std::string FormatCornersVnl(const Board& board, const std::vector<ImageDetection>& images);
 // Writes it atomically (calib/atomic_file.h). False and a sentence in *error on failure.
-bool WriteCornersVnl(const std::string& path, const Board& board, const std::vector<ImageDetection>& images,
+[[nodiscard]] bool WriteCornersVnl(const std::string& path, const Board& board, const std::vector<ImageDetection>& images,
                      std::string* error);
 
-// Parses corners.vnl text for `board`. Each image must have one row (not found) or exactly
-// board.NumPoints() rows. False and a sentence naming the line and the problem in *error.
-bool ParseCornersVnl(const std::string& text, const Board& board, std::vector<ImageDetection>* images,
-                     std::string* error);
-bool ReadCornersVnl(const std::string& path, const Board& board, std::vector<ImageDetection>* images,
-                    std::string* error);
+// Parses corners.vnl text for `board` and an image of image_width x image_height pixels. Each image
+// must have one row (not found) or exactly board.NumPoints() rows, and every seen point must lie on
+// the image (PixelOnImage, acquire/detection.h). False and a sentence naming the line and the
+// problem in *error. Memory: the seen points and each name once, linear in the file.
+[[nodiscard]] bool ParseCornersVnl(const std::string& text, const Board& board, int image_width,
+                                   int image_height, std::vector<ImageDetection>* images,
+                                   std::string* error);
+// Reads the file (a regular file of at most kMaxReadFileBytes, calib/atomic_file.h) and parses it;
+// errors start with `path`.
+[[nodiscard]] bool ReadCornersVnl(const std::string& path, const Board& board, int image_width,
+                                  int image_height, std::vector<ImageDetection>* images,
+                                  std::string* error);
 
 }  // namespace raycal
 

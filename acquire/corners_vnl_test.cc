@@ -29,7 +29,7 @@ TEST(CornersVnl, FormatsOneRowPerPointAndOneRowForAMissedBoard) {
             "b.png - - -\n");
   std::vector<ImageDetection> parsed;
   std::string error;
-  ASSERT_TRUE(ParseCornersVnl(text, board, &parsed, &error)) << error;
+  ASSERT_TRUE(ParseCornersVnl(text, board, 40, 30, &parsed, &error)) << error;
   ASSERT_EQ(parsed.size(), 2u);
   EXPECT_EQ(parsed[0].filename, "a.png");
   ASSERT_EQ(parsed[0].detection.points.size(), 5u);
@@ -45,7 +45,7 @@ TEST(CornersVnl, ReadsMrcalConventions) {
       "c.png 1 2 0\nc.png 3 4 -1\nc.png 5 6 1\nc.png 7 8 0\nc.png 9 10 -\nc.png 11 12 0\n";
   std::vector<ImageDetection> parsed;
   std::string error;
-  ASSERT_TRUE(ParseCornersVnl(text, SmallBoard(), &parsed, &error)) << error;
+  ASSERT_TRUE(ParseCornersVnl(text, SmallBoard(), 40, 30, &parsed, &error)) << error;
   ASSERT_EQ(parsed[0].detection.points.size(), 4u);
   EXPECT_EQ(parsed[0].detection.points[1].point_id, 2);
 }
@@ -53,12 +53,59 @@ TEST(CornersVnl, ReadsMrcalConventions) {
 TEST(CornersVnl, RejectsMalformedFiles) {
   std::vector<ImageDetection> parsed;
   std::string error;
-  EXPECT_FALSE(ParseCornersVnl("d.png 1 2 0\nd.png 1 2 0\n", SmallBoard(), &parsed, &error));
+  EXPECT_FALSE(ParseCornersVnl("d.png 1 2 0\nd.png 1 2 0\n", SmallBoard(), 40, 30, &parsed, &error));
   EXPECT_NE(error.find("'d.png' has 2 rows"), std::string::npos) << error;
-  EXPECT_FALSE(ParseCornersVnl("# filename x y level\ne.png 1 two 0\n", SmallBoard(), &parsed, &error));
+  EXPECT_FALSE(ParseCornersVnl("# filename x y level\ne.png 1 two 0\n", SmallBoard(), 40, 30, &parsed, &error));
   EXPECT_NE(error.find("line 2"), std::string::npos) << error;
-  EXPECT_FALSE(ParseCornersVnl("f.png 1 2\n", SmallBoard(), &parsed, &error));
-  EXPECT_FALSE(ReadCornersVnl("/nonexistent/corners.vnl", SmallBoard(), &parsed, &error));
+  EXPECT_FALSE(ParseCornersVnl("f.png 1 2\n", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_FALSE(ReadCornersVnl("/nonexistent/corners.vnl", SmallBoard(), 40, 30, &parsed, &error));
+}
+
+TEST(CornersVnl, PointsOffTheImageAreRefusedWithTheirLine) {
+  const std::string rows = "a.png 1 2 0\na.png 3 4 0\na.png 5 6 0\na.png 7 8 0\na.png 9 10 0\n";
+  std::vector<ImageDetection> parsed;
+  std::string error;
+  EXPECT_FALSE(ParseCornersVnl("# filename x y level\n" + rows + "a.png -50 12 0\n", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_EQ(error, "line 7: point (-50.0000, 12.0000) px of 'a.png' is off the 40x30 image (x from -0.5 to 39.5, y from -0.5 to 29.5)");
+  EXPECT_FALSE(ParseCornersVnl(rows + "a.png 11 29.6 0\n", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_NE(error.find("line 6: point (11.0000, 29.6000) px"), std::string::npos) << error;
+  // The image's far edges are on it; a point not seen may keep any coordinates (mrcal).
+  ASSERT_TRUE(ParseCornersVnl(rows + "a.png 39.5 29.5 0\n", SmallBoard(), 40, 30, &parsed, &error)) << error;
+  ASSERT_TRUE(ParseCornersVnl(rows + "a.png -50 12 -1\n", SmallBoard(), 40, 30, &parsed, &error)) << error;
+  EXPECT_EQ(parsed[0].detection.points.size(), 5u);
+}
+
+TEST(CornersVnl, RowsBeyondTheBoardAreRefusedAtTheirLine) {
+  std::string text;
+  for (int i = 0; i < 7; ++i) text += "a.png 1 1 0\n";
+  std::vector<ImageDetection> parsed;
+  std::string error;
+  EXPECT_FALSE(ParseCornersVnl(text, SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_EQ(error, "line 7: image 'a.png' has more than the 6 rows of board checkerboard:3x2:0.02 (first at line 1)");
+}
+
+TEST(CornersVnl, ManyImagesParseInLinearMemory) {
+  // 20,000 images of a 3x2 board, with blanks and CRLF line ends as other tools write them.
+  std::string text = "# filename x y level\r\n";
+  const int kImages = 20000;
+  for (int i = 0; i < kImages; ++i) {
+    const std::string name = "img" + std::to_string(i) + ".png";
+    for (int id = 0; id < 6; ++id) text += name + "\t" + std::to_string(id) + ".5  7 0\r\n";
+  }
+  std::vector<ImageDetection> parsed;
+  std::string error;
+  ASSERT_TRUE(ParseCornersVnl(text, SmallBoard(), 40, 30, &parsed, &error)) << error;
+  ASSERT_EQ(parsed.size(), static_cast<size_t>(kImages));
+  EXPECT_EQ(parsed[kImages - 1].filename, "img19999.png");
+  ASSERT_EQ(parsed[kImages - 1].detection.points.size(), 6u);
+  EXPECT_DOUBLE_EQ(parsed[kImages - 1].detection.points[5].pixel.x(), 5.5);
+}
+
+TEST(CornersVnl, ReadRefusesFilesThatAreNotRegular) {
+  std::vector<ImageDetection> parsed;
+  std::string error;
+  EXPECT_FALSE(ReadCornersVnl("/dev/zero", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
 }
 
 }  // namespace

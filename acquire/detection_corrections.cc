@@ -1,63 +1,71 @@
 #include "acquire/detection_corrections.h"
 
 #include <algorithm>
+#include <charconv>
+#include <limits>
+#include <system_error>
 
 #include <nlohmann/json.hpp>
 
 #include "calib/atomic_file.h"
+#include "calib/json_input.h"
 
 namespace raycal {
 
 bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* corrections, std::string* error) {
-  const nlohmann::json json = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (json.is_discarded() || !json.is_object()) {
-    *error = "the corrections file is not a JSON object";
+  JsonInput in("", error);
+  nlohmann::json root;
+  if (!in.Parse(text, &root)) return false;
+  if (!root.is_object()) return in.Fail("the document", "is " + JsonInput::Show(root) + ", expected an object");
+  int version = 0;
+  if (!in.Int(root, "", "version", 0, std::numeric_limits<int>::max(), &version))
     return false;
-  }
-  if (!json.contains("version") || json["version"] != kCorrectionsVersion) {
-    *error = "the corrections file needs \"version\": " + std::to_string(kCorrectionsVersion);
-    return false;
+  if (version != kCorrectionsVersion) {
+    return in.Fail("version", "is " + std::to_string(version) + ", this raycal reads version " +
+                                  std::to_string(kCorrectionsVersion));
   }
   DetectionCorrections result;
-  const nlohmann::json images = json.value("images", nlohmann::json::object());
-  if (!images.is_object()) {
-    *error = "\"images\" must be an object mapping image names to corrections";
-    return false;
+  const auto images = root.find("images");
+  if (images == root.end()) {
+    *corrections = std::move(result);
+    return true;
   }
-  for (const auto& [name, entry] : images.items()) {
-    const std::string where = "correction of image '" + name + "'";
-    if (!entry.is_object()) {
-      *error = where + " must be an object";
-      return false;
-    }
+  if (!images->is_object())
+    return in.Fail("images", "is " + JsonInput::Show(*images) + ", expected an object mapping image names to corrections");
+  constexpr int kMaxId = std::numeric_limits<int>::max();
+  for (const auto& [name, entry] : images->items()) {
+    const std::string where = JsonInput::Path("images", name);
+    if (!entry.is_object()) return in.Fail(where, "is " + JsonInput::Show(entry) + ", expected an object");
     ImageCorrection correction;
     for (const auto& [key, value] : entry.items()) {
-      if (key == "reject" && value.is_boolean()) {
-        correction.reject = value.get<bool>();
-      } else if (key == "drop" && value.is_array() &&
-                 std::all_of(value.begin(), value.end(), [](const auto& v) { return v.is_number_integer(); })) {
-        correction.drop = value.get<std::vector<int>>();
-      } else if (key == "move" && value.is_object()) {
+      const std::string field = JsonInput::Path(where, key);
+      if (key == "reject") {
+        if (!in.ToBool(value, field, &correction.reject)) return false;
+      } else if (key == "drop") {
+        if (!value.is_array()) return in.Fail(field, "is " + JsonInput::Show(value) + ", expected an array of point ids");
+        correction.drop.resize(value.size());
+        for (size_t i = 0; i < value.size(); ++i)
+          if (!in.ToInt(value[i], JsonInput::Path(field, i), 0, kMaxId, &correction.drop[i])) return false;
+      } else if (key == "move") {
+        if (!value.is_object()) return in.Fail(field, "is " + JsonInput::Show(value) + ", expected {\"id\": [u, v]}");
         for (const auto& [id_text, pixel] : value.items()) {
-          int id;
-          try {
-            size_t used;
-            id = std::stoi(id_text, &used);
-            if (used != id_text.size()) throw std::invalid_argument(id_text);
-          } catch (const std::exception&) {
-            *error = where + ": \"move\" keys must be point ids, got '" + id_text + "'";
+          const std::string at = JsonInput::Path(field, id_text);
+          int id = -1;
+          const char* last = id_text.data() + id_text.size();
+          const auto [end, ec] = std::from_chars(id_text.data(), last, id);
+          if (id_text.empty() || ec != std::errc() || end != last || id < 0)
+            return in.Fail(at, "has key '" + id_text + "', expected a point id (0, 1, ...)");
+          Eigen::Vector2d uv;
+          if (!pixel.is_array() || pixel.size() != 2)
+            return in.Fail(at, "is " + JsonInput::Show(pixel) + ", expected [u, v] in pixels");
+          if (!in.ToNumber(pixel[0], at + "[0] (u, pixels)", &uv.x()) ||
+              !in.ToNumber(pixel[1], at + "[1] (v, pixels)", &uv.y())) {
             return false;
           }
-          if (!pixel.is_array() || pixel.size() != 2 || !pixel[0].is_number() || !pixel[1].is_number()) {
-            *error = where + ": \"move\" of point " + id_text + " must be [u, v] in pixels";
-            return false;
-          }
-          correction.move[id] = Eigen::Vector2d(pixel[0].get<double>(), pixel[1].get<double>());
+          correction.move[id] = uv;
         }
       } else {
-        *error = where + ": unknown or malformed field \"" + key +
-                 "\" (expected \"reject\": bool, \"drop\": [ids], \"move\": {\"id\": [u, v]})";
-        return false;
+        return in.Fail(field, "is not a correction (expected \"reject\": bool, \"drop\": [ids], \"move\": {\"id\": [u, v]})");
       }
     }
     result.images[name] = std::move(correction);
@@ -68,16 +76,16 @@ bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* co
 
 bool ReadDetectionCorrections(const std::string& path, DetectionCorrections* corrections, std::string* error) {
   std::string text;
-  if (!ReadFile(path, &text, error)) return false;
+  if (!ReadFile(path, &text, error, kMaxCorrectionsFileBytes)) return false;
   if (!ParseDetectionCorrections(text, corrections, error)) {
-    *error = path + ": " + *error;
+    *error = "corrections file '" + path + "': " + *error;
     return false;
   }
   return true;
 }
 
 bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Board& board, const std::string& name,
-                               Detection* detection, std::string* error) {
+                               int image_width, int image_height, Detection* detection, std::string* error) {
   const auto it = corrections.images.find(name);
   if (it == corrections.images.end()) return true;
   const ImageCorrection& correction = it->second;
@@ -89,8 +97,15 @@ bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Bo
   };
   for (int id : correction.drop)
     if (!check(id)) return false;
-  for (const auto& [id, pixel] : correction.move)
+  for (const auto& [id, pixel] : correction.move) {
     if (!check(id)) return false;
+    if (!PixelOnImage(pixel, image_width, image_height)) {
+      *error = "the correction of image '" + name + "' moves point " + std::to_string(id) + " to (" +
+               std::to_string(pixel.x()) + ", " + std::to_string(pixel.y()) + ") px, off the " +
+               std::to_string(image_width) + "x" + std::to_string(image_height) + " image";
+      return false;
+    }
+  }
   if (correction.reject) {
     detection->points.clear();
     return true;

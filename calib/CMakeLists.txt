@@ -3,6 +3,7 @@
 raycal_add_library(raycal_calib
   SOURCES
     atomic_file.cc
+    json_input.cc
     board.cc
     synthetic/analytic_camera.cc
     synthetic/synthetic_rig.cc

@@ -1,10 +1,13 @@
 #include "calib/model_io.h"
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
 #include "calib/atomic_file.h"
+#include "calib/json_input.h"
 
 namespace raycal {
 
@@ -66,34 +69,54 @@ json StatisticsToJson(const CalibrationStatistics& s) {
   return out;
 }
 
-// Reads an opencv-matrix node with `cols` columns into a row-major vector.
-bool ReadMatrix(const json& node, const char* what, int cols, std::vector<double>* data, int* rows,
-                std::string* error) {
-  if (!node.is_object() || node.value("type_id", "") != "opencv-matrix" ||
-      !node.contains("rows") || !node.contains("cols") || !node.contains("data") ||
-      !node["data"].is_array()) {
-    *error = std::string("its ") + what + " is not an opencv-matrix";
+// The largest image side and knot count a model may give: bounds that keep every size product
+// within int (2^16 * 2^16 / spacing >= 1).
+constexpr int kMaxImageSide = 1 << 16;
+
+// Reads an opencv-matrix node at path `field` with `cols` columns into a row-major vector of finite
+// numbers.
+bool ReadMatrix(JsonInput& in, const json& parent, const std::string& where, const char* key,
+                int cols, std::vector<double>* data, int* rows) {
+  const json* node;
+  if (!in.Member(parent, where, key, &node)) return false;
+  const std::string field = JsonInput::Path(where, key);
+  std::string type_id;
+  const json* values;
+  int file_cols = 0;
+  if (!in.String(*node, field, "type_id", &type_id)) return false;
+  if (type_id != "opencv-matrix")
+    return in.Fail(JsonInput::Path(field, "type_id"), "is '" + type_id + "', expected 'opencv-matrix'");
+  if (!in.Int(*node, field, "rows", 0, std::numeric_limits<int>::max(), rows) ||
+      !in.Int(*node, field, "cols", 0, std::numeric_limits<int>::max(), &file_cols) ||
+      !in.Member(*node, field, "data", &values)) {
     return false;
   }
-  *rows = node["rows"].get<int>();
-  if (node["cols"].get<int>() != cols || *rows < 0 ||
-      node["data"].size() != static_cast<size_t>(*rows) * cols) {
-    *error = std::string("its ") + what + " matrix has the wrong shape";
-    return false;
+  if (file_cols != cols)
+    return in.Fail(JsonInput::Path(field, "cols"), "is " + std::to_string(file_cols) + ", expected " + std::to_string(cols));
+  if (!values->is_array())
+    return in.Fail(JsonInput::Path(field, "data"), "is " + JsonInput::Show(*values) + ", expected an array");
+  if (values->size() != static_cast<size_t>(*rows) * cols) {
+    return in.Fail(JsonInput::Path(field, "data"),
+                   "has " + std::to_string(values->size()) + " values, expected rows x cols = " +
+                       std::to_string(static_cast<size_t>(*rows) * cols));
   }
-  data->clear();
-  for (const json& v : node["data"]) data->push_back(v.get<double>());
+  data->resize(values->size());
+  for (size_t i = 0; i < values->size(); ++i) {
+    if (!in.ToNumber((*values)[i], JsonInput::Path(JsonInput::Path(field, "data"), i), &(*data)[i]))
+      return false;
+  }
   return true;
 }
 
-bool ReadSpline(const json& interpolant, const char* key, int control_cols, int control_rows,
-                double spacing, PixelSpline* spline, std::string* error) {
+bool ReadSpline(JsonInput& in, const json& interpolant, const char* key, int control_cols,
+                int control_rows, double spacing, PixelSpline* spline) {
   std::vector<double> data;
   int rows = 0;
-  if (!ReadMatrix(interpolant[key], key, 3, &data, &rows, error)) return false;
-  if (rows != control_cols * control_rows) {
-    *error = std::string("its interpolant's ") + key + " do not match control_cols x control_rows";
-    return false;
+  if (!ReadMatrix(in, interpolant, "interpolant", key, 3, &data, &rows)) return false;
+  if (static_cast<int64_t>(rows) != static_cast<int64_t>(control_cols) * control_rows) {
+    return in.Fail(JsonInput::Path(JsonInput::Path("interpolant", key), "rows"),
+                   "is " + std::to_string(rows) + ", expected control_cols x control_rows = " +
+                       std::to_string(static_cast<int64_t>(control_cols) * control_rows));
   }
   spline->knot_spacing_px = spacing;
   spline->cols = control_cols;
@@ -157,86 +180,130 @@ bool WriteModel(const std::string& path, const GenericCamera& camera,
 
 bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenance* provenance,
                    std::string* error) {
-  const json root = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (root.is_discarded() || !root.is_object()) {
-    *error = "it is not JSON";
-    return false;
-  }
-  if (root.value("format", "") != "raycal-model") {
+  JsonInput in("", error);
+  json root;
+  if (!in.Parse(text, &root)) return false;
+  if (!root.is_object() || root.value("format", json()) != "raycal-model") {
     *error = "it is not a raycal model (no \"format\": \"raycal-model\")";
     return false;
   }
-  try {
-    const int version = root.at("version").get<int>();
-    if (version > kModelFileVersion || version < 1) {
-      *error = "it has model format version " + std::to_string(version) + ", this raycal reads up to " +
-               std::to_string(kModelFileVersion);
-      return false;
-    }
-    GenericCamera out;
-    out.width = root.at("image_width").get<int>();
-    out.height = root.at("image_height").get<int>();
-    if (!ParseCameraKind(root.at("kind").get<std::string>(), &out.kind)) {
-      *error = "its kind is not central, axial or noncentral";
-      return false;
-    }
-    std::vector<double> data;
-    int rows = 0;
-    if (!ReadMatrix(root.at("rays"), "rays", 9, &data, &rows, error)) return false;
-    for (int i = 0; i < rows; ++i) {
-      const double* r = &data[9 * i];
-      RaySample s;
-      s.pixel = {r[0], r[1]};
-      s.ray.origin = {r[2], r[3], r[4]};
-      s.ray.direction = Eigen::Vector3d(r[5], r[6], r[7]).normalized();
-      s.num_points = static_cast<int>(r[8]);
-      out.samples.push_back(s);
-    }
-    const json& mask = root.at("validity_mask");
-    out.mask.cell_px = mask.at("cell_px").get<int>();
-    const json& cells = mask.at("cells");
-    out.mask.cols = cells.at("cols").get<int>();
-    if (!ReadMatrix(cells, "validity mask", out.mask.cols, &data, &rows, error)) return false;
-    out.mask.rows = rows;
-    for (double v : data) out.mask.cells.push_back(v != 0.0);
-    const json& interpolant = root.at("interpolant");
-    if (interpolant.at("type").get<std::string>() != "uniform-bicubic-bspline") {
-      *error = "its interpolant type is unknown";
-      return false;
-    }
-    const int control_cols = interpolant.at("control_cols").get<int>();
-    const int control_rows = interpolant.at("control_rows").get<int>();
-    const double spacing = interpolant.at("knot_spacing_px").get<double>();
-    out.curvature_penalty = interpolant.at("curvature_penalty").get<double>();
-    if (!ReadSpline(interpolant, "directions", control_cols, control_rows, spacing, &out.directions,
-                    error)) {
-      return false;
-    }
-    if (interpolant.contains("origins") &&
-        !ReadSpline(interpolant, "origins", control_cols, control_rows, spacing, &out.origins,
-                    error)) {
-      return false;
-    }
-    if (!out.IsValid(error)) return false;
-    if (provenance != nullptr) {
-      const json& from = root.at("calibrated_from");
-      provenance->set_dir = from.value("set", "");
-      provenance->board_spec = from.value("board", "");
-      provenance->images = from.value("images", std::vector<std::string>{});
-      provenance->raycal_version = from.value("raycal_version", "");
-    }
-    *camera = std::move(out);
-  } catch (const json::exception& e) {
-    *error = std::string("a field is missing or has the wrong type (") + e.what() + ")";
+  int version = 0;
+  if (!in.Int(root, "", "version", 0, std::numeric_limits<int>::max(), &version)) {
     return false;
   }
+  if (version > kModelFileVersion || version < 1) {
+    *error = "it has model format version " + std::to_string(version) + ", this raycal reads up to " +
+             std::to_string(kModelFileVersion);
+    return false;
+  }
+  GenericCamera out;
+  std::string kind;
+  if (!in.Int(root, "", "image_width", 1, kMaxImageSide, &out.width) ||
+      !in.Int(root, "", "image_height", 1, kMaxImageSide, &out.height) ||
+      !in.String(root, "", "kind", &kind)) {
+    return false;
+  }
+  if (!ParseCameraKind(kind, &out.kind))
+    return in.Fail("kind", "is '" + kind + "', expected 'central', 'axial' or 'noncentral'");
+  std::vector<double> data;
+  int rows = 0;
+  if (!ReadMatrix(in, root, "", "rays", 9, &data, &rows)) return false;
+  for (int i = 0; i < rows; ++i) {
+    const double* r = &data[9 * i];
+    if (r[8] < 0 || r[8] > std::numeric_limits<int>::max() || r[8] != std::floor(r[8])) {
+      return in.Fail("rays.data[" + std::to_string(9 * i + 8) + "] (num_points of ray " + std::to_string(i) + ")",
+                     "is " + std::to_string(r[8]) + ", expected a count");
+    }
+    RaySample s;
+    s.pixel = {r[0], r[1]};
+    s.ray.origin = {r[2], r[3], r[4]};
+    s.ray.direction = Eigen::Vector3d(r[5], r[6], r[7]).normalized();
+    s.num_points = static_cast<int>(r[8]);
+    out.samples.push_back(s);
+  }
+  const json* mask;
+  const json* cells;
+  if (!in.Member(root, "", "validity_mask", &mask) ||
+      !in.Int(*mask, "validity_mask", "cell_px", 1, kMaxImageSide, &out.mask.cell_px) ||
+      !in.Member(*mask, "validity_mask", "cells", &cells) ||
+      !in.Int(*cells, "validity_mask.cells", "cols", 1, kMaxImageSide, &out.mask.cols) ||
+      !ReadMatrix(in, *mask, "validity_mask", "cells", out.mask.cols, &data, &rows)) {
+    return false;
+  }
+  if (rows > kMaxImageSide) {
+    return in.Fail("validity_mask.cells.rows",
+                   "is " + std::to_string(rows) + ", expected at most " + std::to_string(kMaxImageSide));
+  }
+  // Cells of at most kMaxImageSide pixels, at most kMaxImageSide of them across: a mask wider than
+  // an int is refused before GenericCamera::IsValid multiplies them.
+  if (static_cast<int64_t>(out.mask.cols) * out.mask.cell_px > std::numeric_limits<int>::max() ||
+      static_cast<int64_t>(rows) * out.mask.cell_px > std::numeric_limits<int>::max()) {
+    return in.Fail("validity_mask", "covers more pixels than an image can have");
+  }
+  out.mask.rows = rows;
+  for (double v : data) out.mask.cells.push_back(v != 0.0);
+  const json* interpolant;
+  std::string type;
+  int control_cols = 0, control_rows = 0;
+  double spacing = 0;
+  if (!in.Member(root, "", "interpolant", &interpolant) ||
+      !in.String(*interpolant, "interpolant", "type", &type)) {
+    return false;
+  }
+  if (type != "uniform-bicubic-bspline")
+    return in.Fail("interpolant.type", "is '" + type + "', expected 'uniform-bicubic-bspline'");
+  if (!in.Int(*interpolant, "interpolant", "control_cols", 4, kMaxImageSide + 3, &control_cols) ||
+      !in.Int(*interpolant, "interpolant", "control_rows", 4, kMaxImageSide + 3, &control_rows) ||
+      !in.Number(*interpolant, "interpolant", "knot_spacing_px", &spacing) ||
+      !in.Number(*interpolant, "interpolant", "curvature_penalty", &out.curvature_penalty)) {
+    return false;
+  }
+  if (spacing < 1.0 || spacing > kMaxImageSide) {
+    return in.Fail("interpolant.knot_spacing_px", "is " + std::to_string(spacing) +
+                                                      ", expected 1 to " + std::to_string(kMaxImageSide) + " pixels");
+  }
+  // The layout is checked here, before GenericCamera::IsValid builds the expected one: a file of
+  // a few bytes must not make it allocate a grid of 65536 x 65536 knots.
+  const int expected_cols = static_cast<int>(std::ceil(out.width / spacing)) + 3;
+  const int expected_rows = static_cast<int>(std::ceil(out.height / spacing)) + 3;
+  if (control_cols != expected_cols || control_rows != expected_rows) {
+    return in.Fail("interpolant", "has " + std::to_string(control_cols) + "x" + std::to_string(control_rows) +
+                                      " control points, expected ceil(image size / knot_spacing_px) + 3 = " +
+                                      std::to_string(expected_cols) + "x" + std::to_string(expected_rows));
+  }
+  if (!ReadSpline(in, *interpolant, "directions", control_cols, control_rows, spacing, &out.directions))
+    return false;
+  if (interpolant->contains("origins") &&
+      !ReadSpline(in, *interpolant, "origins", control_cols, control_rows, spacing, &out.origins)) {
+    return false;
+  }
+  if (!out.IsValid(error)) return false;
+  if (provenance != nullptr) {
+    const json* from;
+    const json* images;
+    ModelProvenance read;
+    if (!in.Member(root, "", "calibrated_from", &from) ||
+        !in.String(*from, "calibrated_from", "set", &read.set_dir) ||
+        !in.String(*from, "calibrated_from", "board", &read.board_spec) ||
+        !in.String(*from, "calibrated_from", "raycal_version", &read.raycal_version) ||
+        !in.Member(*from, "calibrated_from", "images", &images)) {
+      return false;
+    }
+    if (!images->is_array())
+      return in.Fail("calibrated_from.images", "is " + JsonInput::Show(*images) + ", expected an array of names");
+    read.images.resize(images->size());
+    for (size_t i = 0; i < images->size(); ++i)
+      if (!in.ToString((*images)[i], JsonInput::Path("calibrated_from.images", i), &read.images[i])) return false;
+    *provenance = std::move(read);
+  }
+  *camera = std::move(out);
   return true;
 }
 
 bool ReadModel(const std::string& path, GenericCamera* camera, ModelProvenance* provenance,
                std::string* error) {
   std::string text;
-  if (!ReadFile(path, &text, error)) return false;
+  if (!ReadFile(path, &text, error, kMaxModelFileBytes)) return false;
   if (!ModelFromJson(text, camera, provenance, error)) {
     *error = "model file " + path + " cannot be used: " + *error;
     return false;

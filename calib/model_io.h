@@ -5,6 +5,7 @@
 #ifndef RAYCAL_CALIB_MODEL_IO_H_
 #define RAYCAL_CALIB_MODEL_IO_H_
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,8 @@
 namespace raycal {
 
 inline constexpr int kModelFileVersion = 1;
+// The largest model file ReadModel reads: 64 MiB (a 12-megapixel camera's model is about 30 MB).
+inline constexpr size_t kMaxModelFileBytes = size_t{64} << 20;
 
 // What a model was calibrated from.
 struct ModelProvenance {
@@ -28,16 +31,18 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
                         const ModelProvenance& provenance);
 
 // Writes the model atomically (calib/atomic_file.h). False with a sentence naming the file.
-bool WriteModel(const std::string& path, const GenericCamera& camera,
+[[nodiscard]] bool WriteModel(const std::string& path, const GenericCamera& camera,
                 const CalibrationStatistics& statistics, const ModelProvenance& provenance,
                 std::string* error);
 
 // Reads the camera (and, if not null, the provenance) of a model file. False with a sentence naming
-// the file and what is wrong: unreadable, not JSON, not a raycal model, a newer version, a missing
-// or malformed field, parts that do not fit together (GenericCamera::IsValid).
-bool ReadModel(const std::string& path, GenericCamera* camera, ModelProvenance* provenance,
+// the file and what is wrong: unreadable, not a regular file, larger than kMaxModelFileBytes, not
+// JSON, not a raycal model, a newer version, a missing field or one of the wrong type or range (by
+// its path, e.g. "interpolant.control_cols"), parts that do not fit together
+// (GenericCamera::IsValid).
+[[nodiscard]] bool ReadModel(const std::string& path, GenericCamera* camera, ModelProvenance* provenance,
                std::string* error);
-bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenance* provenance,
+[[nodiscard]] bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenance* provenance,
                    std::string* error);
 
 }  // namespace raycal

@@ -3,9 +3,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "calib/atomic_file.h"
 
@@ -87,6 +89,76 @@ TEST(ModelIoTest, BadFilesAreExplained) {
   ASSERT_TRUE(WriteFileAtomically(path, text, &error));
   EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
   EXPECT_NE(error.find("image size"), std::string::npos) << error;
+}
+
+// Replaces the first `from` of the model text by `to`, reads it back and returns the error.
+std::string ReadErrorWith(const std::string& from, const std::string& to) {
+  std::string text = ModelToJson(SmallCamera(), {}, {"set", "checkerboard:9x6:0.03", {"0000.png"}, "test"});
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  const std::string path = TempPath("typed.json");
+  std::string error;
+  EXPECT_TRUE(WriteFileAtomically(path, text, &error)) << error;
+  GenericCamera camera;
+  ModelProvenance provenance;
+  EXPECT_FALSE(ReadModel(path, &camera, &provenance, &error)) << "read " << to;
+  return error;
+}
+
+TEST(ModelIoTest, FieldsOfTheWrongTypeOrRangeAreNamed) {
+  const std::string path = TempPath("typed.json");
+  EXPECT_EQ(ReadErrorWith("\"image_width\": 64", "\"image_width\": \"64\""),
+            "model file " + path + " cannot be used: image_width is \"64\", expected an integer from 1 to 65536");
+  EXPECT_EQ(ReadErrorWith("\"image_height\": 48", "\"image_height\": 4800000000"),
+            "model file " + path + " cannot be used: image_height is 4800000000, expected an integer from 1 to 65536");
+  EXPECT_EQ(ReadErrorWith("\"knot_spacing_px\": 16.0", "\"knot_spacing_px\": 1e999"),
+            "model file " + path + " cannot be used: interpolant.knot_spacing_px is 1e999, a number out of range "
+            "(a double holds at most about 1.8e308)");
+  EXPECT_EQ(ReadErrorWith("\"kind\": \"central\"", "\"kind\": 3"),
+            "model file " + path + " cannot be used: kind is 3, expected a string");
+  EXPECT_EQ(ReadErrorWith("\"cell_px\": 8", "\"cell_px\": null"),
+            "model file " + path + " cannot be used: validity_mask.cell_px is null, expected an integer from 1 to 65536");
+  EXPECT_EQ(ReadErrorWith("\"raycal_version\": \"test\"", "\"raycal_version\": [1]"),
+            "model file " + path + " cannot be used: calibrated_from.raycal_version is an array, expected a string");
+  std::string error = ReadErrorWith("\"rows\": 47", "\"rows\": 46");
+  EXPECT_NE(error.find("rays.data has 423 values, expected rows x cols = 414"), std::string::npos) << error;
+  error = ReadErrorWith("\"rows\": 47", "\"rows\": -47");
+  EXPECT_NE(error.find("rays.rows is -47, expected an integer from 0 to 2147483647"), std::string::npos) << error;
+  // The first matrix of the text (keys are sorted) is interpolant.directions.
+  error = ReadErrorWith("\"type_id\": \"opencv-matrix\"", "\"type_id\": \"matrix\"");
+  EXPECT_NE(error.find("interpolant.directions.type_id is 'matrix', expected 'opencv-matrix'"), std::string::npos)
+      << error;
+  error = ReadErrorWith("\"data\": [\n", "\"data\": [\n\"x\",");
+  EXPECT_NE(error.find("interpolant.directions.data has 127 values, expected rows x cols = 126"), std::string::npos)
+      << error;
+  nlohmann::json model = nlohmann::json::parse(ModelToJson(SmallCamera(), {}, {}));
+  model["rays"]["data"][5] = "x";
+  GenericCamera camera;
+  EXPECT_FALSE(ModelFromJson(model.dump(), &camera, nullptr, &error));
+  EXPECT_EQ(error, "rays.data[5] is \"x\", expected a number");
+  model["rays"]["data"][5] = 0.5;
+  model["rays"]["data"][8] = 2.5;
+  EXPECT_FALSE(ModelFromJson(model.dump(), &camera, nullptr, &error));
+  EXPECT_EQ(error, "rays.data[8] (num_points of ray 0) is 2.500000, expected a count");
+  model["rays"]["data"][8] = 2;
+  EXPECT_TRUE(ModelFromJson(model.dump(), &camera, nullptr, &error)) << error;
+}
+
+TEST(ModelIoTest, AModelThatIsNotARegularFileOrTooLargeIsRefusedUnread) {
+  GenericCamera camera;
+  std::string error;
+  EXPECT_FALSE(ReadModel("/dev/zero", &camera, nullptr, &error));
+  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
+  EXPECT_FALSE(ReadModel(testing::TempDir(), &camera, nullptr, &error));
+  EXPECT_NE(error.find("it is a folder"), std::string::npos) << error;
+  const std::string path = TempPath("huge.json");
+  std::filesystem::remove(path);
+  std::ofstream(path).close();
+  std::filesystem::resize_file(path, kMaxModelFileBytes + 1);  // sparse: nothing is written
+  EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
+  EXPECT_EQ(error, "cannot read '" + path + "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
+  std::filesystem::remove(path);
 }
 
 TEST(ModelIoTest, PythonReadsItWithOpenCvFileStorage) {

@@ -106,7 +106,7 @@ int RunCalibrate(int argc, char** argv) {
     }
     if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("calibrate", error);
     std::vector<ImageDetection> detections;
-    if (!ReadCornersVnl(corners, board, &detections, &error)) return Fail("calibrate", error);
+    if (!ReadCornersVnl(corners, board, width, height, &detections, &error)) return Fail("calibrate", error);
     for (const ImageDetection& d : detections) {
       images.push_back(ToImageMatches(board, d.detection, d.filename));
     }

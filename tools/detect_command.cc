@@ -67,7 +67,7 @@ int RunDetect(int argc, char** argv) {
       ++skipped;
       continue;
     }
-    if (!ApplyDetectionCorrections(corrections, board, files[i], &result.detection, &error))
+    if (!ApplyDetectionCorrections(corrections, board, files[i], image.cols, image.rows, &result.detection, &error))
       return Fail("detect", error);
     if (result.detection.found()) ++found;
     std::cerr << "raycal detect: " << files[i] << ": " << result.detection.points.size() << " of "

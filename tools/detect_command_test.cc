@@ -43,7 +43,7 @@ TEST(DetectCommand, WritesCornersAndSkipsACorruptImage) {
 
   EXPECT_EQ(RunCommand({"detect", dir.string(), "--board", board.ToSpec(), "-o", corners}), 0);
   std::vector<ImageDetection> images;
-  ASSERT_TRUE(ReadCornersVnl(corners, board, &images, &error)) << error;
+  ASSERT_TRUE(ReadCornersVnl(corners, board, 640, 480, &images, &error)) << error;
   ASSERT_EQ(images.size(), 2u);  // the corrupt image is skipped
   EXPECT_EQ(images[0].filename, "0000.png");
   EXPECT_EQ(images[0].detection.points.size(), 54u);
@@ -54,7 +54,7 @@ TEST(DetectCommand, WritesCornersAndSkipsACorruptImage) {
   const std::string corrections = (dir / "corrections.json").string();
   ASSERT_TRUE(WriteFileAtomically(corrections, R"({"version": 1, "images": {"0000.png": {"reject": true}}})", &error));
   EXPECT_EQ(RunCommand({"detect", dir.string(), "--board", board.ToSpec(), "-o", corners, "--corrections", corrections}), 0);
-  ASSERT_TRUE(ReadCornersVnl(corners, board, &images, &error)) << error;
+  ASSERT_TRUE(ReadCornersVnl(corners, board, 640, 480, &images, &error)) << error;
   EXPECT_FALSE(images[0].detection.found());
 
   // Usage errors: no board for a plain folder, a bad board.
