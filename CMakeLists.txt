@@ -14,6 +14,7 @@ option(RAYCAL_WITH_V4L2 "Build the V4L2 capture backend" ON)
 option(RAYCAL_WITH_LIBCAMERA "Build the libcamera capture backend" ON)
 option(RAYCAL_WITH_ARAVIS "Build the GigE Vision (Aravis) capture backend" ON)
 option(RAYCAL_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(RAYCAL_FUZZ "Build only the fuzz targets of the file parsers (fuzz/README.md)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -52,6 +53,12 @@ endif()
 
 include(cmake/raycal.cmake)
 enable_testing()
+
+# The fuzz configuration builds its targets and their sources only.
+if(RAYCAL_FUZZ)
+  add_subdirectory(fuzz)
+  return()
+endif()
 
 add_subdirectory(calib)
 add_subdirectory(drivers)
