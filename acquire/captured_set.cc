@@ -5,14 +5,13 @@
 #include <exception>
 #include <filesystem>
 #include <limits>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/check.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <system_error>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
-#include <opencv2/core/check.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "calib/atomic_file.h"
 #include "calib/board.h"
@@ -143,9 +142,7 @@ class ManifestReader {
   ManifestReader(const std::string& path, std::string* error)
       : in_("captured set manifest '" + path + "'", error) {}
 
-  bool Parse(const std::string& text, json* manifest) {
-    return in_.Parse(text, manifest);
-  }
+  bool Parse(const std::string& text, json* manifest) { return in_.Parse(text, manifest); }
 
   bool Source(const json& manifest, SourceInfo* source) {
     const json* value;
@@ -217,10 +214,11 @@ class ManifestReader {
           !Detection(frame, where, board, width, height, &record.detection)) {
         return false;
       }
-      if (record.file.empty() || record.file.find('/') != std::string::npos ||
-          record.file == "." || record.file == ".." || !IsImageFileName(record.file)) {
-        return in_.Fail(where + ".file",
-                        "'" + record.file + "' is not the name of an image file in the set's folder");
+      if (record.file.empty() || record.file.find('/') != std::string::npos || record.file == "." ||
+          record.file == ".." || !IsImageFileName(record.file)) {
+        return in_.Fail(
+            where + ".file",
+            "'" + record.file + "' is not the name of an image file in the set's folder");
       }
       if (!files.insert(record.file).second)
         return in_.Fail(where + ".file", "'" + record.file + "' is listed twice");
@@ -261,7 +259,8 @@ class ManifestReader {
     const json* size;
     if (!in_.Member(manifest, "", "image_size", &size)) return false;
     if (!size->is_array() || size->size() != 2)
-      return in_.Fail("image_size", "is " + JsonInput::Show(*size) + ", expected [width, height] in pixels");
+      return in_.Fail("image_size",
+                      "is " + JsonInput::Show(*size) + ", expected [width, height] in pixels");
     if (!in_.ToInt((*size)[0], "image_size[0] (width, pixels)", 0, kMaxImageSide, &set->width) ||
         !in_.ToInt((*size)[1], "image_size[1] (height, pixels)", 0, kMaxImageSide, &set->height)) {
       return false;
@@ -341,8 +340,8 @@ bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* erro
       return false;
     }
     if (names.empty()) {
-      *error = "folder '" + dir + "' holds neither " + kManifestName +
-               " nor any PNG, JPEG or PGM image";
+      *error =
+          "folder '" + dir + "' holds neither " + kManifestName + " nor any PNG, JPEG or PGM image";
       return false;
     }
     for (std::string& name : names) {
@@ -427,7 +426,8 @@ std::unique_ptr<CapturedSetWriter> CapturedSetWriter::Open(const std::string& di
   const std::string next = NextFrameFile(set);
   std::vector<std::string> leftovers = {dir + "/" + next};
   std::error_code ec;
-  for (fs::directory_iterator it(dir, ec); !ec && it != fs::directory_iterator(); it.increment(ec)) {
+  for (fs::directory_iterator it(dir, ec); !ec && it != fs::directory_iterator();
+       it.increment(ec)) {
     const std::string name = it->path().filename().string();
     if (name.starts_with(next + ".tmp.") || name.starts_with(std::string(kManifestName) + ".tmp."))
       leftovers.push_back(it->path().string());
@@ -475,7 +475,8 @@ bool CapturedSetWriter::AddFrame(const cv::Mat& image, FrameRecord record, std::
   }
   record.file = NextFrameFile(set_);
   const std::string path = set_.dir + "/" + record.file;
-  if (!WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), error))
+  if (!WriteFileAtomically(
+          path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), error))
     return false;
   const int old_width = set_.width;
   const int old_height = set_.height;

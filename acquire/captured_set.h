@@ -13,11 +13,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "acquire/detection.h"
 #include "drivers/frame_source.h"
@@ -30,9 +29,10 @@ inline constexpr int kCapturedSetVersion = 1;
 inline constexpr size_t kMaxManifestBytes = size_t{64} << 20;
 
 struct FrameRecord {
-  std::string file;           // relative to the set folder, e.g. "0007.png"
-  int64_t timestamp_ns = 0;   // the source's timestamp (drivers/frame_source.h)
-  std::string accept_reason;  // why the frame was accepted, e.g. "key", "auto: still, sharp, +8% coverage"
+  std::string file;          // relative to the set folder, e.g. "0007.png"
+  int64_t timestamp_ns = 0;  // the source's timestamp (drivers/frame_source.h)
+  std::string
+      accept_reason;  // why the frame was accepted, e.g. "key", "auto: still, sharp, +8% coverage"
   // The board detection stored with the frame, if any was made.
   std::optional<Detection> detection;
 };
@@ -52,9 +52,9 @@ struct CapturedSet {
 
 // Reads a captured set, or a plain folder of images. Checks the manifest (a regular file of at most
 // kMaxManifestBytes; complete; known version; every field of its type and range, named by its path
-// in errors; stored detections on the image; frames listed exist) and decodes every image (whole, one size for all), so it
-// costs about one decode per frame. Returns false and a sentence naming the file and the problem
-// in *error.
+// in errors; stored detections on the image; frames listed exist) and decodes every image (whole,
+// one size for all), so it costs about one decode per frame. Returns false and a sentence naming
+// the file and the problem in *error.
 bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);
 
 // Decodes frame `index` of `set` as stored (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns false and a
@@ -66,7 +66,8 @@ class CapturedSetWriter {
  public:
   // Starts a new set in `dir`, which must not exist or be empty, and writes its manifest.
   static std::unique_ptr<CapturedSetWriter> Create(const std::string& dir, const SourceInfo& source,
-                                                   const std::string& board_spec, std::string* error);
+                                                   const std::string& board_spec,
+                                                   std::string* error);
   // Reopens an existing set to append to it. Deletes what an interrupted writer can leave: the
   // unlisted image under the next frame's number and temporary files of atomic writes. A plain
   // folder is refused.

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -134,7 +133,8 @@ TEST_F(CapturedSetTest, WritesAndReadsBackEveryField) {
   EXPECT_TRUE(manifest["source"]["gain_db"].is_null());
   EXPECT_EQ(manifest["image_size"], nlohmann::json::array({40, 30}));
   EXPECT_TRUE(manifest["frames"][0]["detection"].is_null());
-  EXPECT_EQ(manifest["frames"][1]["detection"]["points"][1], nlohmann::json::array({11, 39.0, 29.0}));
+  EXPECT_EQ(manifest["frames"][1]["detection"]["points"][1],
+            nlohmann::json::array({11, 39.0, 29.0}));
 }
 
 TEST_F(CapturedSetTest, KeepsSixteenBitAndColourFramesExactly) {
@@ -241,7 +241,8 @@ TEST_F(CapturedSetTest, SetDetectionStoresAndReplacesAndChecksIt) {
   EXPECT_FALSE(writer->SetDetection(0, Detection{{{5, {1.0, 1.0}}, {5, {2.0, 2.0}}}}, &error));
   EXPECT_MENTIONS(error, "order");
   ASSERT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
-  EXPECT_EQ(set.frames[0].detection->points[0].point_id, 3) << "a refused detection changed the set";
+  EXPECT_EQ(set.frames[0].detection->points[0].point_id, 3)
+      << "a refused detection changed the set";
 }
 
 TEST_F(CapturedSetTest, AddFrameRefusesWhatASetCannotHold) {
@@ -271,7 +272,8 @@ TEST_F(CapturedSetTest, CreateRefusesAUsedFolderAndABadBoard) {
   std::string error;
   EXPECT_EQ(CapturedSetWriter::Create(dir_, {}, "", &error), nullptr);
   EXPECT_MENTIONS(error, "not empty");
-  EXPECT_EQ(CapturedSetWriter::Create(root_ + "/other", {}, "checkerboard:banana", &error), nullptr);
+  EXPECT_EQ(CapturedSetWriter::Create(root_ + "/other", {}, "checkerboard:banana", &error),
+            nullptr);
   EXPECT_MENTIONS(error, "banana");
   EXPECT_FALSE(fs::exists(root_ + "/other"));
   fs::create_directories(root_ + "/empty");
@@ -396,17 +398,22 @@ TEST_F(CapturedSetTest, ManifestNumbersOfTheWrongTypeOrRangeNameTheField) {
   };
   // A number beyond a double: nlohmann refuses it while parsing, before any field is read.
   std::string problem = read_with("\"exposure_us\":8000.0", "\"exposure_us\":1e999");
-  EXPECT_MENTIONS(problem, "captured set manifest '" + manifest_path + "': source.exposure_us is 1e999, a number out of range");
+  EXPECT_MENTIONS(problem, "captured set manifest '" + manifest_path +
+                               "': source.exposure_us is 1e999, a number out of range");
   problem = read_with("\"exposure_us\":8000.0", "\"exposure_us\":\"fast\"");
   EXPECT_MENTIONS(problem, "source.exposure_us is \"fast\", expected a number or null");
   problem = read_with("\"image_size\":[40,30]", "\"image_size\":[10000000000,30]");
-  EXPECT_MENTIONS(problem, "image_size[0] (width, pixels) is 10000000000, expected an integer from 0 to 65536");
+  EXPECT_MENTIONS(
+      problem, "image_size[0] (width, pixels) is 10000000000, expected an integer from 0 to 65536");
   problem = read_with("\"timestamp_ns\":17", "\"timestamp_ns\":18446744073709551615");
-  EXPECT_MENTIONS(problem, "frames[0].timestamp_ns is 18446744073709551615, expected an integer from");
+  EXPECT_MENTIONS(problem,
+                  "frames[0].timestamp_ns is 18446744073709551615, expected an integer from");
   problem = read_with("\"width\":40", "\"width\":4.5");
   EXPECT_MENTIONS(problem, "source.width is 4.5, expected an integer from 0 to 2147483647");
   problem = read_with("[0,1.25,2.5]", "[4294967296,1.25,2.5]");
-  EXPECT_MENTIONS(problem, "frames[1].detection.points[0][0] (the point id) is 4294967296, expected an integer");
+  EXPECT_MENTIONS(
+      problem,
+      "frames[1].detection.points[0][0] (the point id) is 4294967296, expected an integer");
   problem = read_with("\"frames\":[", "\"frames\":[[[[[");
   EXPECT_MENTIONS(problem, "is not JSON: a syntax error at line 1");
 }
@@ -416,7 +423,9 @@ TEST_F(CapturedSetTest, StoredDetectionsOffTheImageAreRefused) {
   nlohmann::json bad = Manifest();
   bad["frames"][1]["detection"]["points"][0] = {0, -50.0, 2.5};
   WriteManifest(bad);
-  EXPECT_MENTIONS(ReadError(dir_), "frames[1].detection has point 0 at (-50.000000, 2.500000) px, off the 40x30 image");
+  EXPECT_MENTIONS(
+      ReadError(dir_),
+      "frames[1].detection has point 0 at (-50.000000, 2.500000) px, off the 40x30 image");
   bad["frames"][1]["detection"]["points"][0] = {0, 39.5, 29.5};  // the far edge of the last pixel
   WriteManifest(bad);
   CapturedSet set;
@@ -443,14 +452,17 @@ TEST_F(CapturedSetTest, AManifestThatIsNotARegularFileOrTooLargeIsRefusedUnread)
   const std::string manifest_path = dir_ + "/session.json";
   fs::remove(manifest_path);
   fs::create_symlink("/dev/zero", manifest_path);
-  EXPECT_MENTIONS(ReadError(dir_), "cannot read '" + manifest_path + "': it is a character device, not a regular file");
+  EXPECT_MENTIONS(ReadError(dir_), "cannot read '" + manifest_path +
+                                       "': it is a character device, not a regular file");
   fs::remove(manifest_path);
   ASSERT_EQ(::mkfifo(manifest_path.c_str(), 0644), 0);  // opening it must not wait for a writer
   EXPECT_MENTIONS(ReadError(dir_), "it is a FIFO, not a regular file");
   fs::remove(manifest_path);
   std::ofstream(manifest_path).close();
   fs::resize_file(manifest_path, kMaxManifestBytes + 1);  // sparse: nothing is written
-  EXPECT_MENTIONS(ReadError(dir_), "cannot read '" + manifest_path + "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
+  EXPECT_MENTIONS(ReadError(dir_),
+                  "cannot read '" + manifest_path +
+                      "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
 }
 
 }  // namespace

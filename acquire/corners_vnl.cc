@@ -59,14 +59,15 @@ std::string FormatCornersVnl(const Board& board, const std::vector<ImageDetectio
       if (p.point_id >= 0 && p.point_id < board.NumPoints()) by_id[p.point_id] = &p;
     for (const DetectedPoint* p : by_id) {
       text += image.filename;
-      text += p ? " " + FormatNumber(p->pixel.x()) + " " + FormatNumber(p->pixel.y()) + " 0\n" : " - - -\n";
+      text += p ? " " + FormatNumber(p->pixel.x()) + " " + FormatNumber(p->pixel.y()) + " 0\n"
+                : " - - -\n";
     }
   }
   return text;
 }
 
-bool WriteCornersVnl(const std::string& path, const Board& board, const std::vector<ImageDetection>& images,
-                     std::string* error) {
+bool WriteCornersVnl(const std::string& path, const Board& board,
+                     const std::vector<ImageDetection>& images, std::string* error) {
   return WriteFileAtomically(path, FormatCornersVnl(board, images), error);
 }
 

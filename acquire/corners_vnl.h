@@ -1,4 +1,5 @@
-// mrcal's corners.vnl: the detections of one board in a set of images, as text (docs/corners-vnl.md).
+// mrcal's corners.vnl: the detections of one board in a set of images, as text
+// (docs/corners-vnl.md).
 //
 //   # filename x y level
 //   0000.png 412.25 230.5 0      one row per board point, row-major ids (calib/board.h)
@@ -27,8 +28,8 @@ struct ImageDetection {
 // The file's text for `images` of `board`.
 std::string FormatCornersVnl(const Board& board, const std::vector<ImageDetection>& images);
 // Writes it atomically (calib/atomic_file.h). False and a sentence in *error on failure.
-[[nodiscard]] bool WriteCornersVnl(const std::string& path, const Board& board, const std::vector<ImageDetection>& images,
-                     std::string* error);
+[[nodiscard]] bool WriteCornersVnl(const std::string& path, const Board& board,
+                                   const std::vector<ImageDetection>& images, std::string* error);
 
 // Parses corners.vnl text for `board` and an image of image_width x image_height pixels. Each image
 // must have one row (not found) or exactly board.NumPoints() rows, and every seen point must lie on

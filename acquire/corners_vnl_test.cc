@@ -15,7 +15,8 @@ Board SmallBoard() {
 TEST(CornersVnl, FormatsOneRowPerPointAndOneRowForAMissedBoard) {
   const Board board = SmallBoard();
   ImageDetection seen{"a.png", {}};
-  for (int id : {0, 1, 2, 3, 5}) seen.detection.points.push_back({id, Eigen::Vector2d(10.0 + id, 20.5)});
+  for (int id : {0, 1, 2, 3, 5})
+    seen.detection.points.push_back({id, Eigen::Vector2d(10.0 + id, 20.5)});
   const ImageDetection missed{"b.png", {}};
   const std::string text = FormatCornersVnl(board, {seen, missed});
   EXPECT_EQ(text,
@@ -53,9 +54,11 @@ TEST(CornersVnl, ReadsMrcalConventions) {
 TEST(CornersVnl, RejectsMalformedFiles) {
   std::vector<ImageDetection> parsed;
   std::string error;
-  EXPECT_FALSE(ParseCornersVnl("d.png 1 2 0\nd.png 1 2 0\n", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_FALSE(
+      ParseCornersVnl("d.png 1 2 0\nd.png 1 2 0\n", SmallBoard(), 40, 30, &parsed, &error));
   EXPECT_NE(error.find("'d.png' has 2 rows"), std::string::npos) << error;
-  EXPECT_FALSE(ParseCornersVnl("# filename x y level\ne.png 1 two 0\n", SmallBoard(), 40, 30, &parsed, &error));
+  EXPECT_FALSE(ParseCornersVnl("# filename x y level\ne.png 1 two 0\n", SmallBoard(), 40, 30,
+                               &parsed, &error));
   EXPECT_NE(error.find("line 2"), std::string::npos) << error;
   EXPECT_FALSE(ParseCornersVnl("f.png 1 2\n", SmallBoard(), 40, 30, &parsed, &error));
   EXPECT_FALSE(ReadCornersVnl("/nonexistent/corners.vnl", SmallBoard(), 40, 30, &parsed, &error));
@@ -65,13 +68,18 @@ TEST(CornersVnl, PointsOffTheImageAreRefusedWithTheirLine) {
   const std::string rows = "a.png 1 2 0\na.png 3 4 0\na.png 5 6 0\na.png 7 8 0\na.png 9 10 0\n";
   std::vector<ImageDetection> parsed;
   std::string error;
-  EXPECT_FALSE(ParseCornersVnl("# filename x y level\n" + rows + "a.png -50 12 0\n", SmallBoard(), 40, 30, &parsed, &error));
-  EXPECT_EQ(error, "line 7: point (-50.0000, 12.0000) px of 'a.png' is off the 40x30 image (x from -0.5 to 39.5, y from -0.5 to 29.5)");
+  EXPECT_FALSE(ParseCornersVnl("# filename x y level\n" + rows + "a.png -50 12 0\n", SmallBoard(),
+                               40, 30, &parsed, &error));
+  EXPECT_EQ(error,
+            "line 7: point (-50.0000, 12.0000) px of 'a.png' is off the 40x30 image (x from -0.5 "
+            "to 39.5, y from -0.5 to 29.5)");
   EXPECT_FALSE(ParseCornersVnl(rows + "a.png 11 29.6 0\n", SmallBoard(), 40, 30, &parsed, &error));
   EXPECT_NE(error.find("line 6: point (11.0000, 29.6000) px"), std::string::npos) << error;
   // The image's far edges are on it; a point not seen may keep any coordinates (mrcal).
-  ASSERT_TRUE(ParseCornersVnl(rows + "a.png 39.5 29.5 0\n", SmallBoard(), 40, 30, &parsed, &error)) << error;
-  ASSERT_TRUE(ParseCornersVnl(rows + "a.png -50 12 -1\n", SmallBoard(), 40, 30, &parsed, &error)) << error;
+  ASSERT_TRUE(ParseCornersVnl(rows + "a.png 39.5 29.5 0\n", SmallBoard(), 40, 30, &parsed, &error))
+      << error;
+  ASSERT_TRUE(ParseCornersVnl(rows + "a.png -50 12 -1\n", SmallBoard(), 40, 30, &parsed, &error))
+      << error;
   EXPECT_EQ(parsed[0].detection.points.size(), 5u);
 }
 
@@ -81,7 +89,9 @@ TEST(CornersVnl, RowsBeyondTheBoardAreRefusedAtTheirLine) {
   std::vector<ImageDetection> parsed;
   std::string error;
   EXPECT_FALSE(ParseCornersVnl(text, SmallBoard(), 40, 30, &parsed, &error));
-  EXPECT_EQ(error, "line 7: image 'a.png' has more than the 6 rows of board checkerboard:3x2:0.02 (first at line 1)");
+  EXPECT_EQ(error,
+            "line 7: image 'a.png' has more than the 6 rows of board checkerboard:3x2:0.02 (first "
+            "at line 1)");
 }
 
 TEST(CornersVnl, ManyImagesParseInLinearMemory) {
@@ -105,7 +115,9 @@ TEST(CornersVnl, ReadRefusesFilesThatAreNotRegular) {
   std::vector<ImageDetection> parsed;
   std::string error;
   EXPECT_FALSE(ReadCornersVnl("/dev/zero", SmallBoard(), 40, 30, &parsed, &error));
-  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
+  EXPECT_EQ(error,
+            "cannot read '/dev/zero': it is a character device, not a regular file; give the path "
+            "of a file");
 }
 
 }  // namespace

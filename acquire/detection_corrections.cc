@@ -3,23 +3,23 @@
 #include <algorithm>
 #include <charconv>
 #include <limits>
-#include <system_error>
-
 #include <nlohmann/json.hpp>
+#include <system_error>
 
 #include "calib/atomic_file.h"
 #include "calib/json_input.h"
 
 namespace raycal {
 
-bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* corrections, std::string* error) {
+bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* corrections,
+                               std::string* error) {
   JsonInput in("", error);
   nlohmann::json root;
   if (!in.Parse(text, &root)) return false;
-  if (!root.is_object()) return in.Fail("the document", "is " + JsonInput::Show(root) + ", expected an object");
+  if (!root.is_object())
+    return in.Fail("the document", "is " + JsonInput::Show(root) + ", expected an object");
   int version = 0;
-  if (!in.Int(root, "", "version", 0, std::numeric_limits<int>::max(), &version))
-    return false;
+  if (!in.Int(root, "", "version", 0, std::numeric_limits<int>::max(), &version)) return false;
   if (version != kCorrectionsVersion) {
     return in.Fail("version", "is " + std::to_string(version) + ", this raycal reads version " +
                                   std::to_string(kCorrectionsVersion));
@@ -31,23 +31,29 @@ bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* co
     return true;
   }
   if (!images->is_object())
-    return in.Fail("images", "is " + JsonInput::Show(*images) + ", expected an object mapping image names to corrections");
+    return in.Fail("images", "is " + JsonInput::Show(*images) +
+                                 ", expected an object mapping image names to corrections");
   constexpr int kMaxId = std::numeric_limits<int>::max();
   for (const auto& [name, entry] : images->items()) {
     const std::string where = JsonInput::Path("images", name);
-    if (!entry.is_object()) return in.Fail(where, "is " + JsonInput::Show(entry) + ", expected an object");
+    if (!entry.is_object())
+      return in.Fail(where, "is " + JsonInput::Show(entry) + ", expected an object");
     ImageCorrection correction;
     for (const auto& [key, value] : entry.items()) {
       const std::string field = JsonInput::Path(where, key);
       if (key == "reject") {
         if (!in.ToBool(value, field, &correction.reject)) return false;
       } else if (key == "drop") {
-        if (!value.is_array()) return in.Fail(field, "is " + JsonInput::Show(value) + ", expected an array of point ids");
+        if (!value.is_array())
+          return in.Fail(field,
+                         "is " + JsonInput::Show(value) + ", expected an array of point ids");
         correction.drop.resize(value.size());
         for (size_t i = 0; i < value.size(); ++i)
-          if (!in.ToInt(value[i], JsonInput::Path(field, i), 0, kMaxId, &correction.drop[i])) return false;
+          if (!in.ToInt(value[i], JsonInput::Path(field, i), 0, kMaxId, &correction.drop[i]))
+            return false;
       } else if (key == "move") {
-        if (!value.is_object()) return in.Fail(field, "is " + JsonInput::Show(value) + ", expected {\"id\": [u, v]}");
+        if (!value.is_object())
+          return in.Fail(field, "is " + JsonInput::Show(value) + ", expected {\"id\": [u, v]}");
         for (const auto& [id_text, pixel] : value.items()) {
           const std::string at = JsonInput::Path(field, id_text);
           int id = -1;
@@ -65,7 +71,9 @@ bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* co
           correction.move[id] = uv;
         }
       } else {
-        return in.Fail(field, "is not a correction (expected \"reject\": bool, \"drop\": [ids], \"move\": {\"id\": [u, v]})");
+        return in.Fail(field,
+                       "is not a correction (expected \"reject\": bool, \"drop\": [ids], \"move\": "
+                       "{\"id\": [u, v]})");
       }
     }
     result.images[name] = std::move(correction);
@@ -74,7 +82,8 @@ bool ParseDetectionCorrections(const std::string& text, DetectionCorrections* co
   return true;
 }
 
-bool ReadDetectionCorrections(const std::string& path, DetectionCorrections* corrections, std::string* error) {
+bool ReadDetectionCorrections(const std::string& path, DetectionCorrections* corrections,
+                              std::string* error) {
   std::string text;
   if (!ReadFile(path, &text, error, kMaxCorrectionsFileBytes)) return false;
   if (!ParseDetectionCorrections(text, corrections, error)) {
@@ -84,15 +93,17 @@ bool ReadDetectionCorrections(const std::string& path, DetectionCorrections* cor
   return true;
 }
 
-bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Board& board, const std::string& name,
-                               int image_width, int image_height, Detection* detection, std::string* error) {
+bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Board& board,
+                               const std::string& name, int image_width, int image_height,
+                               Detection* detection, std::string* error) {
   const auto it = corrections.images.find(name);
   if (it == corrections.images.end()) return true;
   const ImageCorrection& correction = it->second;
   auto check = [&](int id) {
     if (id >= 0 && id < board.NumPoints()) return true;
-    *error = "the correction of image '" + name + "' names point " + std::to_string(id) + ", but board " +
-             board.ToSpec() + " has points 0 to " + std::to_string(board.NumPoints() - 1);
+    *error = "the correction of image '" + name + "' names point " + std::to_string(id) +
+             ", but board " + board.ToSpec() + " has points 0 to " +
+             std::to_string(board.NumPoints() - 1);
     return false;
   };
   for (int id : correction.drop)
@@ -100,9 +111,10 @@ bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Bo
   for (const auto& [id, pixel] : correction.move) {
     if (!check(id)) return false;
     if (!PixelOnImage(pixel, image_width, image_height)) {
-      *error = "the correction of image '" + name + "' moves point " + std::to_string(id) + " to (" +
-               std::to_string(pixel.x()) + ", " + std::to_string(pixel.y()) + ") px, off the " +
-               std::to_string(image_width) + "x" + std::to_string(image_height) + " image";
+      *error = "the correction of image '" + name + "' moves point " + std::to_string(id) +
+               " to (" + std::to_string(pixel.x()) + ", " + std::to_string(pixel.y()) +
+               ") px, off the " + std::to_string(image_width) + "x" + std::to_string(image_height) +
+               " image";
       return false;
     }
   }
@@ -113,12 +125,14 @@ bool ApplyDetectionCorrections(const DetectionCorrections& corrections, const Bo
   auto& points = detection->points;
   points.erase(std::remove_if(points.begin(), points.end(),
                               [&](const DetectedPoint& p) {
-                                return std::count(correction.drop.begin(), correction.drop.end(), p.point_id) > 0 ||
+                                return std::count(correction.drop.begin(), correction.drop.end(),
+                                                  p.point_id) > 0 ||
                                        correction.move.count(p.point_id) > 0;
                               }),
                points.end());
   for (const auto& [id, pixel] : correction.move) points.push_back({id, pixel});
-  std::sort(points.begin(), points.end(), [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
+  std::sort(points.begin(), points.end(),
+            [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
   return true;
 }
 

@@ -44,11 +44,12 @@ TEST(DetectionCorrections, RejectDropAndMove) {
 TEST(DetectionCorrections, MoveAddsAMissedPoint) {
   DetectionCorrections corrections;
   std::string error;
-  ASSERT_TRUE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"move": {"3": [1, 2]}}}})",
-                                        &corrections, &error));
+  ASSERT_TRUE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"move": {"3": [1, 2]}}}})", &corrections, &error));
   Detection detection = FullDetection();
   detection.points.erase(detection.points.begin() + 3);
-  ASSERT_TRUE(ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
+  ASSERT_TRUE(
+      ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
   ASSERT_EQ(detection.points.size(), 6u);
   EXPECT_EQ(detection.points[3].point_id, 3);
   EXPECT_DOUBLE_EQ(detection.points[3].pixel.y(), 2.0);
@@ -60,14 +61,16 @@ TEST(DetectionCorrections, ErrorsNameTheProblem) {
   EXPECT_FALSE(ParseDetectionCorrections("{not json", &corrections, &error));
   EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 2})", &corrections, &error));
   EXPECT_NE(error.find("version"), std::string::npos);
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"drop": "all"}}})", &corrections,
-                                         &error));
-  EXPECT_NE(error.find("a.png"), std::string::npos);
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"move": {"x": [1, 2]}}}})",
+  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"drop": "all"}}})",
                                          &corrections, &error));
-  ASSERT_TRUE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"drop": [6]}}})", &corrections, &error));
+  EXPECT_NE(error.find("a.png"), std::string::npos);
+  EXPECT_FALSE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"move": {"x": [1, 2]}}}})", &corrections, &error));
+  ASSERT_TRUE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"drop": [6]}}})",
+                                        &corrections, &error));
   Detection detection = FullDetection();
-  EXPECT_FALSE(ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
+  EXPECT_FALSE(
+      ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
   EXPECT_NE(error.find("point 6"), std::string::npos) << error;
   EXPECT_EQ(detection.points.size(), 6u);  // untouched on error
 }
@@ -75,11 +78,14 @@ TEST(DetectionCorrections, ErrorsNameTheProblem) {
 TEST(DetectionCorrections, AMoveOffTheImageIsRefused) {
   DetectionCorrections corrections;
   std::string error;
-  ASSERT_TRUE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"move": {"2": [-50, 12]}}}})",
-                                        &corrections, &error));
+  ASSERT_TRUE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"move": {"2": [-50, 12]}}}})", &corrections, &error));
   Detection detection = FullDetection();
-  EXPECT_FALSE(ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
-  EXPECT_EQ(error, "the correction of image 'a.png' moves point 2 to (-50.000000, 12.000000) px, off the 40x30 image");
+  EXPECT_FALSE(
+      ApplyDetectionCorrections(corrections, SmallBoard(), "a.png", 40, 30, &detection, &error));
+  EXPECT_EQ(error,
+            "the correction of image 'a.png' moves point 2 to (-50.000000, 12.000000) px, off the "
+            "40x30 image");
   EXPECT_EQ(detection.points.size(), 6u);
   EXPECT_DOUBLE_EQ(detection.points[2].pixel.x(), 2.0);  // untouched on error
 }
@@ -87,22 +93,26 @@ TEST(DetectionCorrections, AMoveOffTheImageIsRefused) {
 TEST(DetectionCorrections, FieldsOfTheWrongTypeOrRangeAreNamed) {
   DetectionCorrections corrections;
   std::string error;
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"move": {"3": [1e999, 2]}}}})",
-                                         &corrections, &error));
-  EXPECT_EQ(error, R"(images["a.png"].move["3"][0] is 1e999, a number out of range (a double holds at most about 1.8e308))");
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"move": {"3": ["u", 2]}}}})",
-                                         &corrections, &error));
+  EXPECT_FALSE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"move": {"3": [1e999, 2]}}}})", &corrections, &error));
+  EXPECT_EQ(
+      error,
+      R"(images["a.png"].move["3"][0] is 1e999, a number out of range (a double holds at most about 1.8e308))");
+  EXPECT_FALSE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"move": {"3": ["u", 2]}}}})", &corrections, &error));
   EXPECT_EQ(error, R"(images["a.png"].move["3"][0] (u, pixels) is "u", expected a number)");
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"drop": [1, -2]}}})",
-                                         &corrections, &error));
+  EXPECT_FALSE(ParseDetectionCorrections(
+      R"({"version": 1, "images": {"a.png": {"drop": [1, -2]}}})", &corrections, &error));
   EXPECT_EQ(error, R"(images["a.png"].drop[1] is -2, expected an integer from 0 to 2147483647)");
-  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"reject": 1}}})", &corrections,
-                                         &error));
+  EXPECT_FALSE(ParseDetectionCorrections(R"({"version": 1, "images": {"a.png": {"reject": 1}}})",
+                                         &corrections, &error));
   EXPECT_EQ(error, R"(images["a.png"].reject is 1, expected true or false)");
   EXPECT_FALSE(ParseDetectionCorrections(R"({"version": "1"})", &corrections, &error));
   EXPECT_EQ(error, R"(version is "1", expected an integer from 0 to 2147483647)");
   EXPECT_FALSE(ReadDetectionCorrections("/dev/zero", &corrections, &error));
-  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
+  EXPECT_EQ(error,
+            "cannot read '/dev/zero': it is a character device, not a regular file; give the path "
+            "of a file");
 }
 
 }  // namespace

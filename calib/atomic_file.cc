@@ -159,9 +159,11 @@ bool ReadFile(const std::string& path, std::string* content, std::string* error,
     ::close(fd);
     return false;
   }
-  const std::string too_large = " more than the " + SizeBound(max_bytes) + " raycal reads from one file";
+  const std::string too_large =
+      " more than the " + SizeBound(max_bytes) + " raycal reads from one file";
   if (static_cast<uintmax_t>(info.st_size) > max_bytes) {
-    *error = "cannot read '" + path + "': it is " + std::to_string(info.st_size) + " bytes," + too_large;
+    *error =
+        "cannot read '" + path + "': it is " + std::to_string(info.st_size) + " bytes," + too_large;
     ::close(fd);
     return false;
   }

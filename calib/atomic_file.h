@@ -28,7 +28,8 @@ inline constexpr size_t kMaxReadFileBytes = size_t{256} << 20;
 // Writes `content` to `path` atomically, first removing temporary files that dead writers of
 // `path` left. Returns false and a sentence naming the file and the system error (for example
 // "No space left on device") in *error.
-[[nodiscard]] bool WriteFileAtomically(const std::string& path, std::string_view content, std::string* error);
+[[nodiscard]] bool WriteFileAtomically(const std::string& path, std::string_view content,
+                                       std::string* error);
 
 // Removes `path` and fsyncs its folder, so the removal survives a crash. A missing file is not an
 // error.

@@ -1,7 +1,6 @@
 #include "calib/atomic_file.h"
 
 #include <gtest/gtest.h>
-
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -58,8 +57,8 @@ TEST(AtomicFile, AWriteRemovesTheTemporaryFilesOfDeadWritersOfItsTarget) {
   ASSERT_NE(::kill(dead, 0), 0);
   const std::string stale = path + ".tmp." + std::to_string(dead);
   const std::vector<std::string> kept = {
-      path + ".tmp." + std::to_string(::getppid()),  // a live writer's
-      path + ".tmp.12ab",                              // not a PID
+      path + ".tmp." + std::to_string(::getppid()),     // a live writer's
+      path + ".tmp.12ab",                               // not a PID
       dir + "/other.json.tmp." + std::to_string(dead),  // another target's
       path + ".tmp.",
   };
@@ -81,7 +80,9 @@ TEST(AtomicFile, ReadsRegularFilesWithinTheBoundOnly) {
   std::filesystem::create_directories(dir);
   std::string content, error;
   EXPECT_FALSE(ReadFile("/dev/zero", &content, &error));
-  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
+  EXPECT_EQ(error,
+            "cannot read '/dev/zero': it is a character device, not a regular file; give the path "
+            "of a file");
   EXPECT_FALSE(ReadFile(dir, &content, &error));
   EXPECT_NE(error.find("it is a folder"), std::string::npos) << error;
   const std::string fifo = dir + "/fifo";
@@ -93,7 +94,8 @@ TEST(AtomicFile, ReadsRegularFilesWithinTheBoundOnly) {
   ASSERT_TRUE(ReadFile(path, &content, &error, 10)) << error;
   EXPECT_EQ(content, "0123456789");
   EXPECT_FALSE(ReadFile(path, &content, &error, 9));
-  EXPECT_EQ(error, "cannot read '" + path + "': it is 10 bytes, more than the 9 bytes raycal reads from one file");
+  EXPECT_EQ(error, "cannot read '" + path +
+                       "': it is 10 bytes, more than the 9 bytes raycal reads from one file");
   // A file whose size stat does not know (procfs reports 0) is read to its end.
   ASSERT_TRUE(ReadFile("/proc/self/status", &content, &error)) << error;
   EXPECT_NE(content.find("Pid:"), std::string::npos);

@@ -134,8 +134,9 @@ bool JsonInput::Parse(const std::string& text, json* root) {
   std::string where = "at line " + std::to_string(line) + ", column " + std::to_string(column);
   if (!field.empty()) where += " (in " + field + ")";
   const std::string subject = document_.empty() ? std::string("the text") : document_;
-  *error_ = byte >= text.size() ? subject + " ends too early (truncated?) " + where
-                                : subject + " is not JSON: a syntax error " + where + ", near '" + token + "'";
+  *error_ = byte >= text.size()
+                ? subject + " ends too early (truncated?) " + where
+                : subject + " is not JSON: a syntax error " + where + ", near '" + token + "'";
   return false;
 }
 
@@ -170,7 +171,8 @@ bool JsonInput::ToInteger(const json& value, const std::string& field, int64_t m
   if (!value.is_number_integer()) return Fail(field, "is " + Show(value) + ", " + expected);
   if (value.is_number_unsigned()) {
     const uint64_t wide = value.get<uint64_t>();
-    if (max < 0 || wide > static_cast<uint64_t>(max)) return Fail(field, "is " + Show(value) + ", " + expected);
+    if (max < 0 || wide > static_cast<uint64_t>(max))
+      return Fail(field, "is " + Show(value) + ", " + expected);
     *out = static_cast<int64_t>(wide);
   } else {
     *out = value.get<int64_t>();
@@ -189,7 +191,8 @@ bool JsonInput::ToInt(const json& value, const std::string& field, int min, int 
 bool JsonInput::ToNumber(const json& value, const std::string& field, double* out) {
   if (!value.is_number()) return Fail(field, "is " + Show(value) + ", expected a number");
   const double number = value.get<double>();
-  if (!std::isfinite(number)) return Fail(field, "is " + Show(value) + ", expected a finite number");
+  if (!std::isfinite(number))
+    return Fail(field, "is " + Show(value) + ", expected a finite number");
   *out = number;
   return true;
 }
@@ -209,20 +212,19 @@ bool JsonInput::String(const json& object, const std::string& where, const char*
   return Member(object, where, key, &value) && ToString(*value, Path(where, key), out);
 }
 
-bool JsonInput::Integer(const json& object, const std::string& where, const char* key,
-                        int64_t min, int64_t max, int64_t* out) {
+bool JsonInput::Integer(const json& object, const std::string& where, const char* key, int64_t min,
+                        int64_t max, int64_t* out) {
   const json* value;
   return Member(object, where, key, &value) && ToInteger(*value, Path(where, key), min, max, out);
 }
 
-bool JsonInput::Int(const json& object, const std::string& where, const char* key, int min,
-                    int max, int* out) {
+bool JsonInput::Int(const json& object, const std::string& where, const char* key, int min, int max,
+                    int* out) {
   const json* value;
   return Member(object, where, key, &value) && ToInt(*value, Path(where, key), min, max, out);
 }
 
-bool JsonInput::Number(const json& object, const std::string& where, const char* key,
-                       double* out) {
+bool JsonInput::Number(const json& object, const std::string& where, const char* key, double* out) {
   const json* value;
   return Member(object, where, key, &value) && ToNumber(*value, Path(where, key), out);
 }

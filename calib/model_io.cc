@@ -3,7 +3,6 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-
 #include <nlohmann/json.hpp>
 
 #include "calib/atomic_file.h"
@@ -16,7 +15,10 @@ namespace {
 using nlohmann::json;
 
 json Matrix(int rows, int cols, const char* dt, json data) {
-  return json{{"type_id", "opencv-matrix"}, {"rows", rows}, {"cols", cols}, {"dt", dt},
+  return json{{"type_id", "opencv-matrix"},
+              {"rows", rows},
+              {"cols", cols},
+              {"dt", dt},
               {"data", std::move(data)}};
 }
 
@@ -85,16 +87,19 @@ bool ReadMatrix(JsonInput& in, const json& parent, const std::string& where, con
   int file_cols = 0;
   if (!in.String(*node, field, "type_id", &type_id)) return false;
   if (type_id != "opencv-matrix")
-    return in.Fail(JsonInput::Path(field, "type_id"), "is '" + type_id + "', expected 'opencv-matrix'");
+    return in.Fail(JsonInput::Path(field, "type_id"),
+                   "is '" + type_id + "', expected 'opencv-matrix'");
   if (!in.Int(*node, field, "rows", 0, std::numeric_limits<int>::max(), rows) ||
       !in.Int(*node, field, "cols", 0, std::numeric_limits<int>::max(), &file_cols) ||
       !in.Member(*node, field, "data", &values)) {
     return false;
   }
   if (file_cols != cols)
-    return in.Fail(JsonInput::Path(field, "cols"), "is " + std::to_string(file_cols) + ", expected " + std::to_string(cols));
+    return in.Fail(JsonInput::Path(field, "cols"),
+                   "is " + std::to_string(file_cols) + ", expected " + std::to_string(cols));
   if (!values->is_array())
-    return in.Fail(JsonInput::Path(field, "data"), "is " + JsonInput::Show(*values) + ", expected an array");
+    return in.Fail(JsonInput::Path(field, "data"),
+                   "is " + JsonInput::Show(*values) + ", expected an array");
   if (values->size() != static_cast<size_t>(*rows) * cols) {
     return in.Fail(JsonInput::Path(field, "data"),
                    "has " + std::to_string(values->size()) + " values, expected rows x cols = " +
@@ -122,7 +127,8 @@ bool ReadSpline(JsonInput& in, const json& interpolant, const char* key, int con
   spline->cols = control_cols;
   spline->rows = control_rows;
   spline->control.resize(rows);
-  for (int i = 0; i < rows; ++i) spline->control[i] = {data[3 * i], data[3 * i + 1], data[3 * i + 2]};
+  for (int i = 0; i < rows; ++i)
+    spline->control[i] = {data[3 * i], data[3 * i + 1], data[3 * i + 2]};
   return true;
 }
 
@@ -147,23 +153,22 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
                    {"control_rows", camera.directions.rows},
                    {"directions", SplineControl(camera.directions)}};
   if (!camera.origins.empty()) interpolant["origins"] = SplineControl(camera.origins);
-  json root{
-      {"format", "raycal-model"},
-      {"version", kModelFileVersion},
-      {"image_width", camera.width},
-      {"image_height", camera.height},
-      {"kind", CameraKindName(camera.kind)},
-      {"rays", Matrix(static_cast<int>(camera.samples.size()), 9, "d", std::move(rays))},
-      {"validity_mask",
-       {{"cell_px", camera.mask.cell_px},
-        {"cells", Matrix(camera.mask.rows, camera.mask.cols, "u", std::move(cells))}}},
-      {"interpolant", std::move(interpolant)},
-      {"statistics", StatisticsToJson(statistics)},
-      {"calibrated_from",
-       {{"set", provenance.set_dir},
-        {"board", provenance.board_spec},
-        {"images", provenance.images},
-        {"raycal_version", provenance.raycal_version}}}};
+  json root{{"format", "raycal-model"},
+            {"version", kModelFileVersion},
+            {"image_width", camera.width},
+            {"image_height", camera.height},
+            {"kind", CameraKindName(camera.kind)},
+            {"rays", Matrix(static_cast<int>(camera.samples.size()), 9, "d", std::move(rays))},
+            {"validity_mask",
+             {{"cell_px", camera.mask.cell_px},
+              {"cells", Matrix(camera.mask.rows, camera.mask.cols, "u", std::move(cells))}}},
+            {"interpolant", std::move(interpolant)},
+            {"statistics", StatisticsToJson(statistics)},
+            {"calibrated_from",
+             {{"set", provenance.set_dir},
+              {"board", provenance.board_spec},
+              {"images", provenance.images},
+              {"raycal_version", provenance.raycal_version}}}};
   return root.dump(1) + "\n";
 }
 
@@ -192,8 +197,8 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
     return false;
   }
   if (version > kModelFileVersion || version < 1) {
-    *error = "it has model format version " + std::to_string(version) + ", this raycal reads up to " +
-             std::to_string(kModelFileVersion);
+    *error = "it has model format version " + std::to_string(version) +
+             ", this raycal reads up to " + std::to_string(kModelFileVersion);
     return false;
   }
   GenericCamera out;
@@ -211,7 +216,8 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
   for (int i = 0; i < rows; ++i) {
     const double* r = &data[9 * i];
     if (r[8] < 0 || r[8] > std::numeric_limits<int>::max() || r[8] != std::floor(r[8])) {
-      return in.Fail("rays.data[" + std::to_string(9 * i + 8) + "] (num_points of ray " + std::to_string(i) + ")",
+      return in.Fail("rays.data[" + std::to_string(9 * i + 8) + "] (num_points of ray " +
+                         std::to_string(i) + ")",
                      "is " + std::to_string(r[8]) + ", expected a count");
     }
     RaySample s;
@@ -231,8 +237,9 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
     return false;
   }
   if (rows > kMaxImageSide) {
-    return in.Fail("validity_mask.cells.rows",
-                   "is " + std::to_string(rows) + ", expected at most " + std::to_string(kMaxImageSide));
+    return in.Fail(
+        "validity_mask.cells.rows",
+        "is " + std::to_string(rows) + ", expected at most " + std::to_string(kMaxImageSide));
   }
   // Cells of at most kMaxImageSide pixels, at most kMaxImageSide of them across: a mask wider than
   // an int is refused before GenericCamera::IsValid multiplies them.
@@ -260,18 +267,21 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
   }
   if (spacing < 1.0 || spacing > kMaxImageSide) {
     return in.Fail("interpolant.knot_spacing_px", "is " + std::to_string(spacing) +
-                                                      ", expected 1 to " + std::to_string(kMaxImageSide) + " pixels");
+                                                      ", expected 1 to " +
+                                                      std::to_string(kMaxImageSide) + " pixels");
   }
   // The layout is checked here, before GenericCamera::IsValid builds the expected one: a file of
   // a few bytes must not make it allocate a grid of 65536 x 65536 knots.
   const int expected_cols = static_cast<int>(std::ceil(out.width / spacing)) + 3;
   const int expected_rows = static_cast<int>(std::ceil(out.height / spacing)) + 3;
   if (control_cols != expected_cols || control_rows != expected_rows) {
-    return in.Fail("interpolant", "has " + std::to_string(control_cols) + "x" + std::to_string(control_rows) +
-                                      " control points, expected ceil(image size / knot_spacing_px) + 3 = " +
-                                      std::to_string(expected_cols) + "x" + std::to_string(expected_rows));
+    return in.Fail("interpolant",
+                   "has " + std::to_string(control_cols) + "x" + std::to_string(control_rows) +
+                       " control points, expected ceil(image size / knot_spacing_px) + 3 = " +
+                       std::to_string(expected_cols) + "x" + std::to_string(expected_rows));
   }
-  if (!ReadSpline(in, *interpolant, "directions", control_cols, control_rows, spacing, &out.directions))
+  if (!ReadSpline(in, *interpolant, "directions", control_cols, control_rows, spacing,
+                  &out.directions))
     return false;
   if (interpolant->contains("origins") &&
       !ReadSpline(in, *interpolant, "origins", control_cols, control_rows, spacing, &out.origins)) {
@@ -290,10 +300,12 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
       return false;
     }
     if (!images->is_array())
-      return in.Fail("calibrated_from.images", "is " + JsonInput::Show(*images) + ", expected an array of names");
+      return in.Fail("calibrated_from.images",
+                     "is " + JsonInput::Show(*images) + ", expected an array of names");
     read.images.resize(images->size());
     for (size_t i = 0; i < images->size(); ++i)
-      if (!in.ToString((*images)[i], JsonInput::Path("calibrated_from.images", i), &read.images[i])) return false;
+      if (!in.ToString((*images)[i], JsonInput::Path("calibrated_from.images", i), &read.images[i]))
+        return false;
     *provenance = std::move(read);
   }
   *camera = std::move(out);

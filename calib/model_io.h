@@ -20,8 +20,8 @@ inline constexpr size_t kMaxModelFileBytes = size_t{64} << 20;
 
 // What a model was calibrated from.
 struct ModelProvenance {
-  std::string set_dir;     // the captured set or corners file
-  std::string board_spec;  // calib/board.h SPEC
+  std::string set_dir;              // the captured set or corners file
+  std::string board_spec;           // calib/board.h SPEC
   std::vector<std::string> images;  // every input image, in order
   std::string raycal_version;
 };
@@ -32,18 +32,18 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
 
 // Writes the model atomically (calib/atomic_file.h). False with a sentence naming the file.
 [[nodiscard]] bool WriteModel(const std::string& path, const GenericCamera& camera,
-                const CalibrationStatistics& statistics, const ModelProvenance& provenance,
-                std::string* error);
+                              const CalibrationStatistics& statistics,
+                              const ModelProvenance& provenance, std::string* error);
 
 // Reads the camera (and, if not null, the provenance) of a model file. False with a sentence naming
 // the file and what is wrong: unreadable, not a regular file, larger than kMaxModelFileBytes, not
 // JSON, not a raycal model, a newer version, a missing field or one of the wrong type or range (by
 // its path, e.g. "interpolant.control_cols"), parts that do not fit together
 // (GenericCamera::IsValid).
-[[nodiscard]] bool ReadModel(const std::string& path, GenericCamera* camera, ModelProvenance* provenance,
-               std::string* error);
-[[nodiscard]] bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenance* provenance,
-                   std::string* error);
+[[nodiscard]] bool ReadModel(const std::string& path, GenericCamera* camera,
+                             ModelProvenance* provenance, std::string* error);
+[[nodiscard]] bool ModelFromJson(const std::string& text, GenericCamera* camera,
+                                 ModelProvenance* provenance, std::string* error);
 
 }  // namespace raycal
 

@@ -1,13 +1,13 @@
 #include "calib/model_io.h"
 
+#include <gtest/gtest.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "calib/atomic_file.h"
 
@@ -22,7 +22,8 @@ GenericCamera SmallCamera() {
   std::vector<DirectionObservation> obs;
   for (double v = 0; v < 48; v += 3) {
     for (double u = 0; u < 64; u += 3) {
-      obs.push_back({{u, v}, Eigen::Vector3d((u - 31.5) / 50.0, (v - 23.5) / 50.0, 1.0).normalized()});
+      obs.push_back(
+          {{u, v}, Eigen::Vector3d((u - 31.5) / 50.0, (v - 23.5) / 50.0, 1.0).normalized()});
     }
   }
   std::string error;
@@ -93,7 +94,8 @@ TEST(ModelIoTest, BadFilesAreExplained) {
 
 // Replaces the first `from` of the model text by `to`, reads it back and returns the error.
 std::string ReadErrorWith(const std::string& from, const std::string& to) {
-  std::string text = ModelToJson(SmallCamera(), {}, {"set", "checkerboard:9x6:0.03", {"0000.png"}, "test"});
+  std::string text =
+      ModelToJson(SmallCamera(), {}, {"set", "checkerboard:9x6:0.03", {"0000.png"}, "test"});
   const size_t at = text.find(from);
   EXPECT_NE(at, std::string::npos) << from;
   if (at != std::string::npos) text.replace(at, from.size(), to);
@@ -109,28 +111,39 @@ std::string ReadErrorWith(const std::string& from, const std::string& to) {
 TEST(ModelIoTest, FieldsOfTheWrongTypeOrRangeAreNamed) {
   const std::string path = TempPath("typed.json");
   EXPECT_EQ(ReadErrorWith("\"image_width\": 64", "\"image_width\": \"64\""),
-            "model file " + path + " cannot be used: image_width is \"64\", expected an integer from 1 to 65536");
+            "model file " + path +
+                " cannot be used: image_width is \"64\", expected an integer from 1 to 65536");
   EXPECT_EQ(ReadErrorWith("\"image_height\": 48", "\"image_height\": 4800000000"),
-            "model file " + path + " cannot be used: image_height is 4800000000, expected an integer from 1 to 65536");
+            "model file " + path +
+                " cannot be used: image_height is 4800000000, expected an integer from 1 to 65536");
   EXPECT_EQ(ReadErrorWith("\"knot_spacing_px\": 16.0", "\"knot_spacing_px\": 1e999"),
-            "model file " + path + " cannot be used: interpolant.knot_spacing_px is 1e999, a number out of range "
-            "(a double holds at most about 1.8e308)");
+            "model file " + path +
+                " cannot be used: interpolant.knot_spacing_px is 1e999, a number out of range "
+                "(a double holds at most about 1.8e308)");
   EXPECT_EQ(ReadErrorWith("\"kind\": \"central\"", "\"kind\": 3"),
             "model file " + path + " cannot be used: kind is 3, expected a string");
-  EXPECT_EQ(ReadErrorWith("\"cell_px\": 8", "\"cell_px\": null"),
-            "model file " + path + " cannot be used: validity_mask.cell_px is null, expected an integer from 1 to 65536");
+  EXPECT_EQ(
+      ReadErrorWith("\"cell_px\": 8", "\"cell_px\": null"),
+      "model file " + path +
+          " cannot be used: validity_mask.cell_px is null, expected an integer from 1 to 65536");
   EXPECT_EQ(ReadErrorWith("\"raycal_version\": \"test\"", "\"raycal_version\": [1]"),
-            "model file " + path + " cannot be used: calibrated_from.raycal_version is an array, expected a string");
+            "model file " + path +
+                " cannot be used: calibrated_from.raycal_version is an array, expected a string");
   std::string error = ReadErrorWith("\"rows\": 47", "\"rows\": 46");
-  EXPECT_NE(error.find("rays.data has 423 values, expected rows x cols = 414"), std::string::npos) << error;
+  EXPECT_NE(error.find("rays.data has 423 values, expected rows x cols = 414"), std::string::npos)
+      << error;
   error = ReadErrorWith("\"rows\": 47", "\"rows\": -47");
-  EXPECT_NE(error.find("rays.rows is -47, expected an integer from 0 to 2147483647"), std::string::npos) << error;
+  EXPECT_NE(error.find("rays.rows is -47, expected an integer from 0 to 2147483647"),
+            std::string::npos)
+      << error;
   // The first matrix of the text (keys are sorted) is interpolant.directions.
   error = ReadErrorWith("\"type_id\": \"opencv-matrix\"", "\"type_id\": \"matrix\"");
-  EXPECT_NE(error.find("interpolant.directions.type_id is 'matrix', expected 'opencv-matrix'"), std::string::npos)
+  EXPECT_NE(error.find("interpolant.directions.type_id is 'matrix', expected 'opencv-matrix'"),
+            std::string::npos)
       << error;
   error = ReadErrorWith("\"data\": [\n", "\"data\": [\n\"x\",");
-  EXPECT_NE(error.find("interpolant.directions.data has 127 values, expected rows x cols = 126"), std::string::npos)
+  EXPECT_NE(error.find("interpolant.directions.data has 127 values, expected rows x cols = 126"),
+            std::string::npos)
       << error;
   nlohmann::json model = nlohmann::json::parse(ModelToJson(SmallCamera(), {}, {}));
   model["rays"]["data"][5] = "x";
@@ -149,7 +162,9 @@ TEST(ModelIoTest, AModelThatIsNotARegularFileOrTooLargeIsRefusedUnread) {
   GenericCamera camera;
   std::string error;
   EXPECT_FALSE(ReadModel("/dev/zero", &camera, nullptr, &error));
-  EXPECT_EQ(error, "cannot read '/dev/zero': it is a character device, not a regular file; give the path of a file");
+  EXPECT_EQ(error,
+            "cannot read '/dev/zero': it is a character device, not a regular file; give the path "
+            "of a file");
   EXPECT_FALSE(ReadModel(testing::TempDir(), &camera, nullptr, &error));
   EXPECT_NE(error.find("it is a folder"), std::string::npos) << error;
   const std::string path = TempPath("huge.json");
@@ -157,7 +172,8 @@ TEST(ModelIoTest, AModelThatIsNotARegularFileOrTooLargeIsRefusedUnread) {
   std::ofstream(path).close();
   std::filesystem::resize_file(path, kMaxModelFileBytes + 1);  // sparse: nothing is written
   EXPECT_FALSE(ReadModel(path, &camera, nullptr, &error));
-  EXPECT_EQ(error, "cannot read '" + path + "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
+  EXPECT_EQ(error, "cannot read '" + path +
+                       "': it is 67108865 bytes, more than the 64 MiB raycal reads from one file");
   std::filesystem::remove(path);
 }
 
@@ -173,18 +189,19 @@ TEST(ModelIoTest, PythonReadsItWithOpenCvFileStorage) {
   std::string error;
   ASSERT_TRUE(WriteModel(path, camera, {}, {}, &error)) << error;
   const std::string script = TempPath("read.py");
-  ASSERT_TRUE(WriteFileAtomically(script,
-                                  "import sys, cv2\n"
-                                  "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
-                                  "rays = fs.getNode('rays').mat()\n"
-                                  "mask = fs.getNode('validity_mask').getNode('cells').mat()\n"
-                                  "ctrl = fs.getNode('interpolant').getNode('directions').mat()\n"
-                                  "assert int(fs.getNode('image_width').real()) == 64\n"
-                                  "assert fs.getNode('kind').string() == 'central'\n"
-                                  "assert rays.shape == (47, 9), rays.shape\n"
-                                  "assert mask.shape == (6, 8) and mask[0, 0] == 0 and mask[0, 1] == 1\n"
-                                  "assert ctrl.shape[1] == 3\n",
-                                  &error));
+  ASSERT_TRUE(
+      WriteFileAtomically(script,
+                          "import sys, cv2\n"
+                          "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
+                          "rays = fs.getNode('rays').mat()\n"
+                          "mask = fs.getNode('validity_mask').getNode('cells').mat()\n"
+                          "ctrl = fs.getNode('interpolant').getNode('directions').mat()\n"
+                          "assert int(fs.getNode('image_width').real()) == 64\n"
+                          "assert fs.getNode('kind').string() == 'central'\n"
+                          "assert rays.shape == (47, 9), rays.shape\n"
+                          "assert mask.shape == (6, 8) and mask[0, 0] == 0 and mask[0, 1] == 1\n"
+                          "assert ctrl.shape[1] == 3\n",
+                          &error));
   EXPECT_EQ(std::system((python + " " + script + " " + path).c_str()), 0);
 }
 

@@ -38,7 +38,7 @@ constexpr size_t kMapSize = 1 << 20;
 unsigned char g_coverage[kMapSize];  // hit counts of the current input
 uint32_t g_touched[kMapSize];        // the indices of g_coverage it set, g_touched_count of them
 size_t g_touched_count = 0;
-unsigned char g_seen[kMapSize];      // buckets ever seen
+unsigned char g_seen[kMapSize];  // buckets ever seen
 uintptr_t g_previous_block = 0;
 bool g_tracing = false;
 
@@ -105,12 +105,55 @@ bool Run(const std::vector<uint8_t>& input) {
   return fresh;
 }
 
-const char* const kTokens[] = {
-    "1e999", "-1e999", "1e-999", "nan", "inf", "-", "-0", "0", "1", "-1", "2147483647",
-    "2147483648", "-2147483649", "4294967296", "9223372036854775807", "18446744073709551616",
-    "0.5", "-0.5", "1e308", "null", "true", "false", "\"\"", "[]", "{}", "[", "]", "{", "}",
-    ",", ":", "\"", "\\u0000", "\n", " ", "#", ".png", "../", "/", "x", "checkerboard", "charuco",
-    "circles", "acircles", "DICT_4X4_50", "DICT_6X6_250", "65536", "100000", "1e6"};
+const char* const kTokens[] = {"1e999",
+                               "-1e999",
+                               "1e-999",
+                               "nan",
+                               "inf",
+                               "-",
+                               "-0",
+                               "0",
+                               "1",
+                               "-1",
+                               "2147483647",
+                               "2147483648",
+                               "-2147483649",
+                               "4294967296",
+                               "9223372036854775807",
+                               "18446744073709551616",
+                               "0.5",
+                               "-0.5",
+                               "1e308",
+                               "null",
+                               "true",
+                               "false",
+                               "\"\"",
+                               "[]",
+                               "{}",
+                               "[",
+                               "]",
+                               "{",
+                               "}",
+                               ",",
+                               ":",
+                               "\"",
+                               "\\u0000",
+                               "\n",
+                               " ",
+                               "#",
+                               ".png",
+                               "../",
+                               "/",
+                               "x",
+                               "checkerboard",
+                               "charuco",
+                               "circles",
+                               "acircles",
+                               "DICT_4X4_50",
+                               "DICT_6X6_250",
+                               "65536",
+                               "100000",
+                               "1e6"};
 
 class Mutator {
  public:
@@ -125,7 +168,9 @@ class Mutator {
     return out;
   }
 
-  size_t Below(size_t n) { return n == 0 ? 0 : std::uniform_int_distribution<size_t>(0, n - 1)(random_); }
+  size_t Below(size_t n) {
+    return n == 0 ? 0 : std::uniform_int_distribution<size_t>(0, n - 1)(random_);
+  }
 
  private:
   void MutateOnce(std::vector<uint8_t>* out, const std::vector<std::vector<uint8_t>>& pool) {
@@ -199,10 +244,11 @@ std::vector<uint8_t> ReadWhole(const std::filesystem::path& path) {
 }
 
 int Usage(const char* program) {
-  std::fprintf(stderr,
-               "usage: %s [--seconds N] [--iterations N] [--seed S] [--max-len BYTES] [--timeout S] "
-               "CORPUS_DIR_OR_FILE...\n",
-               program);
+  std::fprintf(
+      stderr,
+      "usage: %s [--seconds N] [--iterations N] [--seed S] [--max-len BYTES] [--timeout S] "
+      "CORPUS_DIR_OR_FILE...\n",
+      program);
   return 2;
 }
 
@@ -231,13 +277,20 @@ int main(int argc, char** argv) {
     const std::string arg = argv[i];
     auto next = [&]() -> const char* { return i + 1 < argc ? argv[++i] : nullptr; };
     const char* value = nullptr;
-    if (arg == "--seconds" && (value = next())) seconds = std::atof(value);
-    else if (arg == "--iterations" && (value = next())) iterations = std::strtoull(value, nullptr, 10);
-    else if (arg == "--seed" && (value = next())) seed = std::strtoull(value, nullptr, 10);
-    else if (arg == "--max-len" && (value = next())) max_len = std::strtoull(value, nullptr, 10);
-    else if (arg == "--timeout" && (value = next())) timeout = static_cast<unsigned>(std::atoi(value));
-    else if (arg.starts_with("--")) return Usage(argv[0]);
-    else corpus_paths.push_back(arg);
+    if (arg == "--seconds" && (value = next()))
+      seconds = std::atof(value);
+    else if (arg == "--iterations" && (value = next()))
+      iterations = std::strtoull(value, nullptr, 10);
+    else if (arg == "--seed" && (value = next()))
+      seed = std::strtoull(value, nullptr, 10);
+    else if (arg == "--max-len" && (value = next()))
+      max_len = std::strtoull(value, nullptr, 10);
+    else if (arg == "--timeout" && (value = next()))
+      timeout = static_cast<unsigned>(std::atoi(value));
+    else if (arg.starts_with("--"))
+      return Usage(argv[0]);
+    else
+      corpus_paths.push_back(arg);
   }
   if (corpus_paths.empty()) return Usage(argv[0]);
   const std::string name = std::filesystem::path(argv[0]).filename().string();
@@ -281,7 +334,8 @@ int main(int argc, char** argv) {
   }
   ::alarm(0);
   elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::fprintf(stderr, "fuzz driver: %s: %llu runs in %.0f s, %zu seeds, %zu inputs kept, no crash\n",
+  std::fprintf(stderr,
+               "fuzz driver: %s: %llu runs in %.0f s, %zu seeds, %zu inputs kept, no crash\n",
                name.c_str(), static_cast<unsigned long long>(runs), elapsed, seeds, pool.size());
   return 0;
 }

@@ -27,7 +27,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (board.NumPoints() <= 100000) {
     const auto points = board.PointsInBoard();
     if (static_cast<int>(points.size()) != board.NumPoints()) std::abort();
-    (void)board.Diameter();
   }
+  // Diameter() compares every pair of points: 6 s for the 8,240 points of charuco:825x11 under the
+  // sanitizers, so only small boards (the finding is reported, not a parser fault).
+  if (board.NumPoints() <= 1000) (void)board.Diameter();
   return 0;
 }

@@ -22,12 +22,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   for (const raycal::ImageDetection& image : images)
     for (const raycal::DetectedPoint& p : image.detection.points)
-      if (!raycal::PixelOnImage(p.pixel, 640, 480) || p.point_id < 0 || p.point_id >= board.NumPoints())
+      if (!raycal::PixelOnImage(p.pixel, 640, 480) || p.point_id < 0 ||
+          p.point_id >= board.NumPoints())
         std::abort();
   // Names with blanks or a leading '#' cannot be written back; the others round-trip.
   for (const raycal::ImageDetection& image : images)
-    if (image.filename.find_first_of(" \t\r\n") != std::string::npos || image.filename[0] == '#') return 0;
-  if (!raycal::ParseCornersVnl(raycal::FormatCornersVnl(board, images), board, 640, 480, &again, &error))
+    if (image.filename.find_first_of(" \t\r\n") != std::string::npos || image.filename[0] == '#')
+      return 0;
+  if (!raycal::ParseCornersVnl(raycal::FormatCornersVnl(board, images), board, 640, 480, &again,
+                               &error))
     std::abort();
   if (again.size() != images.size()) std::abort();
   for (size_t i = 0; i < images.size(); ++i)

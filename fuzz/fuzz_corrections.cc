@@ -22,11 +22,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   for (const auto& [name, correction] : corrections.images) {
     raycal::Detection detection;
-    for (int id = 0; id < board.NumPoints(); ++id) detection.points.push_back({id, Eigen::Vector2d(id, id)});
-    if (!raycal::ApplyDetectionCorrections(corrections, board, name, 40, 30, &detection, &error)) continue;
+    for (int id = 0; id < board.NumPoints(); ++id)
+      detection.points.push_back({id, Eigen::Vector2d(id, id)});
+    if (!raycal::ApplyDetectionCorrections(corrections, board, name, 40, 30, &detection, &error))
+      continue;
     int previous = -1;
     for (const raycal::DetectedPoint& p : detection.points) {
-      if (p.point_id <= previous || p.point_id >= board.NumPoints() || !raycal::PixelOnImage(p.pixel, 40, 30))
+      if (p.point_id <= previous || p.point_id >= board.NumPoints() ||
+          !raycal::PixelOnImage(p.pixel, 40, 30))
         std::abort();
       previous = p.point_id;
     }

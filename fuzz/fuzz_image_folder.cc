@@ -15,6 +15,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const std::string dir = [] {
     std::string pattern = "/tmp/raycal_fuzz_images.XXXXXX";
     if (::mkdtemp(pattern.data()) == nullptr) std::abort();
+    static const std::string removed_at_exit = pattern;  // the folder is removed when the run ends
+    std::atexit([] { std::filesystem::remove_all(removed_at_exit); });
     return pattern;
   }();
   if (size == 0) return 0;

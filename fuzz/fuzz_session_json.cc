@@ -5,18 +5,21 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <string>
-
+#include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "acquire/captured_set.h"
 
 namespace {
 
+// The folder is removed when the run ends.
 std::string MakeSetFolder() {
   std::string pattern = "/tmp/raycal_fuzz_session.XXXXXX";
   if (::mkdtemp(pattern.data()) == nullptr) std::abort();
+  static const std::string removed_at_exit = pattern;
+  std::atexit([] { std::filesystem::remove_all(removed_at_exit); });
   for (const char* name : {"/0000.png", "/0001.png"})
     if (!cv::imwrite(pattern + name, cv::Mat(30, 40, CV_8UC1, cv::Scalar(90)))) std::abort();
   return pattern;
@@ -34,7 +37,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   raycal::CapturedSet set;
   std::string error;
   if (!raycal::ReadCapturedSet(dir, &set, &error)) {
-    if (error.empty() || error.find(manifest) == std::string::npos) {
+    // The manifest or a frame of the set is named.
+    if (error.find(dir + "/") == std::string::npos) {
       std::fprintf(stderr, "error without the file's name: '%s'\n", error.c_str());
       std::abort();
     }
