@@ -72,9 +72,8 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
     height_ = input.height;
     input_files_.push_back(source_);
     std::vector<ImageDetection> images;
-    if (!ReadCornersVnl(source_, board_, &images, error)) return false;
-    // Once corners_vnl.h checks points against an image size (issue 15), pass width_ x height_
-    // to it here so that a point off the image is refused with its line number.
+    // A point off the width_ x height_ image is refused with its line number.
+    if (!ReadCornersVnl(source_, board_, width_, height_, &images, error)) return false;
     for (ImageDetection& image : images) {
       if (!input.glob.empty() && fnmatch(input.glob.c_str(), image.filename.c_str(), 0) != 0) continue;
       names_.push_back(image.filename);
@@ -142,7 +141,7 @@ bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log, 
             std::to_string(names_.size()) + ")");
       }
     }
-    if (!ApplyDetectionCorrections(corrections_, board_, names_[k], &image.detection, error)) return false;
+    if (!ApplyDetectionCorrections(corrections_, board_, names_[k], width_, height_, &image.detection, error)) return false;
     detections_.push_back(std::move(image));
   }
   return true;

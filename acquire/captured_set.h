@@ -10,13 +10,13 @@
 #ifndef RAYCAL_ACQUIRE_CAPTURED_SET_H_
 #define RAYCAL_ACQUIRE_CAPTURED_SET_H_
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "acquire/detection.h"
 #include "drivers/frame_source.h"
@@ -24,11 +24,15 @@
 namespace raycal {
 
 inline constexpr int kCapturedSetVersion = 1;
+// The largest session.json ReadCapturedSet reads: 64 MiB (1,000 frames of 100 detected points
+// take about 5 MB).
+inline constexpr size_t kMaxManifestBytes = size_t{64} << 20;
 
 struct FrameRecord {
-  std::string file;           // relative to the set folder, e.g. "0007.png"
-  int64_t timestamp_ns = 0;   // the source's timestamp (drivers/frame_source.h)
-  std::string accept_reason;  // why the frame was accepted, e.g. "key", "auto: still, sharp, +8% coverage"
+  std::string file;          // relative to the set folder, e.g. "0007.png"
+  int64_t timestamp_ns = 0;  // the source's timestamp (drivers/frame_source.h)
+  std::string
+      accept_reason;  // why the frame was accepted, e.g. "key", "auto: still, sharp, +8% coverage"
   // The board detection stored with the frame, if any was made.
   std::optional<Detection> detection;
 };
@@ -46,10 +50,11 @@ struct CapturedSet {
   std::string FramePath(size_t index) const { return dir + "/" + frames[index].file; }
 };
 
-// Reads a captured set, or a plain folder of images. Checks the manifest (present and complete,
-// known version, frames listed exist) and decodes every image (whole, one size for all), so it
-// costs about one decode per frame. Returns false and a sentence naming the file and the problem
-// in *error.
+// Reads a captured set, or a plain folder of images. Checks the manifest (a regular file of at most
+// kMaxManifestBytes; complete; known version; every field of its type and range, named by its path
+// in errors; stored detections on the image; frames listed exist) and decodes every image (whole,
+// one size for all), so it costs about one decode per frame. Returns false and a sentence naming
+// the file and the problem in *error.
 bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);
 
 // Decodes frame `index` of `set` as stored (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns false and a
@@ -61,7 +66,8 @@ class CapturedSetWriter {
  public:
   // Starts a new set in `dir`, which must not exist or be empty, and writes its manifest.
   static std::unique_ptr<CapturedSetWriter> Create(const std::string& dir, const SourceInfo& source,
-                                                   const std::string& board_spec, std::string* error);
+                                                   const std::string& board_spec,
+                                                   std::string* error);
   // Reopens an existing set to append to it. Deletes what an interrupted writer can leave: the
   // unlisted image under the next frame's number and temporary files of atomic writes. A plain
   // folder is refused.

@@ -3,6 +3,7 @@
 raycal_add_library(raycal_calib
   SOURCES
     atomic_file.cc
+    json_input.cc
     board.cc
     board_interpolation.cc
     central_init.cc

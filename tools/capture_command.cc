@@ -41,14 +41,19 @@ class StopSignals {
   struct sigaction old_term_ = {};
 };
 
-// The board SPEC recorded by the captured set a replay source plays, or "".
-std::string BoardOfReplayedSet(const std::string& uri) {
+// The board SPEC recorded by the captured set a replay source plays ("" for other sources and
+// plain folders). False with the reader's error when the replayed set cannot be read (a broken
+// session.json), so that the user hears of the manifest and not of a missing --board.
+bool BoardOfReplayedSet(const std::string& uri, std::string* board_spec, std::string* error) {
+  board_spec->clear();
   SourceUri parsed;
-  if (!SourceUri::Parse(uri, &parsed).ok() || parsed.scheme != "replay") return "";
+  if (!SourceUri::Parse(uri, &parsed).ok() || parsed.scheme != "replay") return true;
+  std::error_code ec;
+  if (!std::filesystem::exists(std::filesystem::path(parsed.path) / "session.json", ec)) return true;
   CapturedSet set;
-  std::string error;
-  if (!ReadCapturedSet(parsed.path, &set, &error)) return "";
-  return set.board_spec;
+  if (!ReadCapturedSet(parsed.path, &set, error)) return false;
+  *board_spec = set.board_spec;
+  return true;
 }
 
 // The one-line progress display of headless runs: rewritten in place on a terminal, a line at
@@ -107,12 +112,12 @@ int RunCapture(int argc, char** argv) {
       ->capture_default_str();
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
-  if (board_spec.empty()) board_spec = BoardOfReplayedSet(uri);
+  std::string error;
+  if (board_spec.empty() && !BoardOfReplayedSet(uri, &board_spec, &error)) return Fail("capture", error);
   if (board_spec.empty())
     return Fail("capture", "--board is required: the source is not a replay of a captured set that "
                            "records its board");
   Board board;
-  std::string error;
   if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("capture", error);
 
   // Everything that can fail before the first frame is checked before the set folder is made,

@@ -66,7 +66,7 @@ TEST(DetectCommand, WritesCornersAndRefusesACorruptImage) {
 
   EXPECT_EQ(RunCommand({"detect", dir.string(), "--board", board.ToSpec(), "-o", corners}), 0);
   std::vector<ImageDetection> images;
-  ASSERT_TRUE(ReadCornersVnl(corners, board, &images, &error)) << error;
+  ASSERT_TRUE(ReadCornersVnl(corners, board, 640, 480, &images, &error)) << error;
   ASSERT_EQ(images.size(), 2u);
   EXPECT_EQ(images[0].filename, "0000.png");
   EXPECT_EQ(images[0].detection.points.size(), 54u);
@@ -82,7 +82,7 @@ TEST(DetectCommand, WritesCornersAndRefusesACorruptImage) {
   const std::string corrections = (dir / "corrections.json").string();
   ASSERT_TRUE(WriteFileAtomically(corrections, R"({"version": 1, "images": {"0000.png": {"reject": true}}})", &error));
   EXPECT_EQ(RunCommand({"detect", dir.string(), "--board", board.ToSpec(), "-o", corners, "--corrections", corrections}), 0);
-  ASSERT_TRUE(ReadCornersVnl(corners, board, &images, &error)) << error;
+  ASSERT_TRUE(ReadCornersVnl(corners, board, 640, 480, &images, &error)) << error;
   EXPECT_FALSE(images[0].detection.found());
 
   // Usage errors: no board for a plain folder, a bad board.
