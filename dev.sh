@@ -3,9 +3,11 @@
 #
 #   ./dev.sh demo    install what is missing, build, run the main job on the bundled set
 #   ./dev.sh test    install what is missing, build, run the whole test suite (and under ASan+UBSan);
-#                    fails if a test skipped that is not labelled hardware
+#                    fails if a test skipped that is not labelled hardware; checks the formatting
+#                    first and ends with a short run of every fuzz target
 #   ./dev.sh build   install what is missing and build build/bin/raycal
 #   ./dev.sh deps    only install the Debian packages
+#   ./dev.sh format  lay out every C++ file as .clang-format says
 #
 # Every step is idempotent and quick when there is nothing to do.
 set -euo pipefail
@@ -19,6 +21,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libspdlog-dev
   python3-opencv python3-numpy xvfb xauth xdotool imagemagick iproute2 util-linux
+  # The format check (.clang-format) and the fuzz configuration's libFuzzer (fuzz/README.md).
+  clang-format clang libclang-rt-14-dev
   # Real calibration images for the tests: opencv_stereo_chess (left*.jpg, right*.jpg) under
   # /usr/share/doc/opencv-doc/examples/data/.
   opencv-doc
@@ -68,13 +72,29 @@ run_suite() {
   return "$failed"
 }
 
+# check_format: every tracked C++ file as the project's .clang-format lays it out (`./dev.sh format`
+# rewrites them so).
+check_format() {
+  local bad
+  bad=$(git ls-files -z '*.cc' '*.h' | xargs -0 -n 20 clang-format --dry-run 2>&1 | grep -o '^[^:]*:[0-9]*:' | cut -d: -f1 | sort -u)
+  if [ -n "$bad" ]; then
+    echo "dev.sh: these files are not formatted as .clang-format says (run ./dev.sh format):" >&2
+    echo "$bad" | sed 's/^/  /' >&2
+    return 1
+  fi
+}
+
 run_tests() {
+  deps
+  check_format
   build
   run_suite build
   # The same suite under AddressSanitizer and UndefinedBehaviorSanitizer, but for the tests labelled
   # "slow" (long numeric runs whose memory behaviour the fast tests already exercise).
   configure_and_build build-asan -DRAYCAL_SANITIZE=ON -DRAYCAL_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo
   ASAN_OPTIONS=detect_leaks=1 run_suite build-asan -LE slow
+  # A bounded run of every parser's fuzz target (fuzz/README.md; longer runs: fuzz/run.sh SECONDS).
+  JOBS=$JOBS fuzz/run.sh "${RAYCAL_FUZZ_SECONDS:-20}"
 }
 
 demo() {
@@ -88,6 +108,7 @@ case "${1:-}" in
   deps) deps ;;
   build) build ;;
   test) run_tests ;;
+  format) git ls-files -z '*.cc' '*.h' | xargs -0 clang-format -i ;;
   demo) demo ;;
-  *) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
+  *) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 2 ;;
 esac

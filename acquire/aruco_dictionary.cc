@@ -1,7 +1,6 @@
 #include "acquire/aruco_dictionary.h"
 
 #include <iterator>
-
 #include <opencv2/aruco/dictionary.hpp>
 
 #include "calib/board.h"

@@ -11,7 +11,7 @@ namespace raycal {
 // The cv::aruco::PREDEFINED_DICTIONARY_NAME value of `name` ("DICT_6X6_250", ...: the enum's own
 // spelling, case-sensitive), for cv::aruco::getPredefinedDictionary. Returns false and a
 // sentence naming the dictionary and the valid names in *error for any other name.
-bool ArucoDictionaryId(const std::string& name, int* id, std::string* error);
+[[nodiscard]] bool ArucoDictionaryId(const std::string& name, int* id, std::string* error);
 
 }  // namespace raycal
 

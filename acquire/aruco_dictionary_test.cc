@@ -1,6 +1,7 @@
 #include "acquire/aruco_dictionary.h"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/aruco/dictionary.hpp>
 
 #include "calib/board.h"
@@ -33,8 +34,9 @@ TEST(ArucoDictionary, CalibsTableIsOpenCvs) {
     ASSERT_TRUE(ArucoDictionaryId(std::string(spec.name), &id, &error)) << error;
     const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
     EXPECT_EQ(dictionary->bytesList.rows, spec.markers) << spec.name;
-    if (spec.name.substr(0, 5) == "DICT_" && spec.name[6] == 'X')
+    if (spec.name.substr(0, 5) == "DICT_" && spec.name[6] == 'X') {
       EXPECT_EQ(dictionary->markerSize, spec.name[5] - '0') << spec.name;
+    }
   }
   std::string error;
   int id = -1;

@@ -24,7 +24,9 @@ const BoardKindSupport kSupport[] = {
      },
      kCircleRadius},
     {BoardKind::kAsymmetricCircles,
-     [](const Board& board, std::string*) { return MakeCirclePattern(board, kAsymmetricCircleRadius); },
+     [](const Board& board, std::string*) {
+       return MakeCirclePattern(board, kAsymmetricCircleRadius);
+     },
      [](const Board& board, const DetectorOptions& options, std::string*) {
        return MakeCircleGridDetector(board, options, CircleGridLayout::kAsymmetric);
      },

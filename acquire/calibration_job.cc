@@ -75,7 +75,8 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
     // A point off the width_ x height_ image is refused with its line number.
     if (!ReadCornersVnl(source_, board_, width_, height_, &images, error)) return false;
     for (ImageDetection& image : images) {
-      if (!input.glob.empty() && fnmatch(input.glob.c_str(), image.filename.c_str(), 0) != 0) continue;
+      if (!input.glob.empty() && fnmatch(input.glob.c_str(), image.filename.c_str(), 0) != 0)
+        continue;
       names_.push_back(image.filename);
       known_.push_back(std::move(image.detection));
     }
@@ -93,7 +94,8 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
   // Stored detections are reused only when they are of the same board.
   Board recorded;
   std::string ignored;
-  const bool reuse = !input.redetect && !set_.board_spec.empty() && ParseBoardSpec(set_.board_spec, &recorded, &ignored) &&
+  const bool reuse = !input.redetect && !set_.board_spec.empty() &&
+                     ParseBoardSpec(set_.board_spec, &recorded, &ignored) &&
                      recorded.ToSpec() == board_.ToSpec();
   width_ = set_.width;
   height_ = set_.height;
@@ -107,13 +109,15 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
     known_.push_back(reuse ? frame.detection : std::nullopt);
   }
   if (names_.empty() && !input.glob.empty()) {
-    *error = "no image of " + source_kind_ + " " + Quoted(source_) + " matches " + Quoted(input.glob);
+    *error =
+        "no image of " + source_kind_ + " " + Quoted(source_) + " matches " + Quoted(input.glob);
     return false;
   }
   return true;
 }
 
-bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log, std::string* error) {
+bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log,
+                            std::string* error) {
   detections_.clear();
   std::unique_ptr<Detector> detector;
   for (size_t k = 0; k < names_.size(); ++k) {
@@ -132,7 +136,8 @@ bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log, 
       if (!LoadFrame(set_, frames_[k], &pixels, error)) return false;
       std::string detect_error;
       if (!detector->Detect(pixels, &image.detection, &detect_error)) {
-        *error = "cannot detect the board in " + Quoted(set_.FramePath(frames_[k])) + ": " + detect_error;
+        *error = "cannot detect the board in " + Quoted(set_.FramePath(frames_[k])) + ": " +
+                 detect_error;
         return false;
       }
       if (log) {
@@ -141,7 +146,9 @@ bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log, 
             std::to_string(names_.size()) + ")");
       }
     }
-    if (!ApplyDetectionCorrections(corrections_, board_, names_[k], width_, height_, &image.detection, error)) return false;
+    if (!ApplyDetectionCorrections(corrections_, board_, names_[k], width_, height_,
+                                   &image.detection, error))
+      return false;
     detections_.push_back(std::move(image));
   }
   return true;
@@ -166,7 +173,8 @@ bool CalibrationJob::Usable(size_t index, std::string* reason) const {
 std::vector<ImageMatches> CalibrationJob::UsableMatches() const {
   std::vector<ImageMatches> matches;
   for (size_t i = 0; i < detections_.size(); ++i) {
-    if (Usable(i)) matches.push_back(ToImageMatches(board_, detections_[i].detection, detections_[i].filename));
+    if (Usable(i))
+      matches.push_back(ToImageMatches(board_, detections_[i].detection, detections_[i].filename));
   }
   return matches;
 }
@@ -195,8 +203,9 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
     return false;
   }
   if (m - options.holdout < 3) {
-    std::string what = "only " + std::to_string(m) + " of the " + std::to_string(n) + " images of " + source_kind_ +
-                       " " + Quoted(source_) + " show the board (at least " + std::to_string(kMinUsablePoints) +
+    std::string what = "only " + std::to_string(m) + " of the " + std::to_string(n) +
+                       " images of " + source_kind_ + " " + Quoted(source_) +
+                       " show the board (at least " + std::to_string(kMinUsablePoints) +
                        " points detected)";
     *error = options.holdout > 0 ? what + ", and --holdout " + std::to_string(options.holdout) +
                                        " would leave fewer than three of them to calibrate from"
@@ -221,7 +230,8 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
     calibrated.push_back(i);
   }
   CalibrationReport report;
-  if (!CalibrateMatches(board_, width_, height_, training, options.calibrator, &outcome->camera, &report, error))
+  if (!CalibrateMatches(board_, width_, height_, training, options.calibrator, &outcome->camera,
+                        &report, error))
     return false;
 
   // Per-image statistics in input order; held-out images evaluated with the model fixed.
@@ -241,7 +251,8 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
     } else if (held[i]) {
       Eigen::Isometry3d cam_from_board;
       std::string held_error;
-      if (!EvaluateHeldOutImage(outcome->camera, matches[i], &image, &cam_from_board, &held_error)) {
+      if (!EvaluateHeldOutImage(outcome->camera, matches[i], &image, &cam_from_board,
+                                &held_error)) {
         image = ImageStatistics();
         image.name = detections_[i].filename;
         image.role = "unused";
@@ -261,9 +272,9 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
   return true;
 }
 
-bool CalibrateMatches(const Board& board, int width, int height, const std::vector<ImageMatches>& images,
-                      const CalibratorOptions& options, GenericCamera* camera, CalibrationReport* report,
-                      std::string* error) {
+bool CalibrateMatches(const Board& board, int width, int height,
+                      const std::vector<ImageMatches>& images, const CalibratorOptions& options,
+                      GenericCamera* camera, CalibrationReport* report, std::string* error) {
   CalibratorOptions batch = options;
   batch.defer_to_finish = true;
   IncrementalCalibrator calibrator(board, width, height, batch);
@@ -307,7 +318,8 @@ bool CheckOutputPath(const std::string& option, const std::string& path, bool st
     }
     target = next.is_absolute() ? next : target.parent_path() / next;
   }
-  const std::string shown = target.string() == path ? named : named + " (a link to " + Quoted(target.string()) + ")";
+  const std::string shown =
+      target.string() == path ? named : named + " (a link to " + Quoted(target.string()) + ")";
   const fs::file_status status = fs::status(target, ec);
   if (fs::exists(status)) {
     if (fs::is_directory(status)) {
@@ -315,8 +327,9 @@ bool CheckOutputPath(const std::string& option, const std::string& path, bool st
       return false;
     }
     if (!fs::is_regular_file(status)) {
-      *error = shown + " is not a regular file (a device, FIFO or socket); outputs are only written to "
-                       "regular files";
+      *error = shown +
+               " is not a regular file (a device, FIFO or socket); outputs are only written to "
+               "regular files";
       return false;
     }
     for (const std::string& input : inputs) {
@@ -354,7 +367,8 @@ bool CheckOutputPath(const std::string& option, const std::string& path, bool st
   return true;
 }
 
-bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome, std::string* error) {
+bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome,
+                    std::string* error) {
   return WriteModel(path, outcome.camera, outcome.statistics, outcome.provenance, error);
 }
 

@@ -10,8 +10,9 @@
 //               IsImageFileName (drivers/replay/image_folder.h).
 //   detections  a detection stored in session.json is reused when the set records the same
 //               board (same canonical SPEC) and redetect is off; every other image is detected
-//               now (full accuracy, or the live detector when asked). Corrections by hand (docs/corrections.md) are
-//               applied to every detection, stored, fresh or read from corners.vnl.
+//               now (full accuracy, or the live detector when asked). Corrections by hand
+//               (docs/corrections.md) are applied to every detection, stored, fresh or read from
+//               corners.vnl.
 //   usable      an image is usable when at least kMinUsablePoints of its points are detected.
 //               Only usable images reach the calibrator; the others are listed in the
 //               statistics as unused, with the reason.
@@ -51,8 +52,8 @@ inline constexpr int kMaxImageSide = 65535;
 
 // Parses "WxH" (pixels) for option `option` (e.g. "--image-size"). False with a sentence naming
 // the option and the value otherwise (not WxH, or a side outside [kMinImageSide, kMaxImageSide]).
-[[nodiscard]] bool ParseImageSize(const std::string& option, const std::string& text, int* width, int* height,
-                    std::string* error);
+[[nodiscard]] bool ParseImageSize(const std::string& option, const std::string& text, int* width,
+                                  int* height, std::string* error);
 
 struct CalibrationInput {
   // Exactly one of these two.
@@ -110,7 +111,7 @@ class CalibrationJob {
   const std::vector<ImageDetection>& detections() const { return detections_; }
   // Whether detection `index` can join the calibration (at least kMinUsablePoints points), and
   // if not, why.
-  bool Usable(size_t index, std::string* reason = nullptr) const;
+  [[nodiscard]] bool Usable(size_t index, std::string* reason = nullptr) const;
   // The matches of the usable images, in input order.
   std::vector<ImageMatches> UsableMatches() const;
 
@@ -118,7 +119,7 @@ class CalibrationJob {
   // False with a sentence saying what is missing (no images, too few usable ones for the
   // holdout) or why the calibrator failed.
   [[nodiscard]] bool Calibrate(const CalibrationJobOptions& options, CalibrationOutcome* outcome,
-                 std::string* error) const;
+                               std::string* error) const;
 
  private:
   CalibrationInput input_;
@@ -127,7 +128,7 @@ class CalibrationJob {
   Board board_;
   int width_ = 0;
   int height_ = 0;
-  CapturedSet set_;            // a set or folder input
+  CapturedSet set_;             // a set or folder input
   std::vector<size_t> frames_;  // indices into set_.frames of the images (after the glob)
   // Per image, in input order: its name and the detection already known (stored in the set for
   // the same board, or read from corners.vnl).
@@ -141,9 +142,10 @@ class CalibrationJob {
 // The job's calibrator on matches already made (the synthetic rig, the folds of an evaluation):
 // `options` with defer_to_finish, every image added, Finish. Calibrate runs it on the usable,
 // not held-out images.
-[[nodiscard]] bool CalibrateMatches(const Board& board, int width, int height, const std::vector<ImageMatches>& images,
-                      const CalibratorOptions& options, GenericCamera* camera, CalibrationReport* report,
-                      std::string* error);
+[[nodiscard]] bool CalibrateMatches(const Board& board, int width, int height,
+                                    const std::vector<ImageMatches>& images,
+                                    const CalibratorOptions& options, GenericCamera* camera,
+                                    CalibrationReport* report, std::string* error);
 
 // Checks, before any work, that an output may be written to `path`: not an input (same file as
 // one of `inputs`, through links too), not a folder, device, FIFO or socket; its folder exists,
@@ -151,16 +153,18 @@ class CalibrationJob {
 // (and checked). "-" is standard output, allowed when `stdout_allowed`. Sets *resolved to the path
 // to write (the link's target for a link; "-" for standard output). False with a sentence naming
 // `option` and the path.
-[[nodiscard]] bool CheckOutputPath(const std::string& option, const std::string& path, bool stdout_allowed,
-                     const std::vector<std::string>& inputs, std::string* resolved,
-                     std::string* error);
+[[nodiscard]] bool CheckOutputPath(const std::string& option, const std::string& path,
+                                   bool stdout_allowed, const std::vector<std::string>& inputs,
+                                   std::string* resolved, std::string* error);
 
 // The writers, one per output format, to a path CheckOutputPath resolved.
 // The model file (docs/model-file.md), atomically.
-[[nodiscard]] bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome, std::string* error);
+[[nodiscard]] bool WriteModelFile(const std::string& path, const CalibrationOutcome& outcome,
+                                  std::string* error);
 // corners.vnl (docs/corners-vnl.md), atomically, or to standard output for "-".
 [[nodiscard]] bool WriteCornersFile(const std::string& path, const Board& board,
-                      const std::vector<ImageDetection>& detections, std::string* error);
+                                    const std::vector<ImageDetection>& detections,
+                                    std::string* error);
 
 }  // namespace raycal
 

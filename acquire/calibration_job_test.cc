@@ -3,13 +3,12 @@
 // images chosen among the usable ones.
 #include "acquire/calibration_job.h"
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "calib/synthetic/analytic_camera.h"
@@ -41,7 +40,8 @@ TEST(ParseImageSize, NamesTheBadValue) {
   EXPECT_TRUE(ParseImageSize("--image-size", "640x480", &w, &h, &error)) << error;
   EXPECT_EQ(w, 640);
   EXPECT_EQ(h, 480);
-  for (const std::string bad : {"640x", "0x0", "1x1", "x480", "640x480x3", "-640x480", "640 x480", "99999x10", ""}) {
+  for (const std::string bad :
+       {"640x", "0x0", "1x1", "x480", "640x480x3", "-640x480", "640 x480", "99999x10", ""}) {
     EXPECT_FALSE(ParseImageSize("--image-size", bad, &w, &h, &error)) << bad;
     EXPECT_NE(error.find("--image-size '" + bad + "'"), std::string::npos) << error;
   }
@@ -53,7 +53,8 @@ TEST(CheckOutputPath, RefusesInputsAndNonRegularFiles) {
   WriteText(input, "{}");
   std::string resolved, error;
   // A new file in an existing folder, and an existing regular file that is not an input.
-  EXPECT_TRUE(CheckOutputPath("-o", dir + "/model.json", false, {input}, &resolved, &error)) << error;
+  EXPECT_TRUE(CheckOutputPath("-o", dir + "/model.json", false, {input}, &resolved, &error))
+      << error;
   EXPECT_EQ(resolved, dir + "/model.json");
   WriteText(dir + "/old.json", "old");
   EXPECT_TRUE(CheckOutputPath("-o", dir + "/old.json", false, {input}, &resolved, &error)) << error;
@@ -61,8 +62,9 @@ TEST(CheckOutputPath, RefusesInputsAndNonRegularFiles) {
   // The input itself, also through a relative path with "..".
   EXPECT_FALSE(CheckOutputPath("-o", input, false, {input}, &resolved, &error));
   EXPECT_NE(error.find("is an input"), std::string::npos) << error;
-  EXPECT_FALSE(CheckOutputPath("-o", dir + "/../" + fs::path(dir).filename().string() + "/session.json", false,
-                               {input}, &resolved, &error));
+  EXPECT_FALSE(CheckOutputPath("-o",
+                               dir + "/../" + fs::path(dir).filename().string() + "/session.json",
+                               false, {input}, &resolved, &error));
   EXPECT_NE(error.find("is an input"), std::string::npos) << error;
 
   // A folder, a FIFO, a device.
@@ -77,7 +79,8 @@ TEST(CheckOutputPath, RefusesInputsAndNonRegularFiles) {
 
   // A folder that does not exist, a "folder" that is a file.
   EXPECT_FALSE(CheckOutputPath("-o", dir + "/missing/model.json", false, {}, &resolved, &error));
-  EXPECT_NE(error.find("the folder '" + dir + "/missing' does not exist"), std::string::npos) << error;
+  EXPECT_NE(error.find("the folder '" + dir + "/missing' does not exist"), std::string::npos)
+      << error;
   EXPECT_FALSE(CheckOutputPath("-o", input + "/model.json", false, {}, &resolved, &error));
   EXPECT_NE(error.find("is not a folder"), std::string::npos) << error;
 
@@ -100,7 +103,8 @@ TEST(CheckOutputPath, FollowsSymbolicLinks) {
   std::string resolved, error;
   // A link to a file (existing or not) resolves to that file.
   fs::create_symlink("models/latest.json", dir + "/latest.json");
-  EXPECT_TRUE(CheckOutputPath("-o", dir + "/latest.json", false, {input}, &resolved, &error)) << error;
+  EXPECT_TRUE(CheckOutputPath("-o", dir + "/latest.json", false, {input}, &resolved, &error))
+      << error;
   EXPECT_EQ(fs::path(resolved), fs::path(dir) / "models/latest.json");
   // A link to an input, a link to a device, a loop.
   fs::create_symlink(input, dir + "/to_input");
@@ -170,8 +174,10 @@ std::string WriteSyntheticCorners(const std::string& dir, const Board& board, in
   for (size_t i = 0; i < views.size(); ++i) {
     ImageDetection image;
     image.filename = cv::format("%04zu.png", i);
-    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) == without_board.end()) {
-      for (const Match& m : views[i].matches.matches) image.detection.points.push_back({m.point_id, m.pixel});
+    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) ==
+        without_board.end()) {
+      for (const Match& m : views[i].matches.matches)
+        image.detection.points.push_back({m.point_id, m.pixel});
     }
     images.push_back(image);
   }
@@ -204,8 +210,7 @@ TEST(CalibrationJob, SaysWhatIsMissing) {
   ASSERT_TRUE(job.Open(input, &error)) << error;
   ASSERT_TRUE(job.Detect(nullptr, &error)) << error;
   EXPECT_FALSE(job.Calibrate({}, &outcome, &error));
-  EXPECT_NE(error.find("only 2 of the 3 images"), std::string::npos)
-      << error;
+  EXPECT_NE(error.find("only 2 of the 3 images"), std::string::npos) << error;
   EXPECT_NE(error.find("0001.png: board not found"), std::string::npos) << error;
   EXPECT_EQ(error.find("--holdout"), std::string::npos) << error;
   // corners.vnl without the image size or the board.
@@ -237,7 +242,8 @@ TEST(CalibrationJob, HoldsOutUsableImagesOnly) {
   ASSERT_EQ(outcome.held_out.size(), 4u);
   for (int i : outcome.held_out) {
     EXPECT_TRUE(job.Usable(i)) << i;
-    EXPECT_EQ(outcome.statistics.images[i].role, "held out") << i << ": " << outcome.statistics.images[i].reason;
+    EXPECT_EQ(outcome.statistics.images[i].role, "held out")
+        << i << ": " << outcome.statistics.images[i].reason;
   }
   ASSERT_EQ(outcome.statistics.images.size(), 12u);
   EXPECT_EQ(outcome.statistics.images[4].role, "unused");
@@ -248,7 +254,8 @@ TEST(CalibrationJob, HoldsOutUsableImagesOnly) {
   options.holdout = 8;
   EXPECT_FALSE(job.Calibrate(options, &outcome, &error));
   EXPECT_NE(error.find("only 10 of the 12 images"), std::string::npos) << error;
-  EXPECT_NE(error.find("--holdout 8 would leave fewer than three of them to calibrate from"), std::string::npos)
+  EXPECT_NE(error.find("--holdout 8 would leave fewer than three of them to calibrate from"),
+            std::string::npos)
       << error;
   fs::remove_all(dir);
 }

@@ -8,13 +8,12 @@
 #include <deque>
 #include <limits>
 #include <mutex>
-#include <optional>
-#include <thread>
-#include <variant>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
+#include <thread>
+#include <variant>
 
 #include "acquire/calibration_job.h"
 #include "acquire/captured_set.h"
@@ -207,19 +206,27 @@ double MaxPointMotionPx(const Detection& a, const Detection& b, int* common) {
 
 const char* FrameVerdictName(FrameVerdict verdict) {
   switch (verdict) {
-    case FrameVerdict::kAccepted: return "accepted";
-    case FrameVerdict::kNoBoard: return "no board";
-    case FrameVerdict::kIncomplete: return "incomplete";
-    case FrameVerdict::kMoving: return "moving";
-    case FrameVerdict::kBlurred: return "blurred";
-    case FrameVerdict::kNotNew: return "not new";
-    case FrameVerdict::kAcceptable: return "acceptable";
+    case FrameVerdict::kAccepted:
+      return "accepted";
+    case FrameVerdict::kNoBoard:
+      return "no board";
+    case FrameVerdict::kIncomplete:
+      return "incomplete";
+    case FrameVerdict::kMoving:
+      return "moving";
+    case FrameVerdict::kBlurred:
+      return "blurred";
+    case FrameVerdict::kNotNew:
+      return "not new";
+    case FrameVerdict::kAcceptable:
+      return "acceptable";
   }
   return "unknown";
 }
 
 std::string CaptureProgress::OneLine() const {
-  std::string line = "frames " + std::to_string(frames_seen) + " | accepted " + std::to_string(accepted) +
+  std::string line = "frames " + std::to_string(frames_seen) + " | accepted " +
+                     std::to_string(accepted) +
                      Format(" | coverage %.0f%%", 100.0 * coverage_fraction);
   if (!calibrator_available) return line + " | calibration not available";
   line += Format(" | calibrated %.0f%%", 100.0 * calibrated_fraction);
@@ -230,10 +237,14 @@ std::string CaptureProgress::OneLine() const {
 
 cv::Vec3b CoverageColour(int count) {
   switch (count) {
-    case 0: return {0, 0, 0};
-    case 1: return {40, 40, 230};   // red
-    case 2: return {0, 220, 240};   // yellow
-    default: return {60, 200, 40};  // green
+    case 0:
+      return {0, 0, 0};
+    case 1:
+      return {40, 40, 230};  // red
+    case 2:
+      return {0, 220, 240};  // yellow
+    default:
+      return {60, 200, 40};  // green
   }
 }
 
@@ -339,7 +350,8 @@ StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
     case StatusCode::kEndOfStream:
       return StepResult::kEndOfStream;
     default:
-      *error = (status.code() == StatusCode::kDeviceLost ? "the camera was lost (" : "the source failed (") +
+      *error = (status.code() == StatusCode::kDeviceLost ? "the camera was lost ("
+                                                         : "the source failed (") +
                status.ToString() + "); the captured set " + s.writer->set().dir +
                " is valid and holds the " + std::to_string(s.writer->set().frames.size()) +
                " frames accepted so far";
@@ -351,8 +363,8 @@ StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
   }
   if (!s.coverage) {
     s.coverage.emplace(s.board, frame.image.cols, frame.image.rows, s.options.coverage);
-    s.calibration = std::make_unique<BackgroundCalibration>(s.board, frame.image.cols, frame.image.rows,
-                                                            s.options.calibrated_cell_px);
+    s.calibration = std::make_unique<BackgroundCalibration>(
+        s.board, frame.image.cols, frame.image.rows, s.options.calibrated_cell_px);
   }
   if (frame.image.cols != s.coverage->width() || frame.image.rows != s.coverage->height()) {
     ++s.counts.frames_failed;
@@ -391,7 +403,8 @@ bool CaptureSession::Impl::Decide(FrameDecision* d) {
   d->coverage = coverage->Evaluate(d->detection, CalibratedMask());
   const int points = static_cast<int>(d->detection.points.size());
   const int wanted = static_cast<int>(std::ceil(options.min_detected_fraction * board.NumPoints()));
-  const std::string counted = std::to_string(points) + "/" + std::to_string(board.NumPoints()) + " points";
+  const std::string counted =
+      std::to_string(points) + "/" + std::to_string(board.NumPoints()) + " points";
   if (d->coverage.region.empty() || points < wanted) {
     still_run = 0;
     d->verdict = FrameVerdict::kIncomplete;
@@ -411,7 +424,8 @@ bool CaptureSession::Impl::Decide(FrameDecision* d) {
   d->edge_blur_px = EdgeBlurPx(frame, d->coverage.region);
   if (!(d->edge_blur_px <= options.max_edge_blur_px)) {
     d->verdict = FrameVerdict::kBlurred;
-    d->reason = Format("blurred (edge blur %.1f px > %.1f px)", d->edge_blur_px, options.max_edge_blur_px);
+    d->reason =
+        Format("blurred (edge blur %.1f px > %.1f px)", d->edge_blur_px, options.max_edge_blur_px);
     return false;
   }
   if (!d->coverage.is_new) {
@@ -424,12 +438,12 @@ bool CaptureSession::Impl::Decide(FrameDecision* d) {
   if (c.against.empty())
     joins = "first grid";
   else
-    joins = std::string(c.joinable ? "joins: " : "not joinable yet: ") + std::to_string(c.overlap_points) +
-            " points on the " + c.against;
+    joins = std::string(c.joinable ? "joins: " : "not joinable yet: ") +
+            std::to_string(c.overlap_points) + " points on the " + c.against;
   d->verdict = FrameVerdict::kAcceptable;
   d->reason = std::string(options.independent_frames ? "still shot" : "still") +
-              Format(", sharp (edge blur %.1f px), ", d->edge_blur_px) + counted + ", " + c.novelty +
-              Format(", tilt %.0f deg", c.pose.tilt_rad * 180.0 / kPi) + "; " + joins;
+              Format(", sharp (edge blur %.1f px), ", d->edge_blur_px) + counted + ", " +
+              c.novelty + Format(", tilt %.0f deg", c.pose.tilt_rad * 180.0 / kPi) + "; " + joins;
   return true;
 }
 
@@ -440,9 +454,9 @@ bool CaptureSession::Impl::Accept(const std::string& reason, std::string* error)
   record.detection = decision.detection;
   std::string write_error;
   if (!writer->AddFrame(frame, record, &write_error)) {
-    *error = "could not save the frame (" + write_error + "); the captured set " + writer->set().dir +
-             " is valid and holds the " + std::to_string(writer->set().frames.size()) +
-             " frames accepted before";
+    *error = "could not save the frame (" + write_error + "); the captured set " +
+             writer->set().dir + " is valid and holds the " +
+             std::to_string(writer->set().frames.size()) + " frames accepted before";
     return false;
   }
   const int index = static_cast<int>(writer->set().frames.size()) - 1;
@@ -473,7 +487,8 @@ bool CaptureSession::AcceptNow(std::string* error) {
   if (!s.Accept("key: " + rule + " (" + d.reason + ")", error)) return false;
   // The frame was counted as rejected when Step decided about it.
   auto counted = s.counts.rejected.find(FrameVerdictName(overridden));
-  if (counted != s.counts.rejected.end() && --counted->second == 0) s.counts.rejected.erase(counted);
+  if (counted != s.counts.rejected.end() && --counted->second == 0)
+    s.counts.rejected.erase(counted);
   return true;
 }
 
@@ -526,9 +541,9 @@ bool CaptureSession::WriteCoverageImage(std::string* error) const {
     *error = "could not encode the coverage image";
     return false;
   }
-  return WriteFileAtomically(s.writer->set().dir + "/coverage.png",
-                             std::string_view(reinterpret_cast<const char*>(png.data()), png.size()),
-                             error);
+  return WriteFileAtomically(
+      s.writer->set().dir + "/coverage.png",
+      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), error);
 }
 
 bool CaptureSession::WriteSummary(std::string* error) const {

@@ -1,4 +1,4 @@
-// The guided capture session (issue 6): frames from a FrameSource, live detection, the acceptance
+// The guided capture session: frames from a FrameSource, live detection, the acceptance
 // rules, the captured set on disk, the incremental calibrator fed in the background, and the
 // handoff to the full calibration. The window (acquire/capture_view.h) and the `raycal capture`
 // command (tools/capture_command.cc) drive it; tests drive it headless on replays.
@@ -34,9 +34,8 @@
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <string>
-
 #include <opencv2/core/mat.hpp>
+#include <string>
 
 #include "acquire/coverage.h"
 #include "acquire/detection.h"
@@ -61,7 +60,7 @@ struct CaptureOptions {
   // NextFrame timeout of one Step.
   std::chrono::milliseconds frame_timeout{200};
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 // Sharpness of a board in `image` (CV_8UC1, CV_16UC1 or CV_8UC3): the width of its edges, as the
@@ -103,12 +102,12 @@ struct CaptureProgress {
   uint64_t frames_failed = 0;  // damaged or unreadable frames the source reported
   int accepted = 0;
   std::map<std::string, int> rejected;  // verdict name -> frames
-  double coverage_fraction = 0.0;        // of visible pixels, covered target_count times
+  double coverage_fraction = 0.0;       // of visible pixels, covered target_count times
   bool calibrator_available = false;
-  int calibration_pending = 0;           // accepted frames not yet taken by the calibrator
-  double calibrated_fraction = 0.0;      // of the image
-  double rms_px = -1.0;                  // current residual; < 0 while unknown
-  std::string calibrator_state;          // the calibrator's last note, e.g. a rejected image
+  int calibration_pending = 0;       // accepted frames not yet taken by the calibrator
+  double calibrated_fraction = 0.0;  // of the image
+  double rms_px = -1.0;              // current residual; < 0 while unknown
+  std::string calibrator_state;      // the calibrator's last note, e.g. a rejected image
 
   // "frames 120 | accepted 7 | coverage 43% | calibrated 31% | rms 0.21 px"
   std::string OneLine() const;
@@ -125,11 +124,11 @@ struct CaptureResult {
   std::string set_dir;
   int frames = 0;
   bool calibrated = false;
-  std::string model_path;       // when calibrated
-  std::string statistics;       // the calibration's report, when calibrated
-  std::string coverage_path;    // SET_DIR/coverage.png
-  std::string summary_path;     // SET_DIR/capture.json
-  std::string calibration_note; // why not calibrated, when not
+  std::string model_path;        // when calibrated
+  std::string statistics;        // the calibration's report, when calibrated
+  std::string coverage_path;     // SET_DIR/coverage.png
+  std::string summary_path;      // SET_DIR/capture.json
+  std::string calibration_note;  // why not calibrated, when not
 };
 
 class CaptureSession {
@@ -151,9 +150,9 @@ class CaptureSession {
 
   // The operator's accept key: accepts the last frame if it shows a board. False with a sentence
   // when there is nothing to accept or the write failed.
-  bool AcceptNow(std::string* error);
+  [[nodiscard]] bool AcceptNow(std::string* error);
   // Undo: removes the last accepted frame from the set, the coverage and the calibrator.
-  bool UndoLast(std::string* error);
+  [[nodiscard]] bool UndoLast(std::string* error);
   void SetAutoAccept(bool on);
   bool auto_accept() const;
 
@@ -167,9 +166,9 @@ class CaptureSession {
   const std::string& set_dir() const;
 
   // Writes SET_DIR/coverage.png (atomically): the frame-sized coverage picture of WriteCoverage.
-  bool WriteCoverageImage(std::string* error) const;
+  [[nodiscard]] bool WriteCoverageImage(std::string* error) const;
   // Writes SET_DIR/capture.json (atomically): options, counts, rejections by reason.
-  bool WriteSummary(std::string* error) const;
+  [[nodiscard]] bool WriteSummary(std::string* error) const;
 
   // Ends the capture and hands off: waits for the background calibrator to take every accepted
   // frame (its region and RMS go into the summary), writes the summary and the coverage image,
@@ -177,7 +176,7 @@ class CaptureSession {
   // SET_DIR/model.json: the model `raycal calibrate SET_DIR` makes of the same set. A failed
   // calibration is not an error of Finish (result->calibrated false, calibration_note says why);
   // a failed write is.
-  bool Finish(CaptureResult* result, std::string* error);
+  [[nodiscard]] bool Finish(CaptureResult* result, std::string* error);
 
  private:
   struct Impl;

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -70,27 +69,31 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
   const CoverageHint hint = coverage->NextBoardHint();
   if (hint.any) {
     const cv::Point centre(static_cast<int>(hint.centre.x()), static_cast<int>(hint.centre.y()));
-    cv::circle(picture, centre, static_cast<int>(std::min(hint.radius_px, picture.cols / 4.0)), kHint, 2);
+    cv::circle(picture, centre, static_cast<int>(std::min(hint.radius_px, picture.cols / 4.0)),
+               kHint, 2);
     cv::drawMarker(picture, centre, kHint, cv::MARKER_CROSS, 20, 2);
-    cv::putText(picture, "next board here", centre + cv::Point(12, -12), cv::FONT_HERSHEY_SIMPLEX, font,
-                kHint, 1, cv::LINE_AA);
+    cv::putText(picture, "next board here", centre + cv::Point(12, -12), cv::FONT_HERSHEY_SIMPLEX,
+                font, kHint, 1, cv::LINE_AA);
   }
 
   const FrameDecision& decision = session.last_decision();
   const CandidateCoverage& candidate = decision.coverage;
   const cv::Scalar points_colour = candidate.joinable ? kJoinable : kNotJoinable;
   for (const DetectedPoint& point : decision.detection.points)
-    cv::circle(picture, cv::Point(static_cast<int>(point.pixel.x()), static_cast<int>(point.pixel.y())),
-               3, points_colour, cv::FILLED);
+    cv::circle(picture,
+               cv::Point(static_cast<int>(point.pixel.x()), static_cast<int>(point.pixel.y())), 3,
+               points_colour, cv::FILLED);
   if (candidate.pose.valid) {
-    std::string overlap = candidate.against.empty()
-                              ? std::string("first grid")
-                              : std::to_string(candidate.overlap_points) + " pts on " + candidate.against;
-    const cv::Point at(static_cast<int>(candidate.pose.centre.x()), static_cast<int>(candidate.pose.centre.y()));
-    cv::putText(picture, overlap, at, cv::FONT_HERSHEY_SIMPLEX, font, points_colour, 2, cv::LINE_AA);
+    std::string overlap = candidate.against.empty() ? std::string("first grid")
+                                                    : std::to_string(candidate.overlap_points) +
+                                                          " pts on " + candidate.against;
+    const cv::Point at(static_cast<int>(candidate.pose.centre.x()),
+                       static_cast<int>(candidate.pose.centre.y()));
+    cv::putText(picture, overlap, at, cv::FONT_HERSHEY_SIMPLEX, font, points_colour, 2,
+                cv::LINE_AA);
     if (decision.verdict == FrameVerdict::kNotNew)
-      cv::putText(picture, "adds nothing new", at + cv::Point(0, line_px), cv::FONT_HERSHEY_SIMPLEX, font,
-                  kWarning, 2, cv::LINE_AA);
+      cv::putText(picture, "adds nothing new", at + cv::Point(0, line_px), cv::FONT_HERSHEY_SIMPLEX,
+                  font, kWarning, 2, cv::LINE_AA);
   }
 
   // The status band under the frame.
@@ -103,16 +106,16 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
              Fixed("%.2f", boards[i].pose.pixels_per_metre / first_scale);
   const std::string lines[] = {
       progress.OneLine() + (session.auto_accept() ? " | auto ON" : " | auto OFF"),
-      std::string(FrameVerdictName(decision.verdict)) + ": " + decision.reason,
-      poses,
+      std::string(FrameVerdictName(decision.verdict)) + ": " + decision.reason, poses,
       "SPACE accept   A auto on/off   U undo   Q finish"};
   const int band_px = line_px * 4 + line_px / 2;
   cv::Mat shown(picture.rows + band_px, picture.cols, CV_8UC3, cv::Scalar(30, 30, 30));
   picture.copyTo(shown(cv::Rect(0, 0, picture.cols, picture.rows)));
   for (int i = 0; i < 4; ++i) {
-    const cv::Scalar colour = (i == 1 && decision.verdict == FrameVerdict::kNotNew) ? kWarning : kText;
-    cv::putText(shown, lines[i], cv::Point(8, picture.rows + line_px * (i + 1)), cv::FONT_HERSHEY_SIMPLEX,
-                font, colour, 1, cv::LINE_AA);
+    const cv::Scalar colour =
+        (i == 1 && decision.verdict == FrameVerdict::kNotNew) ? kWarning : kText;
+    cv::putText(shown, lines[i], cv::Point(8, picture.rows + line_px * (i + 1)),
+                cv::FONT_HERSHEY_SIMPLEX, font, colour, 1, cv::LINE_AA);
   }
   return shown;
 }
@@ -120,13 +123,24 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
 ViewAction ActionOfKey(int key) {
   if (key < 0) return ViewAction::kNone;
   switch (key) {
-    case ' ': case '\r': case '\n': case 0xff0d: case 0xff8d:
+    case ' ':
+    case '\r':
+    case '\n':
+    case 0xff0d:
+    case 0xff8d:
       return ViewAction::kAccept;
-    case 'a': case 'A':
+    case 'a':
+    case 'A':
       return ViewAction::kToggleAuto;
-    case 'u': case 'U': case 8: case 0xff08:
+    case 'u':
+    case 'U':
+    case 8:
+    case 0xff08:
       return ViewAction::kUndo;
-    case 'q': case 'Q': case 27: case 0xff1b:
+    case 'q':
+    case 'Q':
+    case 27:
+    case 0xff1b:
       return ViewAction::kFinish;
     default:
       return ViewAction::kNone;
@@ -135,7 +149,8 @@ ViewAction ActionOfKey(int key) {
 
 std::unique_ptr<CaptureView> CaptureView::Open(const std::string& title, std::string* error) {
   if (std::getenv("DISPLAY") == nullptr && std::getenv("WAYLAND_DISPLAY") == nullptr) {
-    *error = "there is no display to open the capture window on (DISPLAY is not set); use --headless";
+    *error =
+        "there is no display to open the capture window on (DISPLAY is not set); use --headless";
     return nullptr;
   }
   try {

@@ -14,9 +14,8 @@
 #define RAYCAL_ACQUIRE_CAPTURE_VIEW_H_
 
 #include <memory>
-#include <string>
-
 #include <opencv2/core/mat.hpp>
+#include <string>
 
 #include "acquire/capture_session.h"
 

@@ -1,5 +1,6 @@
-// Captured sets: the frames of a calibration capture and what is known of them (DESIGN.md
-// contract). On disk, a folder holding
+// Captured sets: the frames of a calibration capture and what is known of them (a
+// contract users and scripts rely on, documented in docs/captured-set.md). On disk, a folder
+// holding
 //   NNNN.png      the frames, lossless, numbered in capture order from 0000
 //   session.json  the manifest (format: docs/captured-set.md), with a "version" field
 // Every file is written atomically (calib/atomic_file.h) and the manifest is rewritten after each
@@ -55,11 +56,12 @@ struct CapturedSet {
 // in errors; stored detections on the image; frames listed exist) and decodes every image (whole,
 // one size for all), so it costs about one decode per frame. Returns false and a sentence naming
 // the file and the problem in *error.
-bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);
+[[nodiscard]] bool ReadCapturedSet(const std::string& dir, CapturedSet* set, std::string* error);
 
 // Decodes frame `index` of `set` as stored (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns false and a
 // sentence naming the file for an unreadable or corrupt image.
-bool LoadFrame(const CapturedSet& set, size_t index, cv::Mat* image, std::string* error);
+[[nodiscard]] bool LoadFrame(const CapturedSet& set, size_t index, cv::Mat* image,
+                             std::string* error);
 
 // Writes a captured set, frame by frame. Not thread-safe: one writer per set.
 class CapturedSetWriter {
@@ -76,17 +78,17 @@ class CapturedSetWriter {
   // Writes `image` as the next NNNN.png, then the manifest with `record` (whose `file` is set
   // here). When it returns true the frame is on disk for good. The first frame fixes the set's
   // image size; a frame of another size is refused.
-  bool AddFrame(const cv::Mat& image, FrameRecord record, std::string* error);
+  [[nodiscard]] bool AddFrame(const cv::Mat& image, FrameRecord record, std::string* error);
   // Stores or replaces the detection of frame `index` (manifest rewrite).
-  bool SetDetection(size_t index, const Detection& detection, std::string* error);
+  [[nodiscard]] bool SetDetection(size_t index, const Detection& detection, std::string* error);
   // Undo: removes the last frame from the manifest, then its image.
-  bool RemoveLastFrame(std::string* error);
+  [[nodiscard]] bool RemoveLastFrame(std::string* error);
 
   const CapturedSet& set() const { return set_; }
 
  private:
   explicit CapturedSetWriter(CapturedSet set) : set_(std::move(set)) {}
-  bool WriteManifest(std::string* error);
+  [[nodiscard]] bool WriteManifest(std::string* error);
 
   CapturedSet set_;
 };

@@ -8,9 +8,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "acquire/captured_set.h"
 
@@ -32,7 +31,8 @@ cv::Mat BoardImage(int seed) {
 }
 
 std::string TempDir() {
-  std::string pattern = std::filesystem::temp_directory_path().string() + "/bench_captured_set.XXXXXX";
+  std::string pattern =
+      std::filesystem::temp_directory_path().string() + "/bench_captured_set.XXXXXX";
   if (::mkdtemp(pattern.data()) == nullptr) std::abort();
   return pattern;
 }

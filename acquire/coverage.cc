@@ -1,12 +1,11 @@
 #include "acquire/coverage.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <unordered_map>
-
-#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
+#include <unordered_map>
 
 namespace raycal {
 namespace {
@@ -70,7 +69,8 @@ bool CoverageOptions::IsValid(std::string* error) const {
   }
   if (!(min_new_coverage >= 0.0 && min_new_coverage <= 1.0) || !(min_new_angle_rad >= 0.0) ||
       !(min_new_scale_ratio >= 1.0)) {
-    *error = "coverage novelty thresholds must be a fraction in [0, 1], an angle >= 0 and a ratio >= 1";
+    *error =
+        "coverage novelty thresholds must be a fraction in [0, 1], an angle >= 0 and a ratio >= 1";
     return false;
   }
   return true;
@@ -107,7 +107,8 @@ void BoardRegionOf(const Board& board, const Detection& detection, cv::Size imag
   region->box = box;
   region->mask = cv::Mat::zeros(box.size(), CV_8UC1);
   // A cell of a strongly distorted image can be non-convex; fillPoly handles it.
-  cv::fillPoly(region->mask, cells, cv::Scalar(1), cv::LINE_8, 4, cv::Point(-box.x * 16, -box.y * 16));
+  cv::fillPoly(region->mask, cells, cv::Scalar(1), cv::LINE_8, 4,
+               cv::Point(-box.x * 16, -box.y * 16));
   region->area_px = cv::countNonZero(region->mask);
 }
 
@@ -140,7 +141,8 @@ BoardPose EstimateBoardPose(const Board& board, const Detection& detection) {
   // d pixel / d x_in_board at the centroid.
   Eigen::Matrix2d d_pixel_d_board;
   for (int c = 0; c < 2; ++c)
-    d_pixel_d_board.col(c) = (pixel_from_board.block<2, 1>(0, c) - pixel * pixel_from_board(2, c)) / w;
+    d_pixel_d_board.col(c) =
+        (pixel_from_board.block<2, 1>(0, c) - pixel * pixel_from_board(2, c)) / w;
   Eigen::JacobiSVD<Eigen::Matrix2d> svd(d_pixel_d_board, Eigen::ComputeFullU);
   const double s1 = svd.singularValues()(0);
   const double s2 = svd.singularValues()(1);
@@ -216,7 +218,8 @@ int CoverageMap::BoardsOverlappingFirst() const {
   return overlapping;
 }
 
-CandidateCoverage CoverageMap::Evaluate(const Detection& detection, const ValidityMask& calibrated) const {
+CandidateCoverage CoverageMap::Evaluate(const Detection& detection,
+                                        const ValidityMask& calibrated) const {
   CandidateCoverage candidate;
   candidate.points = static_cast<int>(detection.points.size());
   BoardRegionOf(board_, detection, cv::Size(width_, height_), &candidate.region);
@@ -246,7 +249,8 @@ CandidateCoverage CoverageMap::Evaluate(const Detection& detection, const Validi
     candidate.against = "calibrated region";
     candidate.overlap_points = PointsInside(detection, chained_);
   }
-  if (!boards_.empty()) candidate.joinable = candidate.overlap_points >= options_.min_overlap_points;
+  if (!boards_.empty())
+    candidate.joinable = candidate.overlap_points >= options_.min_overlap_points;
 
   int most_shared = 0;
   for (size_t i = 0; i < boards_.size(); ++i) {
@@ -254,7 +258,8 @@ CandidateCoverage CoverageMap::Evaluate(const Detection& detection, const Validi
     const cv::Rect common = region.box & other.box;
     if (common.empty()) continue;
     cv::Mat both;
-    cv::bitwise_and(region.mask(common - region.box.tl()), other.mask(common - other.box.tl()), both);
+    cv::bitwise_and(region.mask(common - region.box.tl()), other.mask(common - other.box.tl()),
+                    both);
     const int shared = cv::countNonZero(both);
     if (2 * shared <= region.area_px || shared <= most_shared) continue;
     most_shared = shared;
@@ -276,7 +281,8 @@ CandidateCoverage CoverageMap::Evaluate(const Detection& detection, const Validi
   const double degrees = candidate.angle_to_nearest_rad * 180.0 / kPi;
   if (candidate.new_fraction >= options_.min_new_coverage) {
     candidate.is_new = true;
-    candidate.novelty = Format("+%.0f%% of its region newly covered", 100.0 * candidate.new_fraction);
+    candidate.novelty =
+        Format("+%.0f%% of its region newly covered", 100.0 * candidate.new_fraction);
   } else if (!similar) {
     candidate.is_new = true;
     candidate.novelty = candidate.nearest_board < 0
@@ -284,9 +290,9 @@ CandidateCoverage CoverageMap::Evaluate(const Detection& detection, const Validi
                             : Format("new orientation or distance (%.0f deg, scale x%.2f)", degrees,
                                      candidate.scale_ratio_to_nearest);
   } else {
-    candidate.novelty = "adds nothing: repeats accepted board " +
-                        std::to_string(candidate.nearest_board) +
-                        Format(" (%.0f deg apart, scale x%.2f)", degrees, candidate.scale_ratio_to_nearest);
+    candidate.novelty =
+        "adds nothing: repeats accepted board " + std::to_string(candidate.nearest_board) +
+        Format(" (%.0f deg apart, scale x%.2f)", degrees, candidate.scale_ratio_to_nearest);
   }
   return candidate;
 }
@@ -356,8 +362,8 @@ CoverageHint CoverageMap::NextBoardHint() const {
   cv::compare(counts_, options_.target_count, weak, cv::CMP_LT);
   weak &= visible_;
   cv::Mat coarse;
-  cv::resize(weak, coarse, cv::Size((width_ + kStep - 1) / kStep, (height_ + kStep - 1) / kStep), 0, 0,
-             cv::INTER_NEAREST);
+  cv::resize(weak, coarse, cv::Size((width_ + kStep - 1) / kStep, (height_ + kStep - 1) / kStep), 0,
+             0, cv::INTER_NEAREST);
   // The image border is not weak, so the hint keeps a board-sized margin from it.
   cv::Mat padded;
   cv::copyMakeBorder(coarse, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
@@ -369,7 +375,8 @@ CoverageHint CoverageMap::NextBoardHint() const {
   hint_ = CoverageHint();
   if (best > 0.0) {
     hint_.any = true;
-    hint_.centre = Eigen::Vector2d((where.x - 1) * kStep + (kStep - 1) / 2.0, (where.y - 1) * kStep + (kStep - 1) / 2.0);
+    hint_.centre = Eigen::Vector2d((where.x - 1) * kStep + (kStep - 1) / 2.0,
+                                   (where.y - 1) * kStep + (kStep - 1) / 2.0);
     hint_.radius_px = best * kStep;
   }
   hint_generation_ = generation_;

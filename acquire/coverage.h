@@ -17,12 +17,11 @@
 #ifndef RAYCAL_ACQUIRE_COVERAGE_H_
 #define RAYCAL_ACQUIRE_COVERAGE_H_
 
+#include <Eigen/Core>
 #include <cstdint>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core/mat.hpp>
 
 #include "acquire/detection.h"
 #include "calib/board.h"
@@ -51,14 +50,14 @@ struct CoverageOptions {
   // in every frame noted (e.g. outside a fisheye's image circle) are not counted as coverable.
   int visible_grey_level = 10;
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 // The image region of one detection: the union of its detected cells, as a 0/1 mask of the
 // bounding box (clipped to the image).
 struct BoardRegion {
-  cv::Rect box;   // pixels
-  cv::Mat mask;   // CV_8UC1, box.size(), 1 inside
+  cv::Rect box;  // pixels
+  cv::Mat mask;  // CV_8UC1, box.size(), 1 inside
   int area_px = 0;
   bool empty() const { return area_px == 0; }
 };
@@ -71,8 +70,8 @@ void BoardRegionOf(const Board& board, const Detection& detection, cv::Size imag
 // Pose of a board relative to the viewing direction, estimated without intrinsics from the
 // homography board -> image of its detected points, linearised at their centroid (weak
 // perspective): the Jacobian J (pixels per metre) of a plane rotated by R has singular values
-// s * 1 and s * cos(tilt), s = focal length / depth. So the tilt is acos(s2 / s1), the scale s1 is a
-// proxy for inverse distance, and the image direction of foreshortening, signed by the
+// s * 1 and s * cos(tilt), s = focal length / depth. So the tilt is acos(s2 / s1), the scale s1 is
+// a proxy for inverse distance, and the image direction of foreshortening, signed by the
 // perspective part of the homography, says which way the board is tilted. Exact for a pinhole
 // camera near the image centre; an approximation elsewhere and for wide-angle cameras, which is
 // enough to tell "very different orientations and distances" (the paper) apart.

@@ -1,9 +1,9 @@
 #include "acquire/coverage.h"
 
-#include <cmath>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 namespace raycal {
@@ -29,7 +29,8 @@ Detection ViewBoard(const Board& board, double depth_m, double tilt_rad, double 
   const Eigen::Vector2d centre_in_board(board.square_m * (board.PointCols() - 1) / 2.0,
                                         board.square_m * (board.PointRows() - 1) / 2.0);
   const Eigen::Matrix3d cam_from_board_rotation =
-      Eigen::AngleAxisd(tilt_rad, Eigen::Vector3d(std::cos(axis_rad), std::sin(axis_rad), 0)).matrix();
+      Eigen::AngleAxisd(tilt_rad, Eigen::Vector3d(std::cos(axis_rad), std::sin(axis_rad), 0))
+          .matrix();
   Detection detection;
   for (int id = 0; id < board.NumPoints(); ++id) {
     const Eigen::Vector3d centred((board.PointInBoard(id) - centre_in_board).homogeneous() -
@@ -38,7 +39,8 @@ Detection ViewBoard(const Board& board, double depth_m, double tilt_rad, double 
         cam_from_board_rotation * centred + Eigen::Vector3d(shift_m.x(), shift_m.y(), depth_m);
     const Eigen::Vector2d pixel(kFocalPx * x_in_cam.x() / x_in_cam.z() + (kWidth - 1) / 2.0,
                                 kFocalPx * x_in_cam.y() / x_in_cam.z() + (kHeight - 1) / 2.0);
-    if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > kWidth - 1 || pixel.y() > kHeight - 1) continue;
+    if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > kWidth - 1 || pixel.y() > kHeight - 1)
+      continue;
     detection.points.push_back({id, pixel});
   }
   return detection;
@@ -61,7 +63,8 @@ TEST(BoardRegionTest, MissingPointsRemoveTheirCells) {
   Detection full = ViewBoard(board, 0.5, 0.0, 0.0);
   Detection partial;
   for (const DetectedPoint& point : full.points)
-    if (point.point_id % board.PointCols() < 5) partial.points.push_back(point);  // left 4 of 8 squares
+    if (point.point_id % board.PointCols() < 5)
+      partial.points.push_back(point);  // left 4 of 8 squares
   BoardRegion region;
   BoardRegionOf(board, partial, cv::Size(kWidth, kHeight), &region);
   EXPECT_NEAR(region.area_px, 100.0 * 125.0, 0.04 * 100 * 125);
@@ -85,7 +88,8 @@ TEST(BoardPoseTest, TiltAndScaleWithoutIntrinsics) {
   ASSERT_TRUE(tilted.valid);
   EXPECT_NEAR(tilted.tilt_rad, 35 * kPi / 180, 3 * kPi / 180);
   // The opposite tilt looks the same in an affine view; the perspective part tells them apart.
-  const BoardPose opposite = EstimateBoardPose(board, ViewBoard(board, 0.5, -35 * kPi / 180, kPi / 2));
+  const BoardPose opposite =
+      EstimateBoardPose(board, ViewBoard(board, 0.5, -35 * kPi / 180, kPi / 2));
   ASSERT_TRUE(opposite.valid);
   EXPECT_NEAR(opposite.tilt_rad, 35 * kPi / 180, 3 * kPi / 180);
   EXPECT_GT(std::acos(tilted.Direction().dot(opposite.Direction())), 60 * kPi / 180);

@@ -2,7 +2,8 @@
 
 namespace raycal {
 
-ImageMatches ToImageMatches(const Board& board, const Detection& detection, const std::string& name) {
+ImageMatches ToImageMatches(const Board& board, const Detection& detection,
+                            const std::string& name) {
   ImageMatches image;
   image.name = name;
   image.matches.reserve(detection.points.size());

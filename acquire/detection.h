@@ -2,9 +2,8 @@
 #ifndef RAYCAL_ACQUIRE_DETECTION_H_
 #define RAYCAL_ACQUIRE_DETECTION_H_
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -25,11 +24,13 @@ struct Detection {
 // Whether `pixel` lies on an image of width x height pixels: with pixel centres at integers the
 // image covers [-0.5, width - 0.5] x [-0.5, height - 0.5]. False for a non-finite pixel.
 inline bool PixelOnImage(const Eigen::Vector2d& pixel, int width, int height) {
-  return pixel.x() >= -0.5 && pixel.x() <= width - 0.5 && pixel.y() >= -0.5 && pixel.y() <= height - 0.5;
+  return pixel.x() >= -0.5 && pixel.x() <= width - 0.5 && pixel.y() >= -0.5 &&
+         pixel.y() <= height - 0.5;
 }
 
 // The matches calib/ consumes for a detection of `board`.
-ImageMatches ToImageMatches(const Board& board, const Detection& detection, const std::string& name);
+ImageMatches ToImageMatches(const Board& board, const Detection& detection,
+                            const std::string& name);
 
 }  // namespace raycal
 

@@ -9,9 +9,8 @@
 #define RAYCAL_ACQUIRE_DETECTOR_H_
 
 #include <memory>
-#include <string>
-
 #include <opencv2/core/mat.hpp>
+#include <string>
 
 #include "acquire/detection.h"
 #include "calib/board.h"
@@ -30,7 +29,8 @@ class Detector {
   // Detects the board in `image` (CV_8UC1, CV_16UC1 or CV_8UC3 BGR). Returns true with the points
   // found (possibly none: board not in view). Returns false with a sentence in *error only for an
   // input it cannot work on (empty image, unsupported type).
-  virtual bool Detect(const cv::Mat& image, Detection* detection, std::string* error) = 0;
+  [[nodiscard]] virtual bool Detect(const cv::Mat& image, Detection* detection,
+                                    std::string* error) = 0;
 };
 
 std::unique_ptr<Detector> MakeDetector(const Board& board, const DetectorOptions& options,

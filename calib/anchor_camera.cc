@@ -1,11 +1,11 @@
 #include "calib/anchor_camera.h"
 
+#include <ceres/ceres.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
-
-#include <ceres/ceres.h>
 
 #include "calib/pose_block.h"
 

@@ -23,12 +23,11 @@
 #ifndef RAYCAL_CALIB_ANCHOR_CAMERA_H_
 #define RAYCAL_CALIB_ANCHOR_CAMERA_H_
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "calib/bundle_adjustment.h"
 
@@ -62,9 +61,9 @@ struct AnchorFit {
 // cam_from_board * x_in_board (poses of an earlier calibration, camera frame with z near the
 // optical axis), then all intrinsics and the poses of the observed grids by Levenberg-Marquardt;
 // keeps the family with the smaller RMS. False with a sentence when no family can be fitted.
-bool FitAnchorCamera(const std::vector<PixelObservation>& observations,
-                     const std::vector<Eigen::Isometry3d>& cam_from_board, AnchorFit* fit,
-                     std::string* error);
+[[nodiscard]] bool FitAnchorCamera(const std::vector<PixelObservation>& observations,
+                                   const std::vector<Eigen::Isometry3d>& cam_from_board,
+                                   AnchorFit* fit, std::string* error);
 
 // Levenberg-Marquardt on fit's intrinsics and the poses of every grid in `observations` (family
 // kept; the poses of grids new to it must be set in fit->cam_from_board first). False when the

@@ -1,8 +1,8 @@
 #include "calib/anchor_camera.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "calib/ground_truth_error.h"
 #include "calib/testing/synthetic_scene.h"
@@ -66,8 +66,8 @@ void ExpectPosesRecovered(const std::string& camera_name, AnchorFamily expected_
   std::vector<Eigen::Isometry3d> start;
   for (size_t g = 0; g < scene.views.size(); ++g) {
     for (const Match& m : scene.noisy[g].matches) {
-      observations.push_back({m.pixel, static_cast<int>(g),
-                              Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
+      observations.push_back(
+          {m.pixel, static_cast<int>(g), Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
     }
     Eigen::Isometry3d off = scene.views[g].cam_from_board;
     off.prerotate(Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d(1.0, 2.0, 0.5).normalized()));

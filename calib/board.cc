@@ -54,8 +54,9 @@ bool ParseCharucoFields(std::span<const std::string> fields, const std::string& 
     return false;
   }
   b->dictionary = fields[1];
-  const auto known = std::find_if(std::begin(kArucoDictionaries), std::end(kArucoDictionaries),
-                                  [&](const ArucoDictionarySpec& d) { return d.name == b->dictionary; });
+  const auto known =
+      std::find_if(std::begin(kArucoDictionaries), std::end(kArucoDictionaries),
+                   [&](const ArucoDictionarySpec& d) { return d.name == b->dictionary; });
   if (known == std::end(kArucoDictionaries)) {
     *error = "board spec '" + spec + "': '" + b->dictionary +
              "' is not an OpenCV aruco dictionary (use one of DICT_4X4_50 ... DICT_7X7_1000, "
@@ -74,7 +75,9 @@ bool ParseCharucoFields(std::span<const std::string> fields, const std::string& 
   return true;
 }
 
-std::string CharucoFields(const Board& b) { return ":" + FormatLength(b.marker_m) + ":" + b.dictionary; }
+std::string CharucoFields(const Board& b) {
+  return ":" + FormatLength(b.marker_m) + ":" + b.dictionary;
+}
 
 constexpr std::string_view kGridReason =
     "with 2 points along a row or column any four blobs that make a quadrilateral pass as a grid";
@@ -157,9 +160,9 @@ bool ParseBoardSpec(const std::string& spec, Board* board, std::string* error) {
   if (b.cols < kind->min_size || b.rows < kind->min_size) {
     const std::string min = std::to_string(kind->min_size);
     *error = "board spec '" + spec + "': size " + parts[1] + " is too small; the smallest " +
-             std::string(kind->name) + " is " + min + "x" + min + " " + std::string(kind->size_unit) +
-             " (" + std::string(kind->min_size_reason) + "), e.g. " + parts[0] + ":" + min + "x" +
-             min;
+             std::string(kind->name) + " is " + min + "x" + min + " " +
+             std::string(kind->size_unit) + " (" + std::string(kind->min_size_reason) + "), e.g. " +
+             parts[0] + ":" + min + "x" + min;
     for (size_t i = 2; i < parts.size(); ++i) *error += ":" + parts[i];
     return false;
   }

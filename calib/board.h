@@ -12,7 +12,8 @@
 //   checkerboard, circles: (col * SQUARE, row * SQUARE, 0)
 //   acircles: (( 2 * col + row % 2) * SPACING, row * SPACING, 0), as OpenCV's
 //             findCirclesGrid(CALIB_CB_ASYMMETRIC_GRID) numbers them (COLS points per row)
-//   charuco: the (COLS-1)x(ROWS-1) inner chessboard corners, ((col + 1) * SQUARE, (row + 1) * SQUARE, 0)
+//   charuco: the (COLS-1)x(ROWS-1) inner chessboard corners, ((col + 1) * SQUARE, (row + 1) *
+//   SQUARE, 0)
 //            with the board's outer corner at the origin, as OpenCV's CharucoBoard numbers them.
 //
 // Smallest sizes (the parser refuses smaller ones, naming the smallest board that works):
@@ -30,12 +31,11 @@
 #ifndef RAYCAL_CALIB_BOARD_H_
 #define RAYCAL_CALIB_BOARD_H_
 
+#include <Eigen/Core>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace raycal {
 
@@ -79,13 +79,13 @@ struct ArucoDictionarySpec {
   int markers;
 };
 inline constexpr ArucoDictionarySpec kArucoDictionaries[] = {
-    {"DICT_4X4_50", 50},          {"DICT_4X4_100", 100},        {"DICT_4X4_250", 250},
-    {"DICT_4X4_1000", 1000},      {"DICT_5X5_50", 50},          {"DICT_5X5_100", 100},
-    {"DICT_5X5_250", 250},        {"DICT_5X5_1000", 1000},      {"DICT_6X6_50", 50},
-    {"DICT_6X6_100", 100},        {"DICT_6X6_250", 250},        {"DICT_6X6_1000", 1000},
-    {"DICT_7X7_50", 50},          {"DICT_7X7_100", 100},        {"DICT_7X7_250", 250},
-    {"DICT_7X7_1000", 1000},      {"DICT_ARUCO_ORIGINAL", 1024}, {"DICT_APRILTAG_16h5", 30},
-    {"DICT_APRILTAG_25h9", 35},   {"DICT_APRILTAG_36h10", 2320}, {"DICT_APRILTAG_36h11", 587},
+    {"DICT_4X4_50", 50},        {"DICT_4X4_100", 100},         {"DICT_4X4_250", 250},
+    {"DICT_4X4_1000", 1000},    {"DICT_5X5_50", 50},           {"DICT_5X5_100", 100},
+    {"DICT_5X5_250", 250},      {"DICT_5X5_1000", 1000},       {"DICT_6X6_50", 50},
+    {"DICT_6X6_100", 100},      {"DICT_6X6_250", 250},         {"DICT_6X6_1000", 1000},
+    {"DICT_7X7_50", 50},        {"DICT_7X7_100", 100},         {"DICT_7X7_250", 250},
+    {"DICT_7X7_1000", 1000},    {"DICT_ARUCO_ORIGINAL", 1024}, {"DICT_APRILTAG_16h5", 30},
+    {"DICT_APRILTAG_25h9", 35}, {"DICT_APRILTAG_36h10", 2320}, {"DICT_APRILTAG_36h11", 587},
 };
 
 struct Board {
@@ -114,7 +114,7 @@ struct Board {
 };
 
 // Parses a board SPEC. Returns false and a sentence in *error naming what is wrong.
-bool ParseBoardSpec(const std::string& spec, Board* board, std::string* error);
+[[nodiscard]] bool ParseBoardSpec(const std::string& spec, Board* board, std::string* error);
 
 }  // namespace raycal
 

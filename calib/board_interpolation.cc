@@ -1,10 +1,9 @@
 #include "calib/board_interpolation.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/SVD>
 
 namespace raycal {
 namespace {
@@ -25,7 +24,9 @@ Eigen::VectorXd Lift(const Eigen::Vector2d& x, int degree) {
   return chi;
 }
 
-double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); }
+double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
 
 bool InTriangle(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
                 const Eigen::Vector2d& c) {
@@ -122,7 +123,8 @@ BoardInterpolator::BoardInterpolator(const Board& board, const ImageMatches& det
           break;
         }
         cell.corner_pixel[c] = *pixel;
-        cell.corner_board[c] = board.PointInBoard((row + kCornerRow[c]) * cols + col + kCornerCol[c]);
+        cell.corner_board[c] =
+            board.PointInBoard((row + kCornerRow[c]) * cols + col + kCornerCol[c]);
         pixels.push_back(*pixel);
         units.emplace_back(kCornerCol[c], kCornerRow[c]);
       }
@@ -195,7 +197,8 @@ bool BoardInterpolator::CellCoordinates(const Cell& cell, const Eigen::Vector2d&
   return true;
 }
 
-bool BoardInterpolator::Interpolate(const Eigen::Vector2d& pixel, Eigen::Vector2d* x_in_board) const {
+bool BoardInterpolator::Interpolate(const Eigen::Vector2d& pixel,
+                                    Eigen::Vector2d* x_in_board) const {
   if (cells_.empty() || !pixel.allFinite()) return false;
   const Eigen::Vector2d offset = pixel - bounds_min_;
   if ((offset.array() < 0.0).any() || (pixel.array() > bounds_max_.array()).any()) return false;

@@ -22,9 +22,8 @@
 #ifndef RAYCAL_CALIB_BOARD_INTERPOLATION_H_
 #define RAYCAL_CALIB_BOARD_INTERPOLATION_H_
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -51,10 +50,11 @@ class BoardInterpolator {
   struct Cell {
     int row = 0;
     int col = 0;
-    Eigen::Vector2d corner_pixel[4];    // (row, col), (row, col+1), (row+1, col+1), (row+1, col)
-    Eigen::Vector2d corner_board[4];    // the same corners on the board, metres
+    Eigen::Vector2d corner_pixel[4];  // (row, col), (row, col+1), (row+1, col+1), (row+1, col)
+    Eigen::Vector2d corner_board[4];  // the same corners on the board, metres
     // The cell's 4-point homography from pixels to the unit square (s, t) in [0, 1]^2, s along
-    // the row, t along the column; board cells are parallelograms, so x_in_board is affine in (s, t).
+    // the row, t along the column; board cells are parallelograms, so x_in_board is affine in (s,
+    // t).
     Eigen::Matrix3d unit_from_pixel;
   };
 

@@ -1,11 +1,11 @@
 #include "calib/board_interpolation.h"
 
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
 #include <cmath>
 #include <functional>
 #include <string>
-
-#include <Eigen/Geometry>
-#include <gtest/gtest.h>
 
 namespace raycal {
 namespace {
@@ -19,7 +19,9 @@ Board MakeBoard(const std::string& spec) {
   return board;
 }
 
-Eigen::Vector3d OnBoard(const Eigen::Vector2d& x_in_board) { return {x_in_board.x(), x_in_board.y(), 0.0}; }
+Eigen::Vector3d OnBoard(const Eigen::Vector2d& x_in_board) {
+  return {x_in_board.x(), x_in_board.y(), 0.0};
+}
 
 // A board 0.5 m in front of the camera, tilted about both image axes.
 Eigen::Isometry3d TiltedPose(const Board& board) {
@@ -27,8 +29,10 @@ Eigen::Isometry3d TiltedPose(const Board& board) {
   cam_from_board.linear() = (Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitY()) *
                              Eigen::AngleAxisd(-0.25, Eigen::Vector3d::UnitX()))
                                 .toRotationMatrix();
-  const Eigen::Vector2d middle = 0.5 * (board.PointInBoard(0) + board.PointInBoard(board.NumPoints() - 1));
-  cam_from_board.translation() = Eigen::Vector3d(0.0, 0.0, 0.5) - cam_from_board.linear() * OnBoard(middle);
+  const Eigen::Vector2d middle =
+      0.5 * (board.PointInBoard(0) + board.PointInBoard(board.NumPoints() - 1));
+  cam_from_board.translation() =
+      Eigen::Vector3d(0.0, 0.0, 0.5) - cam_from_board.linear() * OnBoard(middle);
   return cam_from_board;
 }
 
@@ -41,7 +45,8 @@ Eigen::Vector2d Pinhole(const Eigen::Vector3d& x_in_cam) {
 Eigen::Vector2d Fisheye(const Eigen::Vector3d& x_in_cam) {
   const double r = x_in_cam.head<2>().norm();
   const double theta = std::atan2(r, x_in_cam.z());
-  const Eigen::Vector2d direction = r > 0 ? Eigen::Vector2d(x_in_cam.head<2>() / r) : Eigen::Vector2d::Zero();
+  const Eigen::Vector2d direction =
+      r > 0 ? Eigen::Vector2d(x_in_cam.head<2>() / r) : Eigen::Vector2d::Zero();
   return Eigen::Vector2d(640.0, 512.0) + 300.0 * theta * direction;
 }
 
@@ -59,7 +64,8 @@ ImageMatches Detect(const Board& board, const Eigen::Isometry3d& cam_from_board,
 // RMS error (metres) of the interpolated board coordinates at the images of a dense lattice of
 // board points strictly inside the board; *outside counts lattice points the interpolator refused.
 double InterpolationRms(const Board& board, const Eigen::Isometry3d& cam_from_board,
-                        const Projection& project, const BoardInterpolator& interpolator, int* outside) {
+                        const Projection& project, const BoardInterpolator& interpolator,
+                        int* outside) {
   const Eigen::Vector2d lo = board.PointInBoard(0), hi = board.PointInBoard(board.NumPoints() - 1);
   double sum = 0.0;
   int n = 0;
@@ -122,7 +128,7 @@ TEST(BoardInterpolation, FindsTheCellAndRefusesPixelsOutsideCells) {
     return Pinhole(pose * Eigen::Vector3d(col * board.square_m, row * board.square_m, 0.0));
   };
   Eigen::Vector2d x;
-  EXPECT_FALSE(interpolator.Interpolate(pixel_of(4.3, 2.2), &x));  // a cell touching the hole
+  EXPECT_FALSE(interpolator.Interpolate(pixel_of(4.3, 2.2), &x));   // a cell touching the hole
   EXPECT_FALSE(interpolator.Interpolate(pixel_of(-0.2, 1.5), &x));  // beyond the board's edge
   EXPECT_FALSE(interpolator.Interpolate(pixel_of(9.5, 7.0), &x));
   EXPECT_FALSE(interpolator.Interpolate(Eigen::Vector2d(NAN, 3.0), &x));

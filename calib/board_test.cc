@@ -74,14 +74,14 @@ TEST(Board, RefusesBoardsTooSmallToDetectNamingTheSmallest) {
     const char* spec;
     const char* smallest;
   };
-  for (const Case& c : {Case{"checkerboard:2x2:0.03", "checkerboard:3x3:0.03"},
-                        Case{"checkerboard:3x2:0.03", "checkerboard:3x3:0.03"},
-                        Case{"checkerboard:2x3:0.03", "checkerboard:3x3:0.03"},
-                        Case{"checkerboard:1x6:0.02", "checkerboard:3x3:0.02"},
-                        Case{"circles:2x2:0.03", "circles:3x3:0.03"},
-                        Case{"circles:2x5:0.03", "circles:3x3:0.03"},
-                        Case{"acircles:2x11:0.02", "acircles:3x3:0.02"},
-                        Case{"charuco:2x7:0.04:0.02:DICT_6X6_250", "charuco:3x3:0.04:0.02:DICT_6X6_250"}}) {
+  for (const Case& c :
+       {Case{"checkerboard:2x2:0.03", "checkerboard:3x3:0.03"},
+        Case{"checkerboard:3x2:0.03", "checkerboard:3x3:0.03"},
+        Case{"checkerboard:2x3:0.03", "checkerboard:3x3:0.03"},
+        Case{"checkerboard:1x6:0.02", "checkerboard:3x3:0.02"},
+        Case{"circles:2x2:0.03", "circles:3x3:0.03"}, Case{"circles:2x5:0.03", "circles:3x3:0.03"},
+        Case{"acircles:2x11:0.02", "acircles:3x3:0.02"},
+        Case{"charuco:2x7:0.04:0.02:DICT_6X6_250", "charuco:3x3:0.04:0.02:DICT_6X6_250"}}) {
     Board board;
     std::string error;
     EXPECT_FALSE(ParseBoardSpec(c.spec, &board, &error)) << c.spec;

@@ -1,14 +1,14 @@
 #include "calib/bundle_adjustment.h"
 
-#include <algorithm>
-#include <cmath>
-#include <memory>
-#include <sstream>
-
 #include <ceres/ceres.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <ceres/sphere_manifold.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <sstream>
 
 #include "calib/pose_block.h"
 
@@ -174,7 +174,8 @@ struct CurvatureCost {
   static ceres::CostFunction* Create(const std::array<double, N>& coefficients, double weight) {
     std::array<double, N> scaled = coefficients;
     for (double& c : scaled) c *= weight;
-    auto* cost = new ceres::DynamicAutoDiffCostFunction<CurvatureCost, 4>(new CurvatureCost(scaled));
+    auto* cost =
+        new ceres::DynamicAutoDiffCostFunction<CurvatureCost, 4>(new CurvatureCost(scaled));
     for (int i = 0; i < N; ++i) cost->AddParameterBlock(3);
     cost->SetNumResiduals(3);
     return cost;
@@ -260,7 +261,8 @@ bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolv
 
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = solver_type;
-  if (solver_type == ceres::ITERATIVE_SCHUR) solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
+  if (solver_type == ceres::ITERATIVE_SCHUR)
+    solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
   solver_options.max_num_iterations = options.max_iterations;
   solver_options.function_tolerance = options.function_tolerance;
   solver_options.num_threads = 1;
@@ -341,14 +343,16 @@ bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem
     return false;
   }
   if (!any_constant_grid && !(any_constant_ray && problem->centre_constant)) {
-    *error = "the ray bundle adjustment needs a constant grid, or constant rays and centre, to fix "
-             "the frame";
+    *error =
+        "the ray bundle adjustment needs a constant grid, or constant rays and centre, to fix "
+        "the frame";
     return false;
   }
   if (problem->centre_constant) {
     ceres_problem.SetParameterBlockConstant(centre);
   } else if (problem->residual == CentralResidual::kAngle) {
-    *error = "the angular ray residual needs a constant centre (with a free centre it is degenerate)";
+    *error =
+        "the angular ray residual needs a constant centre (with a free centre it is degenerate)";
     return false;
   }
   // The rays are eliminated; the reduced system over the poses is dense (overlapping grids share

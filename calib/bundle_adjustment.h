@@ -1,4 +1,5 @@
-// Bundle adjustment for the generic camera (Ramalingam, Sturm, Lodha 2005, section 2.3), with Ceres.
+// Bundle adjustment for the generic camera (Ramalingam, Sturm, Lodha 2005, section 2.3), with
+// Ceres.
 //
 // Two problems:
 //  * AdjustCentralRays, the paper's central bundle adjustment: the optical centre C, one direction
@@ -22,11 +23,10 @@
 #ifndef RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
 #define RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <string>
+#include <vector>
 
 #include "calib/generic_camera.h"
 #include "calib/solver_options.h"
@@ -50,15 +50,16 @@ struct CentralRayProblem {
   // Per grid: held fixed. The frame needs a constant grid, or constant rays and centre.
   std::vector<bool> grid_constant;
   // With a free centre only kPointToRay is allowed (see above).
-  std::vector<bool> ray_constant;                  // per ray: held fixed (local adjustment)
+  std::vector<bool> ray_constant;  // per ray: held fixed (local adjustment)
   bool centre_constant = false;
   std::vector<RayObservation> observations;
 };
 
 // Refines the problem in place. Grids without observations are left alone. Returns false with a
 // sentence for an inconsistent problem (sizes, indices, no constant grid) or a solver failure.
-bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem* problem,
-                       BundleAdjustmentSummary* summary, std::string* error);
+[[nodiscard]] bool AdjustCentralRays(const BundleAdjustmentOptions& options,
+                                     CentralRayProblem* problem, BundleAdjustmentSummary* summary,
+                                     std::string* error);
 
 // A detected grid point for the spline refinement.
 struct PixelObservation {
@@ -76,12 +77,13 @@ struct DirectionSplineProblem {
   // The grid whose rotation is held fixed (its translation stays free, so the optical centre is
   // refined): the rotation gauge. -1 when a constant grid or a constant spline fixes it.
   int reference_grid = -1;
-  bool spline_constant = false;                   // true: refit poses only (held-out images)
+  bool spline_constant = false;  // true: refit poses only (held-out images)
   std::vector<PixelObservation> observations;
 };
 
-bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSplineProblem* problem,
-                           BundleAdjustmentSummary* summary, std::string* error);
+[[nodiscard]] bool AdjustDirectionSpline(const BundleAdjustmentOptions& options,
+                                         DirectionSplineProblem* problem,
+                                         BundleAdjustmentSummary* summary, std::string* error);
 
 }  // namespace raycal
 

@@ -1,9 +1,9 @@
 #include "calib/bundle_adjustment.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <random>
 
 namespace raycal {
 namespace {
@@ -11,7 +11,8 @@ namespace {
 Eigen::Isometry3d Pose(double rx, double ry, const Eigen::Vector3d& t) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.linear() = (Eigen::AngleAxisd(rx, Eigen::Vector3d::UnitX()) *
-                   Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY())).toRotationMatrix();
+                   Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY()))
+                      .toRotationMatrix();
   pose.translation() = t;
   return pose;
 }
@@ -26,7 +27,8 @@ CentralRayProblem ExactProblem(std::vector<Eigen::Isometry3d>* truth) {
   p.grid_constant = {true, false, false};
   for (int i = 0; i < 5; ++i) {
     for (int j = 0; j < 5; ++j) {
-      const Eigen::Vector3d d = ((*truth)[0] * Eigen::Vector3d(0.04 * i + 0.02, 0.04 * j + 0.02, 0.0)).normalized();
+      const Eigen::Vector3d d =
+          ((*truth)[0] * Eigen::Vector3d(0.04 * i + 0.02, 0.04 * j + 0.02, 0.0)).normalized();
       const int ray = static_cast<int>(p.directions_in_ref.size());
       p.directions_in_ref.push_back(d);
       for (int g = 0; g < 3; ++g) {
@@ -48,9 +50,11 @@ TEST(CentralRayAdjustmentTest, RecoversPerturbedPosesAndRays) {
   std::mt19937 rng(2);
   std::normal_distribution<double> noise(0.0, 0.01);
   for (int g = 1; g < 3; ++g) {
-    p.ref_from_board[g] = p.ref_from_board[g] * Pose(noise(rng), noise(rng), {noise(rng), noise(rng), noise(rng)});
+    p.ref_from_board[g] =
+        p.ref_from_board[g] * Pose(noise(rng), noise(rng), {noise(rng), noise(rng), noise(rng)});
   }
-  for (Eigen::Vector3d& d : p.directions_in_ref) d = (d + Eigen::Vector3d(noise(rng), noise(rng), 0)).normalized();
+  for (Eigen::Vector3d& d : p.directions_in_ref)
+    d = (d + Eigen::Vector3d(noise(rng), noise(rng), 0)).normalized();
   p.centre_constant = true;
   BundleAdjustmentOptions options;
   options.max_iterations = 200;
@@ -108,8 +112,9 @@ TEST(SplineAdjustmentTest, RefitsAPoseWithTheInterpolantFixed) {
   problem.grid_constant = {false};
   problem.spline_constant = true;
   BundleAdjustmentSummary summary;
-  ASSERT_TRUE(AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, &error)) << error;
-  EXPECT_GT(summary.initial_rms, 1.0);   // pixels
+  ASSERT_TRUE(AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, &error))
+      << error;
+  EXPECT_GT(summary.initial_rms, 1.0);  // pixels
   EXPECT_LT(summary.final_rms, 0.01);
   EXPECT_LT((problem.cam_from_board[0].translation() - truth.translation()).norm(), 1e-3);
 }

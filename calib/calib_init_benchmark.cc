@@ -6,12 +6,13 @@
 //   sigma_ratio largest centre_uncertainty_m / centre_distance_m of the solved sets (the quantity
 //               CentralInitOptions::max_centre_uncertainty bounds)
 //   failures    sets whose initialisation failed
-// BM_NearlyParallel is the probe behind CentralInitOptions::min_tilt_rad and max_centre_uncertainty:
-// sets whose board planes lie within a given angle of one another (calib/testing/synthetic_scene.h).
+// BM_NearlyParallel is the probe behind CentralInitOptions::min_tilt_rad and
+// max_centre_uncertainty: sets whose board planes lie within a given angle of one another
+// (calib/testing/synthetic_scene.h).
+#include <benchmark/benchmark.h>
+
 #include <algorithm>
 #include <random>
-
-#include <benchmark/benchmark.h>
 
 #include "calib/central_init.h"
 #include "calib/ray_pose.h"
@@ -24,15 +25,16 @@ const char* const kCameras[] = {"pinhole", "fisheye", "hypercata"};
 
 // `count` scenes of five grids of the synthetic rig (seeds 1, 2, ...) with noise sigma_px; false
 // after SkipWithError when one cannot be made.
-bool MakeRigScenes(const std::string& camera_name, double sigma_px, int count, std::vector<SyntheticScene>* scenes,
-                   benchmark::State& state) {
+bool MakeRigScenes(const std::string& camera_name, double sigma_px, int count,
+                   std::vector<SyntheticScene>* scenes, benchmark::State& state) {
   scenes->resize(count);
   for (int i = 0; i < count; ++i) {
     SyntheticRigOptions rig;
     rig.num_images = 5;
     rig.seed = i + 1;
     std::string error;
-    if (!MakeSyntheticScene(camera_name, kTestBoardSpec, rig, sigma_px, rig.seed, &(*scenes)[i], &error)) {
+    if (!MakeSyntheticScene(camera_name, kTestBoardSpec, rig, sigma_px, rig.seed, &(*scenes)[i],
+                            &error)) {
       state.SkipWithError(error.c_str());
       return false;
     }
@@ -47,7 +49,8 @@ void TimeInitializeCentral(const std::vector<SyntheticScene>& scenes, benchmark:
     const SyntheticScene& scene = scenes[next++ % scenes.size()];
     CentralInit init;
     std::string error;
-    benchmark::DoNotOptimize(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error));
+    benchmark::DoNotOptimize(
+        InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error));
   }
 }
 
@@ -82,7 +85,8 @@ void BM_InitializeCentral(benchmark::State& state) {
       if (!init.ref_from_board[y]) continue;
       const Eigen::Isometry3d truth = ref_from_cam * scene.views[y].cam_from_board;
       worst_rot = std::max(worst_rot, RotationErrorRad(truth, *init.ref_from_board[y]));
-      worst_trans = std::max(worst_trans, (truth.translation() - init.ref_from_board[y]->translation()).norm());
+      worst_trans = std::max(worst_trans,
+                             (truth.translation() - init.ref_from_board[y]->translation()).norm());
     }
     rot_deg += worst_rot * 180.0 / M_PI;
     trans_mm += 1e3 * worst_trans;
@@ -109,8 +113,8 @@ void BM_NearlyParallel(benchmark::State& state) {
   std::vector<SyntheticScene> scenes(20);
   for (uint64_t seed = 1; seed <= scenes.size(); ++seed) {
     std::string error;
-    if (!MakeNearlyParallelScene("pinhole", "charuco:5x7:0.04:0.02:DICT_6X6_250", num_images, tilt_rad, 0.2, seed,
-                                 &scenes[seed - 1], &error)) {
+    if (!MakeNearlyParallelScene("pinhole", "charuco:5x7:0.04:0.02:DICT_6X6_250", num_images,
+                                 tilt_rad, 0.2, seed, &scenes[seed - 1], &error)) {
       state.SkipWithError(error.c_str());
       return;
     }
@@ -121,8 +125,10 @@ void BM_NearlyParallel(benchmark::State& state) {
   for (const SyntheticScene& scene : scenes) {
     CentralInit init;
     std::string error;
-    const bool solved = InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error);
-    if (init.centre_distance_m > 0.0) ratios.push_back(init.centre_uncertainty_m / init.centre_distance_m);
+    const bool solved =
+        InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error);
+    if (init.centre_distance_m > 0.0)
+      ratios.push_back(init.centre_uncertainty_m / init.centre_distance_m);
     if (!solved) {
       ++failures;
       continue;
@@ -136,9 +142,7 @@ void BM_NearlyParallel(benchmark::State& state) {
   state.counters["sigma_ratio_max"] = ratios.empty() ? NAN : ratios.back();
   state.counters["err_rel"] = err_rel;
 }
-BENCHMARK(BM_NearlyParallel)
-    ->ArgsProduct({{4, 10, 20, 40}, {3, 4}})
-    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NearlyParallel)->ArgsProduct({{4, 10, 20, 40}, {3, 4}})->Unit(benchmark::kMillisecond);
 
 // Args: camera index, noise in tenths of a pixel. 40 seeds of five grids of the synthetic rig.
 // Counters: sets whose linear centre is not real (the solve without the polish fails so),
@@ -157,8 +161,9 @@ void BM_Restarts(benchmark::State& state) {
   for (const SyntheticScene& scene : scenes) {
     CentralInit init;
     std::string error;
-    const bool linear_not_real = !InitializeCentral(scene.board, scene.noisy, linear_only, &init, &error) &&
-                                 error.find("no real") != std::string::npos;
+    const bool linear_not_real =
+        !InitializeCentral(scene.board, scene.noisy, linear_only, &init, &error) &&
+        error.find("no real") != std::string::npos;
     not_real += linear_not_real;
     if (!InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error)) {
       ++failures;
@@ -205,7 +210,8 @@ void BM_EstimatePoseFromRays(benchmark::State& state) {
   Eigen::Isometry3d pose;
   std::vector<int> inliers;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(EstimatePoseFromRays(rays, x_in_board, RayPoseOptions(), &pose, &inliers, &error));
+    benchmark::DoNotOptimize(
+        EstimatePoseFromRays(rays, x_in_board, RayPoseOptions(), &pose, &inliers, &error));
   }
   state.counters["rays"] = static_cast<double>(rays.size());
   state.counters["inliers"] = static_cast<double>(inliers.size());
@@ -215,7 +221,8 @@ BENCHMARK(BM_EstimatePoseFromRays)->Arg(0)->Arg(30)->Unit(benchmark::kMillisecon
 
 void BM_SolveThreeRayPose(benchmark::State& state) {
   const Eigen::Isometry3d ref_from_board =
-      Eigen::Translation3d(0.05, 0.02, 0.8) * Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 0.5).normalized());
+      Eigen::Translation3d(0.05, 0.02, 0.8) *
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 0.5).normalized());
   const std::array<Eigen::Vector3d, 3> x = {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.2, 0, 0),
                                             Eigen::Vector3d(0.05, 0.15, 0)};
   std::array<Ray, 3> rays;

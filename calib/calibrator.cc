@@ -24,16 +24,18 @@ bool CalibratorOptions::IsValid(std::string* error) const {
   if (ray_spacing_px < 0 || min_shared_rays < 4 || !(min_inlier_fraction >= 0.0) ||
       global_adjustment_every < 1 || max_initial_grids < 3 || validation_folds < 2 ||
       !(anchor_tolerance >= 0.0)) {
-    *error = "the calibrator options are out of range (ray_spacing_px >= 0, min_shared_rays >= 4, "
-             "global_adjustment_every >= 1, max_initial_grids >= 3, validation_folds >= 2, "
-             "anchor_tolerance >= 0)";
+    *error =
+        "the calibrator options are out of range (ray_spacing_px >= 0, min_shared_rays >= 4, "
+        "global_adjustment_every >= 1, max_initial_grids >= 3, validation_folds >= 2, "
+        "anchor_tolerance >= 0)";
     return false;
   }
   if (knot_spacing_fractions.empty() || curvature_penalties.empty() || lifting_xis.empty() ||
       !(min_knot_spacing_px > 0.0) ||
       std::any_of(lifting_xis.begin(), lifting_xis.end(), [](double xi) { return !(xi >= 0.0); })) {
-    *error = "the calibrator needs interpolant candidates (liftings xi >= 0) and a positive "
-             "min_knot_spacing_px";
+    *error =
+        "the calibrator needs interpolant candidates (liftings xi >= 0) and a positive "
+        "min_knot_spacing_px";
     return false;
   }
   return init.IsValid(error) && pose.IsValid(error) && ray_adjustment.IsValid(error) &&
@@ -69,9 +71,10 @@ class IncrementalCalibrator::Impl {
     state_.height = height;
     state_.options = options;
     Lattice& lattice = state_.lattice;
-    lattice.spacing = options.ray_spacing_px > 0
-                          ? options.ray_spacing_px
-                          : std::max(2, static_cast<int>(std::lround(std::min(width, height) / 64.0)));
+    lattice.spacing =
+        options.ray_spacing_px > 0
+            ? options.ray_spacing_px
+            : std::max(2, static_cast<int>(std::lround(std::min(width, height) / 64.0)));
     lattice.cols = (width + lattice.spacing - 1) / lattice.spacing;
     lattice.rows = (height + lattice.spacing - 1) / lattice.spacing;
     kind_ = MakeCameraKindSolver(state_);
@@ -255,7 +258,8 @@ class IncrementalCalibrator::Impl {
       if (4 * shared >= grids[reference].coverage.size()) overlapping.push_back(g);
     }
     std::vector<int> chosen = {reference};
-    const size_t others = std::min<size_t>(state_.options.max_initial_grids - 1, overlapping.size());
+    const size_t others =
+        std::min<size_t>(state_.options.max_initial_grids - 1, overlapping.size());
     for (size_t k = 0; k < others; ++k) {
       chosen.push_back(overlapping[k * overlapping.size() / others]);
     }
@@ -272,7 +276,8 @@ class IncrementalCalibrator::Impl {
     std::vector<int> shared_count(grids.size(), 0);
     for (size_t g = 0; g < grids.size(); ++g) {
       if (grids[g].state != ImageState::kPending) continue;
-      for (const auto& entry : grids[g].coverage) shared_count[g] += state_.ray_calibrated[entry.first];
+      for (const auto& entry : grids[g].coverage)
+        shared_count[g] += state_.ray_calibrated[entry.first];
       if (shared_count[g] > best_shared) {
         best_shared = shared_count[g];
         best = static_cast<int>(g);
@@ -309,8 +314,8 @@ class IncrementalCalibrator::Impl {
     const int used = static_cast<int>(state_.UsedGrids().size());
     const bool global =
         ++added_since_global_ >= std::max(state_.options.global_adjustment_every, used / 10);
-    const bool adjusted = global ? kind_->AdjustAll(&summary, &error)
-                                 : kind_->AdjustLocal(best, new_nodes, &error);
+    const bool adjusted =
+        global ? kind_->AdjustAll(&summary, &error) : kind_->AdjustLocal(best, new_nodes, &error);
     if (global) added_since_global_ = 0;
     if (!adjusted) message_ = error;
     return true;
@@ -344,8 +349,9 @@ class IncrementalCalibrator::Impl {
             centre.y() + half < lo.y() || centre.y() - half > hi.y()) {
           continue;
         }
-        for (const Eigen::Vector2d& corner : {Eigen::Vector2d(-half, -half), Eigen::Vector2d(half, -half),
-                                             Eigen::Vector2d(-half, half), Eigen::Vector2d(half, half)}) {
+        for (const Eigen::Vector2d& corner :
+             {Eigen::Vector2d(-half, -half), Eigen::Vector2d(half, -half),
+              Eigen::Vector2d(-half, half), Eigen::Vector2d(half, half)}) {
           Eigen::Vector2d x;
           if (grid.interpolator->Interpolate(centre + corner, &x)) {
             mask.cells[node] = 1;
@@ -379,13 +385,15 @@ class IncrementalCalibrator::Impl {
       ImageStatistics image = EvaluateImage(camera, grid.matches, report->cam_from_board[g]);
       image.role = "used";
       stats.images.push_back(image);
-      for (const Eigen::Vector2d& c : {lo, hi, Eigen::Vector2d(lo.x(), hi.y()), Eigen::Vector2d(hi.x(), lo.y())}) {
+      for (const Eigen::Vector2d& c :
+           {lo, hi, Eigen::Vector2d(lo.x(), hi.y()), Eigen::Vector2d(hi.x(), lo.y())}) {
         board_corners.push_back(report->cam_from_board[g] * OnBoard(c));
       }
     }
     for (size_t a = 0; a < board_corners.size(); ++a) {
       for (size_t b = a + 1; b < board_corners.size(); ++b) {
-        stats.scene_size_m = std::max(stats.scene_size_m, (board_corners[a] - board_corners[b]).norm());
+        stats.scene_size_m =
+            std::max(stats.scene_size_m, (board_corners[a] - board_corners[b]).norm());
       }
     }
     SummariseImages(&stats);

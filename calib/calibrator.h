@@ -5,19 +5,20 @@
 // Pipeline, run as far as the images allow after each AddImage (or only in Finish, see
 // CalibratorOptions::defer_to_finish):
 //  1. Every image's detected points are turned into board coordinates at the nodes of a pixel
-//     lattice (calib/board_interpolation.h); a lattice node seen by a used grid is a calibrated ray.
+//     lattice (calib/board_interpolation.h); a lattice node seen by a used grid is a calibrated
+//     ray.
 //  2. Initial calibration from the grids overlapping a reference grid (calib/central_init.h), rays
 //     through the optical centre and the centroid of their grid points, central bundle adjustment.
 //  3. Repeatedly the pending grid sharing the most rays with the calibrated region: its pose from
-//     those rays (calib/ray_pose.h, RANSAC), its new rays, a local bundle adjustment of that pose and
-//     those rays. Grids without enough shared rays wait; grids whose pose fails are rejected.
+//     those rays (calib/ray_pose.h, RANSAC), its new rays, a local bundle adjustment of that pose
+//     and those rays. Grids without enough shared rays wait; grids whose pose fails are rejected.
 //  4. Finish: a global bundle adjustment; the pose anchor (calib/anchor_camera.h), a parametric
 //     camera that fixes the poses when it fits as well as the interpolant and poses the grids
 //     still pending; then the model (calib/generic_camera.h): camera frame at the optical centre
 //     with z along the ray of the image centre and x along the image's u direction there
 //     (docs/calibration.md, "Camera frame"), the interpolant's stiffness chosen by k-fold
-//     validation over images, and its refinement on every detected point (jointly with the poses when the anchor
-//     does not fit).
+//     validation over images, and its refinement on every detected point (jointly with the poses
+//     when the anchor does not fit).
 //
 // Threads: AddImage, RemoveLastImage and Finish must be called from one thread at a time (they
 // serialise on a lock); Progress and CalibratedMask may be called from any thread at any time and
@@ -25,12 +26,11 @@
 #ifndef RAYCAL_CALIB_CALIBRATOR_H_
 #define RAYCAL_CALIB_CALIBRATOR_H_
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "calib/board.h"
 #include "calib/generic_camera.h"
@@ -55,8 +55,8 @@ struct CalibratorOptions {
   int global_adjustment_every = 4;
   // The initial calibration sees at most this many grids (the one whose lattice nodes the others
   // cover most often, and grids covering a quarter of its nodes, spread over the set); the others
-  // join one by one (step 3). Its cost grows with the square of its grids (every pair of overlapping grids): 200
-  // images took 0.84 GB, 1,000 exhausted the memory.
+  // join one by one (step 3). Its cost grows with the square of its grids (every pair of
+  // overlapping grids): 200 images took 0.84 GB, 1,000 exhausted the memory.
   int max_initial_grids = 24;
   // Only store images in AddImage; run the whole pipeline in Finish (batch calibration, where the
   // reference grid is chosen among all images).
@@ -89,7 +89,7 @@ struct CalibratorOptions {
   BundleAdjustmentOptions ray_adjustment;     // residuals in radians (CentralResidual::kAngle)
   BundleAdjustmentOptions spline_adjustment;  // residuals in radians
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 enum class ImageState { kPending, kUsed, kRejected };
@@ -143,7 +143,7 @@ class IncrementalCalibrator {
   // no model can be made: invalid options, fewer than three grids overlapping a reference, grids
   // all parallel, a failed adjustment. Unusable images do not fail it; the report says why each
   // was left out.
-  bool Finish(GenericCamera* camera, CalibrationReport* report, std::string* error);
+  [[nodiscard]] bool Finish(GenericCamera* camera, CalibrationReport* report, std::string* error);
 
  private:
   class Impl;

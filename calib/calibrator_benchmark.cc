@@ -17,12 +17,14 @@ namespace {
 
 constexpr char kBoardSpec[] = "checkerboard:13x8:0.02";
 
-void RunCalibration(benchmark::State& state, int num_images, int width_px, int height_px, int spacing_px) {
+void RunCalibration(benchmark::State& state, int num_images, int width_px, int height_px,
+                    int spacing_px) {
   SyntheticRigOptions rig;
   rig.num_images = num_images;
   SyntheticScene scene;
   std::string error;
-  if (!MakeSyntheticScene("pinhole", kBoardSpec, rig, 0.3, 1, &scene, &error, width_px, height_px)) {
+  if (!MakeSyntheticScene("pinhole", kBoardSpec, rig, 0.3, 1, &scene, &error, width_px,
+                          height_px)) {
     state.SkipWithError(error.c_str());
     return;
   }
@@ -33,7 +35,8 @@ void RunCalibration(benchmark::State& state, int num_images, int width_px, int h
   options.ray_spacing_px = spacing_px;
   CalibrationReport report;
   for (auto _ : state) {
-    IncrementalCalibrator calibrator(scene.board, scene.camera->Width(), scene.camera->Height(), options);
+    IncrementalCalibrator calibrator(scene.board, scene.camera->Width(), scene.camera->Height(),
+                                     options);
     for (const ImageMatches& image : scene.noisy) calibrator.AddImage(image);
     GenericCamera model;
     if (!calibrator.Finish(&model, &report, &error)) {
@@ -52,10 +55,17 @@ void RunCalibration(benchmark::State& state, int num_images, int width_px, int h
 void BM_CalibrateImages(benchmark::State& state) {
   RunCalibration(state, static_cast<int>(state.range(0)), 0, 0, 0);
 }
-BENCHMARK(BM_CalibrateImages)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_CalibrateImages)
+    ->Arg(6)
+    ->Arg(12)
+    ->Arg(24)
+    ->Arg(48)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
 
 void BM_CalibrateRays(benchmark::State& state) {
-  RunCalibration(state, static_cast<int>(state.range(0)), 1152, 864, static_cast<int>(state.range(1)));
+  RunCalibration(state, static_cast<int>(state.range(0)), 1152, 864,
+                 static_cast<int>(state.range(1)));
 }
 BENCHMARK(BM_CalibrateRays)
     ->ArgsProduct({{6}, {16, 8, 4, 2, 1}})

@@ -1,10 +1,10 @@
 #include "calib/calibrator.h"
 
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <cmath>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "calib/ground_truth_error.h"
 #include "calib/testing/synthetic_scene.h"
@@ -45,7 +45,7 @@ double RadiansPerPixelAtCentre(const AnalyticCamera& camera) {
 
 class CentralCalibrationTest : public testing::TestWithParam<std::string> {};
 
-// The targets of issue 4 on the synthetic rig: the whole union of board regions calibrated and
+// The calibrator's targets on the synthetic rig: the whole union of board regions calibrated and
 // rays close to the truth (within three times the angle of the pixel noise at the image centre).
 TEST_P(CentralCalibrationTest, CalibratesTheUnionOfBoardsCloseToTheTruth) {
   const Rig rig = MakeRig(GetParam(), 16, kNoisePx);
@@ -174,7 +174,8 @@ TEST(CalibratorTest, TheCameraFrameIsStableAcrossImageSubsets) {
     options.defer_to_finish = true;
     std::vector<Eigen::Matrix3d> cam_from_board0;
     for (int skip : {-1, 0}) {
-      IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(), options);
+      IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(),
+                                       options);
       // All images, then the set without images 1, 6, 11 and 16 (image 0 stays in both).
       for (size_t i = 0; i < rig.noisy.size(); ++i) {
         if (skip >= 0 && i % 5 == 1) continue;
@@ -187,14 +188,16 @@ TEST(CalibratorTest, TheCameraFrameIsStableAcrossImageSubsets) {
       ASSERT_EQ(report.state[0], ImageState::kUsed) << name;
       cam_from_board0.push_back(report.cam_from_board[0].linear());
     }
-    const Eigen::Matrix3d cam_all_from_cam_subset = cam_from_board0[0] * cam_from_board0[1].transpose();
+    const Eigen::Matrix3d cam_all_from_cam_subset =
+        cam_from_board0[0] * cam_from_board0[1].transpose();
     const Eigen::Vector3d x = cam_all_from_cam_subset * Eigen::Vector3d::UnitX();
     const double x_angle_rad = std::acos(std::clamp(x.x(), -1.0, 1.0));
     const double turn_rad = Eigen::AngleAxisd(cam_all_from_cam_subset).angle();
     const double z_angle_rad =
         std::acos(std::clamp((cam_all_from_cam_subset * Eigen::Vector3d::UnitZ()).z(), -1.0, 1.0));
-    std::cout << name << ": z axes " << z_angle_rad * 180.0 / M_PI << ", x axes " << x_angle_rad * 180.0 / M_PI << " degrees apart, frames "
-              << turn_rad * 180.0 / M_PI << " degrees\n";
+    std::cout << name << ": z axes " << z_angle_rad * 180.0 / M_PI << ", x axes "
+              << x_angle_rad * 180.0 / M_PI << " degrees apart, frames " << turn_rad * 180.0 / M_PI
+              << " degrees\n";
     EXPECT_LT(x_angle_rad, 0.2 * M_PI / 180.0) << name;
     EXPECT_LT(turn_rad, 0.2 * M_PI / 180.0) << name;
   }

@@ -17,14 +17,13 @@
 #ifndef RAYCAL_CALIB_CAMERA_KIND_SOLVER_H_
 #define RAYCAL_CALIB_CAMERA_KIND_SOLVER_H_
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/board.h"
 #include "calib/board_interpolation.h"
@@ -92,19 +91,21 @@ class CameraKindSolver {
   // was left out, and the rays of every node the used grids cover are set; the scheduler then
   // marks those grids used and those nodes calibrated and calls AdjustAll. False with a sentence
   // in *error when no initial calibration can be made.
-  virtual bool Initialize(const std::vector<int>& candidates, std::vector<int>* used,
-                          std::vector<std::string>* unused_reason, std::string* error) = 0;
+  [[nodiscard]] virtual bool Initialize(const std::vector<int>& candidates, std::vector<int>* used,
+                                        std::vector<std::string>* unused_reason,
+                                        std::string* error) = 0;
 
   // Pose of the pending grid from the calibrated rays it covers. False with the reason the grid
   // is rejected (no pose, or too few of its rays agree with one).
-  virtual bool PoseGrid(int grid, std::string* reason) = 0;
+  [[nodiscard]] virtual bool PoseGrid(int grid, std::string* reason) = 0;
   // The rays of `nodes` (covered by the just posed `grid`, not calibrated yet) from its pose.
   virtual void AddRays(int grid, const std::vector<int>& nodes) = 0;
 
   // The posed grid's pose and the rays of new_nodes (sorted) adjusted, the rest held fixed.
-  virtual bool AdjustLocal(int grid, const std::vector<int>& new_nodes, std::string* error) = 0;
+  [[nodiscard]] virtual bool AdjustLocal(int grid, const std::vector<int>& new_nodes,
+                                         std::string* error) = 0;
   // Every used grid's pose and every calibrated ray adjusted.
-  virtual bool AdjustAll(BundleAdjustmentSummary* summary, std::string* error) = 0;
+  [[nodiscard]] virtual bool AdjustAll(BundleAdjustmentSummary* summary, std::string* error) = 0;
 
   // RMS residual of the last adjustment: metres, and its estimate in pixels.
   virtual double RmsMetres() const = 0;
@@ -114,8 +115,8 @@ class CameraKindSolver {
   // report->cam_from_board and the interpolant's statistics. *used gets the grids the model rests
   // on: the used ones, and pending ones the solver could pose otherwise (central: by the pose
   // anchor). The scheduler adds size and validity mask and checks the model.
-  virtual bool BuildModel(std::vector<int>* used, GenericCamera* camera, CalibrationReport* report,
-                          std::string* error) = 0;
+  [[nodiscard]] virtual bool BuildModel(std::vector<int>* used, GenericCamera* camera,
+                                        CalibrationReport* report, std::string* error) = 0;
 };
 
 // The solver of options.kind for `state` (kept by reference); nullptr for a kind not implemented

@@ -1,16 +1,16 @@
 // The derivation of every step is in docs/central-init.md; the names below follow it.
 #include "calib/central_init.h"
 
+#include <ceres/ceres.h>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <limits>
 #include <optional>
 #include <sstream>
-
-#include <Eigen/Eigenvalues>
-#include <Eigen/SVD>
-#include <ceres/ceres.h>
 
 #include "calib/board_interpolation.h"
 
@@ -21,7 +21,8 @@ constexpr double kPi = 3.14159265358979323846;
 
 // What to do when the boards' poses do not determine the centre.
 constexpr char kTiltAdvice[] =
-    "tilt the board by 20 to 40 degrees about different axes between images, keeping large overlaps "
+    "tilt the board by 20 to 40 degrees about different axes between images, keeping large "
+    "overlaps "
     "between them (sliding it along its normal or within its plane does not help)";
 
 // Transfer error of one shared pixel seen on grids k and y: the line from the centre through grid
@@ -101,9 +102,10 @@ double TransferRms(const Eigen::Vector3d& centre, const std::vector<int>& grids,
 
 // The transfer problem over every ordered pair of `grids` (at most points_per_pair points of each
 // pair, evenly spread), the reference pose fixed. Returns the number of residual blocks.
-int BuildTransferProblem(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
-                         size_t points_per_pair, Eigen::Vector3d* centre,
-                         std::vector<PoseParameters>* poses, ceres::Problem* problem) {
+int BuildTransferProblem(int reference, const std::vector<int>& grids,
+                         const SharedPointTable& shared, size_t points_per_pair,
+                         Eigen::Vector3d* centre, std::vector<PoseParameters>* poses,
+                         ceres::Problem* problem) {
   int blocks = 0;
   for (int k : grids) {
     for (int y : grids) {
@@ -111,9 +113,10 @@ int BuildTransferProblem(int reference, const std::vector<int>& grids, const Sha
       const std::vector<SharedPoint>& pair = shared[k][y];
       const size_t stride = (pair.size() + points_per_pair - 1) / points_per_pair;
       for (size_t i = 0; i < pair.size(); i += stride) {
-        problem->AddResidualBlock(TransferResidual::Create(pair[i]), nullptr, centre->data(),
-                                  (*poses)[k].rotation.coeffs().data(), (*poses)[k].translation.data(),
-                                  (*poses)[y].rotation.coeffs().data(), (*poses)[y].translation.data());
+        problem->AddResidualBlock(
+            TransferResidual::Create(pair[i]), nullptr, centre->data(),
+            (*poses)[k].rotation.coeffs().data(), (*poses)[k].translation.data(),
+            (*poses)[y].rotation.coeffs().data(), (*poses)[y].translation.data());
         ++blocks;
       }
     }
@@ -147,10 +150,12 @@ void Polish(int reference, const std::vector<int>& grids, const SharedPointTable
 // The centre's 1-sigma uncertainty (the longest axis of its covariance), metres: the transfer
 // problem's Gauss-Newton covariance at the solution, scaled by the residual variance. Infinity
 // when the Jacobian is rank-deficient (the poses do not determine the centre at all).
-double CentreUncertainty(int reference, const std::vector<int>& grids, const SharedPointTable& shared,
-                         size_t points_per_pair, Eigen::Vector3d centre, std::vector<PoseParameters> poses) {
+double CentreUncertainty(int reference, const std::vector<int>& grids,
+                         const SharedPointTable& shared, size_t points_per_pair,
+                         Eigen::Vector3d centre, std::vector<PoseParameters> poses) {
   ceres::Problem problem;
-  const int blocks = BuildTransferProblem(reference, grids, shared, points_per_pair, &centre, &poses, &problem);
+  const int blocks =
+      BuildTransferProblem(reference, grids, shared, points_per_pair, &centre, &poses, &problem);
   const int dof = 2 * blocks - (3 + 6 * (static_cast<int>(grids.size()) - 1));
   double cost = 0.0;
   problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
@@ -159,13 +164,15 @@ double CentreUncertainty(int reference, const std::vector<int>& grids, const Sha
   ceres::Covariance::Options options;
   options.num_threads = 1;
   ceres::Covariance covariance(options);
-  const std::vector<std::pair<const double*, const double*>> block = {{centre.data(), centre.data()}};
+  const std::vector<std::pair<const double*, const double*>> block = {
+      {centre.data(), centre.data()}};
   Eigen::Matrix3d centre_covariance;
   if (!covariance.Compute(block, &problem) ||
       !covariance.GetCovarianceBlock(centre.data(), centre.data(), centre_covariance.data())) {
     return std::numeric_limits<double>::infinity();
   }
-  const double largest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(centre_covariance).eigenvalues()[2];
+  const double largest =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(centre_covariance).eigenvalues()[2];
   return std::sqrt(std::max(0.0, largest * residual_variance));
 }
 
@@ -193,7 +200,8 @@ Normalisation ComputeNormalisation(int reference, const std::vector<int>& used,
   double sum = 0.0;
   for (int y : used) {
     for (const SharedPoint& p : shared[y]) {
-      sum += (p.x_in_ref_board - n.mean[reference]).squaredNorm() + (p.x_in_board - n.mean[y]).squaredNorm();
+      sum += (p.x_in_ref_board - n.mean[reference]).squaredNorm() +
+             (p.x_in_board - n.mean[y]).squaredNorm();
     }
   }
   n.scale = std::sqrt(sum / (2.0 * ref_count));
@@ -236,7 +244,8 @@ bool EstimateMatchingTensors(const std::vector<SharedPoint>& points, MatchingTen
                              double* conditioning, std::string* error) {
   if (conditioning) *conditioning = 0.0;
   if (points.size() < 8) {
-    *error = "the matching tensors need at least 8 shared points, got " + std::to_string(points.size());
+    *error =
+        "the matching tensors need at least 8 shared points, got " + std::to_string(points.size());
     return false;
   }
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * points.size(), 9);
@@ -253,7 +262,8 @@ bool EstimateMatchingTensors(const std::vector<SharedPoint>& points, MatchingTen
   const double ratio = sv[0] > 0.0 ? sv[7] / sv[0] : 0.0;
   if (conditioning) *conditioning = ratio;
   if (!(ratio > 0.0) || !std::isfinite(ratio)) {
-    *error = "the shared points do not determine the matching tensors (collinear or repeated points)";
+    *error =
+        "the shared points do not determine the matching tensors (collinear or repeated points)";
     return false;
   }
   *s = svd.matrixV().col(8);
@@ -271,8 +281,8 @@ Eigen::Matrix<double, 2, 4> OrthonormalityRows(const MatchingTensors& s) {
   Eigen::Matrix<double, 2, 4> rows;
   rows << s[0] * s[1], s[3] * s[1] + s[4] * s[0], s[6] * s[1] + s[7] * s[0],
       s[3] * s[4] + s[6] * s[7],  //
-      s[0] * s[0] - s[1] * s[1], 2.0 * (s[3] * s[0] - s[4] * s[1]), 2.0 * (s[6] * s[0] - s[7] * s[1]),
-      s[3] * s[3] - s[4] * s[4] + s[6] * s[6] - s[7] * s[7];
+      s[0] * s[0] - s[1] * s[1], 2.0 * (s[3] * s[0] - s[4] * s[1]),
+      2.0 * (s[6] * s[0] - s[7] * s[1]), s[3] * s[3] - s[4] * s[4] + s[6] * s[6] - s[7] * s[7];
   return rows;
 }
 
@@ -285,7 +295,8 @@ Eigen::Isometry3d PoseFromTensors(const MatchingTensors& s, const Eigen::Vector3
   scaled_columns << x[2], x[3], x[4], x[5], o3 * s[0], o3 * s[1];
   const Eigen::Vector3d scaled_offset(x[0], x[1], o3 * s[2]);
   const double mu = std::sqrt(scaled_columns.squaredNorm() / 2.0);
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(scaled_columns, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(scaled_columns,
+                                              Eigen::ComputeThinU | Eigen::ComputeThinV);
   const Eigen::Matrix<double, 3, 2> columns = svd.matrixU() * svd.matrixV().transpose();
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.linear() << columns.col(0), columns.col(1), columns.col(0).cross(columns.col(1));
@@ -341,10 +352,11 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
     }
   }
   auto too_few = [&](int count) {
-    *error = "only " + std::to_string(count) + " grid(s) share at least " +
-             std::to_string(options.min_shared_points) +
-             " usable points with the reference grid, and the central initialisation needs 2 (three "
-             "grids in all); capture more images whose boards overlap";
+    *error =
+        "only " + std::to_string(count) + " grid(s) share at least " +
+        std::to_string(options.min_shared_points) +
+        " usable points with the reference grid, and the central initialisation needs 2 (three "
+        "grids in all); capture more images whose boards overlap";
     return false;
   };
   if (sharing.size() < 2) return too_few(static_cast<int>(sharing.size()));
@@ -367,7 +379,8 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
       init->unused_reason[y] = why;
     } else if (conditioning < options.min_tensor_conditioning) {
       init->unused_reason[y] = "its matching tensors are degenerate (conditioning " +
-                               std::to_string(conditioning) + "): the shared points are nearly collinear";
+                               std::to_string(conditioning) +
+                               "): the shared points are nearly collinear";
     } else {
       used.push_back(y);
     }
@@ -376,24 +389,29 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
 
   // (|O|^2, O1, O2, 1) is the null vector of the stacked orthonormality rows.
   Eigen::MatrixXd rows(2 * used.size(), 4);
-  for (size_t k = 0; k < used.size(); ++k) rows.block<2, 4>(2 * k, 0) = OrthonormalityRows(tensors[used[k]]);
+  for (size_t k = 0; k < used.size(); ++k)
+    rows.block<2, 4>(2 * k, 0) = OrthonormalityRows(tensors[used[k]]);
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(rows, Eigen::ComputeFullV);
   const Eigen::Vector4d sv = svd.singularValues().head<4>();
   const Eigen::Vector4d null = svd.matrixV().col(3);
   // Each grid's rows are products of its unit-norm tensors in normalised coordinates, so their
   // singular values are comparable to 1 for tilted grids; a grid parallel to the reference gives
   // zero rows, and grids parallel to one another give proportional rows.
-  if (!(sv[2] >= options.min_centre_conditioning) || std::abs(null[3]) < 1e-12 * null.head<3>().norm()) {
-    *error = "the boards are all parallel to one another (or their poses differ too little) and do not "
-             "determine the optical centre; " + std::string(kTiltAdvice);
+  if (!(sv[2] >= options.min_centre_conditioning) ||
+      std::abs(null[3]) < 1e-12 * null.head<3>().norm()) {
+    *error =
+        "the boards are all parallel to one another (or their poses differ too little) and do not "
+        "determine the optical centre; " +
+        std::string(kTiltAdvice);
     return false;
   }
   const Eigen::Vector4d solution = null / null[3];
   const double o3_squared = solution[0] - solution[1] * solution[1] - solution[2] * solution[2];
   if (!(o3_squared > 0.0) && !options.polish) {
-    *error = "the boards give no real optical centre (it comes out in the reference board's plane): "
-             "they are too nearly parallel to one another for the noise of the matches; " +
-             std::string(kTiltAdvice);
+    *error =
+        "the boards give no real optical centre (it comes out in the reference board's plane): "
+        "they are too nearly parallel to one another for the noise of the matches; " +
+        std::string(kTiltAdvice);
     return false;
   }
 
@@ -407,7 +425,8 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
     c.centre.head<2>() += norm.mean[reference];
     c.poses.resize(n);
     for (int y : used) {
-      const Eigen::Isometry3d pose_normalised = PoseFromTensors(tensors[y], centre_normalised, normalised[y]);
+      const Eigen::Isometry3d pose_normalised =
+          PoseFromTensors(tensors[y], centre_normalised, normalised[y]);
       const Eigen::Matrix3d r = pose_normalised.linear();
       Eigen::Vector3d t = norm.scale * pose_normalised.translation() -
                           r * Eigen::Vector3d(norm.mean[y].x(), norm.mean[y].y(), 0.0);
@@ -427,19 +446,26 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
         c.polished_rms_m = rms;
       }
     }
-    c.distance_m = (Eigen::Vector3d(norm.mean[reference].x(), norm.mean[reference].y(), 0.0) - c.centre).norm();
-    c.uncertainty_m = CentreUncertainty(reference, grids, table, options.polish_points_per_pair, c.centre, c.poses);
+    c.distance_m =
+        (Eigen::Vector3d(norm.mean[reference].x(), norm.mean[reference].y(), 0.0) - c.centre)
+            .norm();
+    c.uncertainty_m = CentreUncertainty(reference, grids, table, options.polish_points_per_pair,
+                                        c.centre, c.poses);
     for (int k : grids) {
       for (int y : grids) {
-        const Eigen::Vector3d normal_k = c.poses[k].rotation.normalized() * Eigen::Vector3d::UnitZ();
-        const Eigen::Vector3d normal_y = c.poses[y].rotation.normalized() * Eigen::Vector3d::UnitZ();
-        c.largest_tilt_rad = std::max(c.largest_tilt_rad, std::acos(std::clamp(normal_k.dot(normal_y), -1.0, 1.0)));
+        const Eigen::Vector3d normal_k =
+            c.poses[k].rotation.normalized() * Eigen::Vector3d::UnitZ();
+        const Eigen::Vector3d normal_y =
+            c.poses[y].rotation.normalized() * Eigen::Vector3d::UnitZ();
+        c.largest_tilt_rad =
+            std::max(c.largest_tilt_rad, std::acos(std::clamp(normal_k.dot(normal_y), -1.0, 1.0)));
       }
     }
     return c;
   };
   auto determined = [&](const Candidate& c) {
-    return c.uncertainty_m <= options.max_centre_uncertainty * c.distance_m && c.largest_tilt_rad >= options.min_tilt_rad;
+    return c.uncertainty_m <= options.max_centre_uncertainty * c.distance_m &&
+           c.largest_tilt_rad >= options.min_tilt_rad;
   };
 
   // The lowest transfer error among the candidates whose centre is determined; failing that, the
@@ -457,7 +483,8 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
   if (o3_squared > 0.0) consider(solve_from({solution[1], solution[2], -std::sqrt(o3_squared)}));
   double ambiguity_m = 0.0;  // distance between two centres that fit equally well
   // A linear solution determined to better than a quarter of the threshold is taken as it is.
-  const bool confident = best && best->uncertainty_m <= 0.25 * options.max_centre_uncertainty * best->distance_m;
+  const bool confident =
+      best && best->uncertainty_m <= 0.25 * options.max_centre_uncertainty * best->distance_m;
   if (!confident && options.polish) {
     // With few grids the linear solution has little redundancy: noise can push the centre out of
     // the real domain (|O|^2 < O1^2 + O2^2) or far from the truth although the transfer error
@@ -470,7 +497,8 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
     // than 3 sigma away.
     std::vector<Candidate> restarts;
     for (double depth : kRestartDepths) {
-      for (const Eigen::Vector2d& foot : {Eigen::Vector2d(solution[1], solution[2]), Eigen::Vector2d(0.0, 0.0)}) {
+      for (const Eigen::Vector2d& foot :
+           {Eigen::Vector2d(solution[1], solution[2]), Eigen::Vector2d(0.0, 0.0)}) {
         restarts.push_back(solve_from({foot.x(), foot.y(), -depth}));
         consider(restarts.back());
       }
@@ -481,7 +509,8 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
     for (const Candidate& c : restarts) {
       if (!best) break;
       const double best_squared = best->polished_rms_m * best->polished_rms_m;
-      const bool fits_as_well = c.polished_rms_m * c.polished_rms_m <= best_squared * (1.0 + 9.0 / residuals);
+      const bool fits_as_well =
+          c.polished_rms_m * c.polished_rms_m <= best_squared * (1.0 + 9.0 / residuals);
       if (fits_as_well && (c.centre - best->centre).norm() > 3.0 * best->uncertainty_m) {
         ambiguity_m = (c.centre - best->centre).norm();
         best.reset();
@@ -511,15 +540,18 @@ bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& table,
       message << "the boards fit optical centres " << 1e3 * ambiguity_m << " mm apart equally well";
     } else if (best->largest_tilt_rad < options.min_tilt_rad) {
       message << "the planes of the boards come out within " << std::setprecision(1)
-              << largest_tilt_seen_rad * 180.0 / kPi << " degrees of one another, less than the " << options.min_tilt_rad * 180.0 / kPi
-              << " needed";
+              << largest_tilt_seen_rad * 180.0 / kPi << " degrees of one another, less than the "
+              << options.min_tilt_rad * 180.0 / kPi << " needed";
     } else {
-      message << "the boards determine the optical centre only to " << 1e3 * init->centre_uncertainty_m
-              << " mm (1 sigma) at " << 1e3 * init->centre_distance_m << " mm from the reference board, more than "
+      message << "the boards determine the optical centre only to "
+              << 1e3 * init->centre_uncertainty_m << " mm (1 sigma) at "
+              << 1e3 * init->centre_distance_m << " mm from the reference board, more than "
               << 100.0 * options.max_centre_uncertainty << "% of that distance";
     }
-    message << ": they are too nearly parallel to one another, or share too few points, for the noise of "
-               "the matches; " << kTiltAdvice;
+    message << ": they are too nearly parallel to one another, or share too few points, for the "
+               "noise of "
+               "the matches; "
+            << kTiltAdvice;
     *error = message.str();
     return false;
   }
@@ -531,7 +563,8 @@ bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grid
   if (!options.IsValid(error)) return false;
   const int n = static_cast<int>(grids.size());
   if (n < 3) {
-    *error = "the central initialisation needs at least 3 overlapping grids, got " + std::to_string(n);
+    *error =
+        "the central initialisation needs at least 3 overlapping grids, got " + std::to_string(n);
     return false;
   }
   std::vector<BoardInterpolator> interpolators;
@@ -544,7 +577,8 @@ bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grid
       if (y == k) continue;
       for (const Match& m : grids[k].matches) {
         Eigen::Vector2d x_in_board;
-        if (interpolators[y].Interpolate(m.pixel, &x_in_board)) shared[k][y].push_back({m.x_in_board, x_in_board});
+        if (interpolators[y].Interpolate(m.pixel, &x_in_board))
+          shared[k][y].push_back({m.x_in_board, x_in_board});
       }
     }
   }

@@ -11,13 +11,12 @@
 #ifndef RAYCAL_CALIB_CENTRAL_INIT_H_
 #define RAYCAL_CALIB_CENTRAL_INIT_H_
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -26,7 +25,7 @@
 namespace raycal {
 
 struct CentralInit {
-  int reference = -1;                                    // index into `grids` of the reference grid
+  int reference = -1;  // index into `grids` of the reference grid
   Eigen::Vector3d centre_in_ref = Eigen::Vector3d::Zero();  // optical centre, ref frame, metres
   // ref_from_board per input grid (identity for the reference); nullopt for grids not used, with
   // the reason in unused_reason (empty for used grids).
@@ -52,20 +51,22 @@ struct CentralInit {
 // the reference grid's point pixels (calib/board_interpolation.h), estimates the matching tensors
 // T_{134;12y} and T_{234;12y} of every sharing grid linearly, solves the coupled system (3) and the
 // orthonormality constraints for the centre, recovers each grid's pose, resolves each grid's sign
-// (the shared pixels see both grids on the same half-line from the centre), then polishes (options).
-// Grids that cannot be used get their reason and nullopt. Returns false with a sentence in *error
-// when fewer than 3 grids (the reference and two others) share enough points with any reference,
-// when the grids are all parallel or the system is otherwise degenerate, or the solution is not
-// real (noise too large for the geometry). When the linear centre is not real or not clearly
+// (the shared pixels see both grids on the same half-line from the centre), then polishes
+// (options). Grids that cannot be used get their reason and nullopt. Returns false with a sentence
+// in *error when fewer than 3 grids (the reference and two others) share enough points with any
+// reference, when the grids are all parallel or the system is otherwise degenerate, or the solution
+// is not real (noise too large for the geometry). When the linear centre is not real or not clearly
 // determined (uncertainty above a quarter of max_centre_uncertainty), the polish restarts from a
 // series of centres and keeps the lowest transfer error among the determined candidates (see
 // docs/central-init.md, section 6); it fails as "too nearly parallel" when no candidate is
 // determined, when two fit equally well with distinct centres, or when the planes of the used
 // grids differ by less than min_tilt_rad.
-bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grids,
-                       const CentralInitOptions& options, CentralInit* init, std::string* error);
+[[nodiscard]] bool InitializeCentral(const Board& board, const std::vector<ImageMatches>& grids,
+                                     const CentralInitOptions& options, CentralInit* init,
+                                     std::string* error);
 
-// ---- Building blocks (exposed for tests; the derivation is in docs/central-init.md) ----------------
+// ---- Building blocks (exposed for tests; the derivation is in docs/central-init.md)
+// ----------------
 
 // One pixel's pair of board points: on the reference grid and on grid y, metres, z = 0.
 struct SharedPoint {
@@ -78,7 +79,8 @@ struct SharedPoint {
 //                    O3 R11 - O1 R31, O3 R12 - O1 R32, O3 t1 - O1 t3,     (T_134 with Q^1_4)
 //                    O3 R21 - O2 R31, O3 R22 - O2 R32, O3 t2 - O2 t3 )    (T_234 with Q^1_4)
 // where R, t is ref_from_board of grid y and O the centre in ref. Each shared point gives
-//   Q1 (s1 a + s2 b + s3) + (s4 a + s5 b + s6) = 0  and  Q2 (s1 a + s2 b + s3) + (s7 a + s8 b + s9) = 0
+//   Q1 (s1 a + s2 b + s3) + (s4 a + s5 b + s6) = 0  and  Q2 (s1 a + s2 b + s3) + (s7 a + s8 b + s9)
+//   = 0
 // with (Q1, Q2) the reference grid point and (a, b) grid y's point.
 using MatchingTensors = Eigen::Matrix<double, 9, 1>;
 
@@ -88,8 +90,9 @@ Eigen::Vector2d MatchingTensorResiduals(const MatchingTensors& s, const SharedPo
 // Least-squares estimate of s (unit norm) from shared points (at least 8, not collinear). Returns
 // false with a sentence when the system has no unique solution; *conditioning gets the ratio of the
 // second smallest to the largest singular value either way (null if not wanted).
-bool EstimateMatchingTensors(const std::vector<SharedPoint>& points, MatchingTensors* s,
-                             double* conditioning, std::string* error);
+[[nodiscard]] bool EstimateMatchingTensors(const std::vector<SharedPoint>& points,
+                                           MatchingTensors* s, double* conditioning,
+                                           std::string* error);
 
 // The coupled system (3) solved for grid y's coupled variables given O1, O2:
 //   X = lambda_y O3 (t1 - O1, t2 - O2, R11, R12, R21, R22).
@@ -107,9 +110,9 @@ using SharedPointTable = std::vector<std::vector<std::vector<SharedPoint>>>;
 // uses every pair of used grids. Fills *init as InitializeCentral does (reference, poses, reasons,
 // counts); grids with fewer than options.min_shared_points points shared with the reference are not
 // used. The same failures.
-bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& shared,
-                                  const CentralInitOptions& options, CentralInit* init,
-                                  std::string* error);
+[[nodiscard]] bool SolveCentralFromSharedPoints(int reference, const SharedPointTable& shared,
+                                                const CentralInitOptions& options,
+                                                CentralInit* init, std::string* error);
 
 // Grid y's pose from its tensors and the centre (O3 != 0), with the sign that puts grid y's shared
 // points on the same side of the centre as the reference grid's points seen by the same pixels.

@@ -1,9 +1,9 @@
 #include "calib/central_init.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <tuple>
-
-#include <gtest/gtest.h>
 
 #include "calib/board_interpolation.h"
 #include "calib/testing/synthetic_scene.h"
@@ -13,13 +13,16 @@ namespace {
 
 using Scene = SyntheticScene;
 
-Scene MakeScene(const std::string& camera_name, int num_images, uint64_t seed = 1, double noise_px = 0.0) {
+Scene MakeScene(const std::string& camera_name, int num_images, uint64_t seed = 1,
+                double noise_px = 0.0) {
   Scene scene;
   std::string error;
   SyntheticRigOptions options;
   options.num_images = num_images;
   options.seed = seed;
-  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, noise_px, 17, &scene, &error)) << error;
+  EXPECT_TRUE(
+      MakeSyntheticScene(camera_name, kTestBoardSpec, options, noise_px, 17, &scene, &error))
+      << error;
   return scene;
 }
 
@@ -35,7 +38,8 @@ Eigen::Vector3d TrueCentreInRef(const Scene& scene, int reference) {
 // it lands inside the rectangle of grid y's points in front of the camera.
 std::vector<SharedPoint> ExactSharedPoints(const Scene& scene, int reference, int y) {
   Eigen::Vector2d lo = scene.board.PointInBoard(0), hi = lo;
-  for (const Eigen::Vector2d& p : scene.board.PointsInBoard()) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  for (const Eigen::Vector2d& p : scene.board.PointsInBoard())
+    lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
   const Eigen::Isometry3d board_from_cam = scene.views[y].cam_from_board.inverse();
   std::vector<SharedPoint> shared;
   for (const Match& m : scene.views[reference].matches.matches) {
@@ -56,8 +60,9 @@ MatchingTensors TrueTensors(const Eigen::Isometry3d& ref_from_board, const Eigen
   const Eigen::Matrix3d r = ref_from_board.linear();
   const Eigen::Vector3d t = ref_from_board.translation();
   MatchingTensors s;
-  s << r(2, 0), r(2, 1), t.z() - o.z(), o.z() * r(0, 0) - o.x() * r(2, 0), o.z() * r(0, 1) - o.x() * r(2, 1),
-      o.z() * t.x() - o.x() * t.z(), o.z() * r(1, 0) - o.y() * r(2, 0), o.z() * r(1, 1) - o.y() * r(2, 1),
+  s << r(2, 0), r(2, 1), t.z() - o.z(), o.z() * r(0, 0) - o.x() * r(2, 0),
+      o.z() * r(0, 1) - o.x() * r(2, 1), o.z() * t.x() - o.x() * t.z(),
+      o.z() * r(1, 0) - o.y() * r(2, 0), o.z() * r(1, 1) - o.y() * r(2, 1),
       o.z() * t.y() - o.y() * t.z();
   return s;
 }
@@ -97,7 +102,8 @@ TEST_P(CentralInitExactTest, EveryStepHoldsOnExactData) {
     const MatchingTensors truth = TrueTensors(ref_from_board, o);
     for (const SharedPoint& p : shared) {
       // Relative to the size of the terms: |s| times the largest coordinate products (~1 m^2).
-      const double scale = truth.norm() * (1.0 + p.x_in_ref_board.squaredNorm() + p.x_in_board.squaredNorm());
+      const double scale =
+          truth.norm() * (1.0 + p.x_in_ref_board.squaredNorm() + p.x_in_board.squaredNorm());
       EXPECT_LT(MatchingTensorResiduals(truth, p).norm(), 1e-10 * scale);
     }
     MatchingTensors estimated;
@@ -115,7 +121,8 @@ TEST_P(CentralInitExactTest, EveryStepHoldsOnExactData) {
     EXPECT_LT((x - expected).norm(), 1e-12 * (1.0 + expected.norm()));
 
     const Eigen::Vector4d unknowns(o.squaredNorm(), o.x(), o.y(), 1.0);
-    EXPECT_LT((OrthonormalityRows(truth) * unknowns).norm(), 1e-12 * truth.squaredNorm() * unknowns.squaredNorm());
+    EXPECT_LT((OrthonormalityRows(truth) * unknowns).norm(),
+              1e-12 * truth.squaredNorm() * unknowns.squaredNorm());
 
     const Eigen::Isometry3d pose = PoseFromTensors(estimated, o, shared);
     EXPECT_LT(RotationErrorRad(pose, ref_from_board), 1e-8);
@@ -129,7 +136,8 @@ TEST_P(CentralInitExactTest, EveryStepHoldsOnExactData) {
 CentralInit ExpectExactSolve(const Scene& scene, const SharedPointTable& shared, int reference) {
   CentralInit init;
   std::string error;
-  EXPECT_TRUE(SolveCentralFromSharedPoints(reference, shared, CentralInitOptions(), &init, &error)) << error;
+  EXPECT_TRUE(SolveCentralFromSharedPoints(reference, shared, CentralInitOptions(), &init, &error))
+      << error;
   if (init.ref_from_board.size() != scene.views.size()) return init;
   EXPECT_LT((init.centre_in_ref - TrueCentreInRef(scene, reference)).norm(), 1e-8);
   EXPECT_LT(init.polished_rms_m, 1e-9);
@@ -142,7 +150,8 @@ CentralInit ExpectExactSolve(const Scene& scene, const SharedPointTable& shared,
     ++used;
     const Eigen::Isometry3d truth = TrueRefFromBoard(scene, reference, y);
     EXPECT_LT(RotationErrorRad(*init.ref_from_board[y], truth), 1e-8) << "grid " << y;
-    EXPECT_LT((init.ref_from_board[y]->translation() - truth.translation()).norm(), 1e-8) << "grid " << y;
+    EXPECT_LT((init.ref_from_board[y]->translation() - truth.translation()).norm(), 1e-8)
+        << "grid " << y;
   }
   EXPECT_EQ(used, Sharing(shared, reference) + 1);
   return init;
@@ -161,7 +170,8 @@ TEST_P(CentralInitExactTest, RecoversCentreAndPoses) {
   EXPECT_GE(solved, 1);
 }
 
-INSTANTIATE_TEST_SUITE_P(Cameras, CentralInitExactTest, testing::Values("pinhole", "fisheye", "hypercata"));
+INSTANTIATE_TEST_SUITE_P(Cameras, CentralInitExactTest,
+                         testing::Values("pinhole", "fisheye", "hypercata"));
 
 // The fisheye sees boards beyond 90 degrees off its axis: grids on both sides of the plane through
 // the centre perpendicular to the axis. Each grid's sign (which side of the centre) comes from the
@@ -177,8 +187,8 @@ TEST(CentralInit, SignRuleHoldsForGridsOnBothSidesOfTheCentre) {
     for (int y = 0; y < static_cast<int>(init.ref_from_board.size()); ++y) {
       if (!init.ref_from_board[y]) continue;
       for (const Match& m : scene.views[y].matches.matches) {
-        const Eigen::Vector3d x_in_cam =
-            scene.views[y].cam_from_board * Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0);
+        const Eigen::Vector3d x_in_cam = scene.views[y].cam_from_board *
+                                         Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0);
         (x_in_cam.z() < 0.0 ? behind : front) += 1;
       }
     }
@@ -209,7 +219,8 @@ TEST_P(CentralInitNoiseTest, ErrorsStayBounded) {
     if (!init.ref_from_board[y]) continue;
     ++used;
     const Eigen::Isometry3d truth = TrueRefFromBoard(scene, reference, y);
-    EXPECT_LT(RotationErrorRad(*init.ref_from_board[y], truth), 0.01 + 0.2 * sigma_px) << "grid " << y;
+    EXPECT_LT(RotationErrorRad(*init.ref_from_board[y], truth), 0.01 + 0.2 * sigma_px)
+        << "grid " << y;
   }
   EXPECT_GE(used, 3);
   EXPECT_LE(init.polished_rms_m, init.linear_rms_m);
@@ -231,7 +242,8 @@ TEST(CentralInit, NearlyParallelBoardsFailWithTheCauseAndTheAdvice) {
     for (uint64_t seed = 1; seed <= 4; ++seed) {
       SyntheticScene scene;
       std::string error;
-      ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, num_images, 4.0 * kDegree, 0.2, seed, &scene, &error))
+      ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, num_images, 4.0 * kDegree, 0.2,
+                                          seed, &scene, &error))
           << error;
       CentralInit init;
       EXPECT_FALSE(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error))
@@ -249,11 +261,17 @@ TEST(CentralInit, TiltedNoisyBoardsDetermineTheCentre) {
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     SyntheticScene scene;
     std::string error;
-    ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, 4, 40.0 * kDegree, 0.2, seed, &scene, &error)) << error;
+    ASSERT_TRUE(MakeNearlyParallelScene("pinhole", kCharucoSpec, 4, 40.0 * kDegree, 0.2, seed,
+                                        &scene, &error))
+        << error;
     CentralInit init;
-    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, options, &init, &error)) << "seed " << seed << ": " << error;
-    EXPECT_LT(init.centre_uncertainty_m, 0.5 * options.max_centre_uncertainty * init.centre_distance_m) << "seed " << seed;
-    const double centre_error = (init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm();
+    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, options, &init, &error))
+        << "seed " << seed << ": " << error;
+    EXPECT_LT(init.centre_uncertainty_m,
+              0.5 * options.max_centre_uncertainty * init.centre_distance_m)
+        << "seed " << seed;
+    const double centre_error =
+        (init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm();
     EXPECT_LT(centre_error, 4.0 * init.centre_uncertainty_m) << "seed " << seed;
     EXPECT_GE(init.largest_tilt_rad, options.min_tilt_rad);
   }
@@ -269,11 +287,14 @@ TEST(CentralInit, RestartsWhenTheLinearCentreIsNotReal) {
     linear_only.polish = false;
     CentralInit init;
     std::string error;
-    ASSERT_FALSE(InitializeCentral(scene.board, scene.noisy, linear_only, &init, &error)) << camera_name;
+    ASSERT_FALSE(InitializeCentral(scene.board, scene.noisy, linear_only, &init, &error))
+        << camera_name;
     ASSERT_NE(error.find("no real optical centre"), std::string::npos) << error;
-    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error)) << error;
+    ASSERT_TRUE(InitializeCentral(scene.board, scene.noisy, CentralInitOptions(), &init, &error))
+        << error;
     const double distance = TrueCentreInRef(scene, init.reference).norm();
-    EXPECT_LT((init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm(), 0.1 * distance) << camera_name;
+    EXPECT_LT((init.centre_in_ref - TrueCentreInRef(scene, init.reference)).norm(), 0.1 * distance)
+        << camera_name;
   }
 }
 
@@ -296,7 +317,8 @@ TEST(CentralInit, ChoosesTheMostOverlappingReference) {
     for (int y = 0; y < n; ++y) {
       int count = 0;
       Eigen::Vector2d x;
-      for (const Match& m : grids[k].matches) count += y != k && interpolators[y].Interpolate(m.pixel, &x);
+      for (const Match& m : grids[k].matches)
+        count += y != k && interpolators[y].Interpolate(m.pixel, &x);
       sharing[k] += count >= options.min_shared_points;
     }
   }
@@ -320,7 +342,8 @@ TEST(CentralInit, ExplainsFailures) {
   CentralInit init;
   std::string error;
 
-  EXPECT_FALSE(InitializeCentral(scene.board, {grids[0], grids[1]}, CentralInitOptions(), &init, &error));
+  EXPECT_FALSE(
+      InitializeCentral(scene.board, {grids[0], grids[1]}, CentralInitOptions(), &init, &error));
   EXPECT_NE(error.find("at least 3"), std::string::npos) << error;
 
   // Three grids far apart in the image: no overlap.
@@ -332,8 +355,9 @@ TEST(CentralInit, ExplainsFailures) {
 
   // All grids parallel to the reference: same rotation, other positions.
   std::vector<ImageMatches> parallel;
-  for (const Eigen::Vector3d& shift : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.02, 0.01, 0.1),
-                                       Eigen::Vector3d(-0.01, 0.02, 0.2), Eigen::Vector3d(0.01, -0.02, -0.05)}) {
+  for (const Eigen::Vector3d& shift :
+       {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.02, 0.01, 0.1),
+        Eigen::Vector3d(-0.01, 0.02, 0.2), Eigen::Vector3d(0.01, -0.02, -0.05)}) {
     Eigen::Isometry3d cam_from_board = scene.views[0].cam_from_board;
     cam_from_board.translation() += shift;
     ImageMatches grid;
@@ -341,7 +365,8 @@ TEST(CentralInit, ExplainsFailures) {
       Match m;
       m.point_id = id;
       m.x_in_board = scene.board.PointInBoard(id);
-      if (scene.camera->Project(cam_from_board * Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0), &m.pixel))
+      if (scene.camera->Project(
+              cam_from_board * Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0), &m.pixel))
         grid.matches.push_back(m);
     }
     parallel.push_back(grid);

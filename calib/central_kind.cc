@@ -1,11 +1,10 @@
 #include "calib/central_kind.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
-
-#include <Eigen/Geometry>
 
 #include "calib/anchor_camera.h"
 #include "calib/bundle_adjustment.h"
@@ -139,7 +138,8 @@ class CentralKindSolver : public CameraKindSolver {
     }
     const Eigen::Vector3d z = mean.norm() > 1e-9 ? mean.normalized() : Eigen::Vector3d::UnitZ();
     Eigen::Isometry3d cam_from_ref = Eigen::Isometry3d::Identity();
-    cam_from_ref.linear() = Eigen::Quaterniond::FromTwoVectors(z, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    cam_from_ref.linear() =
+        Eigen::Quaterniond::FromTwoVectors(z, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     cam_from_ref.translation() = -(cam_from_ref.linear() * centre_);
     std::vector<Eigen::Isometry3d> cam_from_board(s_.grids.size(), Eigen::Isometry3d::Identity());
     for (int g : used) cam_from_board[g] = cam_from_ref * ref_from_board_[g];
@@ -185,8 +185,8 @@ class CentralKindSolver : public CameraKindSolver {
     camera->kind = CameraKind::kCentral;
     camera->directions = std::move(problem.directions);
     camera->curvature_penalty = chosen.curvature_penalty;
-    // Samples: the paper's rays, through the centre and the mean direction of the grid points a node
-    // sees.
+    // Samples: the paper's rays, through the centre and the mean direction of the grid points a
+    // node sees.
     std::vector<Eigen::Vector3d> sum(s_.lattice.size(), Eigen::Vector3d::Zero());
     std::vector<int> count(s_.lattice.size(), 0);
     for (int g : used) {
@@ -246,7 +246,8 @@ class CentralKindSolver : public CameraKindSolver {
     CentralRayProblem& p = out.problem;
     p.centre_in_ref = centre_;
     // The centre stays where the initial calibration put it: with free rays, adjusting it drifts
-    // it along the axis under noise (the final refinement in pixels refines it, calib/bundle_adjustment.h).
+    // it along the axis under noise (the final refinement in pixels refines it,
+    // calib/bundle_adjustment.h).
     p.centre_constant = true;
     p.residual = CentralResidual::kAngle;
     p.ref_from_board = ref_from_board_;
@@ -279,7 +280,8 @@ class CentralKindSolver : public CameraKindSolver {
     UpdateResidual(solved.problem);
   }
 
-  // Residual RMS in metres and, approximately, in pixels (angle over the lattice's angle per pixel).
+  // Residual RMS in metres and, approximately, in pixels (angle over the lattice's angle per
+  // pixel).
   void UpdateResidual(const CentralRayProblem& p) {
     double sum_m = 0.0, sum_rad = 0.0;
     for (const RayObservation& obs : p.observations) {
@@ -303,7 +305,8 @@ class CentralKindSolver : public CameraKindSolver {
     double sum = 0.0;
     int n = 0;
     for (int node = 0; node + 1 < s_.lattice.size(); ++node) {
-      if (!s_.ray_calibrated[node] || !s_.ray_calibrated[node + 1] || (node + 1) % s_.lattice.cols == 0) {
+      if (!s_.ray_calibrated[node] || !s_.ray_calibrated[node + 1] ||
+          (node + 1) % s_.lattice.cols == 0) {
         continue;
       }
       sum += std::acos(std::clamp(ray_direction_[node].dot(ray_direction_[node + 1]), -1.0, 1.0));
@@ -383,8 +386,8 @@ class CentralKindSolver : public CameraKindSolver {
       }
       bool improved = false;
       for (size_t k = 0; k < num_penalties; ++k) {
-        const double rms = count[k] > 0 ? std::sqrt(sum[k] / count[k])
-                                        : std::numeric_limits<double>::infinity();
+        const double rms =
+            count[k] > 0 ? std::sqrt(sum[k] / count[k]) : std::numeric_limits<double>::infinity();
         if (rms < best.validation_rms_rad) {
           best = {spacing, s_.options.curvature_penalties[k], xi, rms};
           improved = true;
@@ -408,8 +411,9 @@ class CentralKindSolver : public CameraKindSolver {
     const std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
     *chosen = SelectStiffness(observations, directions, used);
     if (!std::isfinite(chosen->validation_rms_rad)) {
-      *error = "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
-               "120 degrees, the liftings need one xi >= 1.5)";
+      *error =
+          "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
+          "120 degrees, the liftings need one xi >= 1.5)";
       return false;
     }
     *problem = DirectionSplineProblem{};
@@ -484,7 +488,8 @@ class CentralKindSolver : public CameraKindSolver {
         (turn * directions.Evaluate(centre + Eigen::Vector2d(1.0, 0.0))).normalized();
     const Eigen::Vector2d u = (right - at).head<2>();
     if (!(u.norm() > 1e-12) || !u.allFinite()) return Eigen::Matrix3d::Identity();
-    return Eigen::AngleAxisd(-std::atan2(u.y(), u.x()), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    return Eigen::AngleAxisd(-std::atan2(u.y(), u.x()), Eigen::Vector3d::UnitZ())
+        .toRotationMatrix();
   }
 
   // One pose per added grid (the scheduler adds and removes grids between calls).

@@ -1,12 +1,11 @@
 #include "calib/generic_camera.h"
 
+#include <Eigen/CholmodSupport>
+#include <Eigen/Dense>
+#include <Eigen/Sparse>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Dense>
-#include <Eigen/Sparse>
-#include <Eigen/CholmodSupport>
 
 namespace raycal {
 
@@ -251,7 +250,8 @@ bool GenericCamera::IsValid(std::string* error) const {
     return s.knot_spacing_px > 0.0 && s.cols >= 4 && s.rows >= 4 &&
            s.control.size() == static_cast<size_t>(s.cols) * s.rows;
   };
-  if (!spline_ok(directions)) return fail("the model's direction interpolant is missing or malformed");
+  if (!spline_ok(directions))
+    return fail("the model's direction interpolant is missing or malformed");
   const PixelSpline expected = PixelSpline::Layout(width, height, directions.knot_spacing_px);
   if (expected.cols != directions.cols || expected.rows != directions.rows) {
     return fail("the model's direction interpolant does not cover the image size");

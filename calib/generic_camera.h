@@ -15,14 +15,13 @@
 #ifndef RAYCAL_CALIB_GENERIC_CAMERA_H_
 #define RAYCAL_CALIB_GENERIC_CAMERA_H_
 
+#include <Eigen/Core>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/ray.h"
 
@@ -37,7 +36,8 @@ bool ParseCameraKind(const std::string& name, CameraKind* kind);
 // A uniform bicubic B-spline s(u, v) in R^3 over the pixel plane. Span i along u covers
 // u in [-0.5 + i * knot_spacing_px, -0.5 + (i + 1) * knot_spacing_px) and is weighted by control
 // columns i .. i + 3 (likewise rows along v). The spans cover the image: cols = ceil(W / spacing)
-// + 3, rows = ceil(H / spacing) + 3. Outside the image the boundary spans' polynomials are extended.
+// + 3, rows = ceil(H / spacing) + 3. Outside the image the boundary spans' polynomials are
+// extended.
 struct PixelSpline {
   double knot_spacing_px = 0.0;
   int cols = 0;
@@ -105,8 +105,9 @@ struct GenericCamera {
 
   // The pixel whose ray passes through x_in_cam (metres): Gauss-Newton on the interpolant from the
   // sample whose ray is closest in angle. For a central camera only the direction of x_in_cam
-  // matters (any finite non-zero scale, 1e-160 to 1e160 alike). False when no pixel inside the validity mask sees the
-  // point (outside the calibrated field of view, behind the rays, or the search fails to converge).
+  // matters (any finite non-zero scale, 1e-160 to 1e160 alike). False when no pixel inside the
+  // validity mask sees the point (outside the calibrated field of view, behind the rays, or the
+  // search fails to converge).
   struct ProjectOptions {
     int max_iterations = 30;
     // Converged when the angle between the pixel's ray and the point is below this, radians.
@@ -119,7 +120,7 @@ struct GenericCamera {
                Eigen::Vector2d* pixel) const;
 
   // Checks the sizes of every part against each other. False with a sentence in *error.
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 
  private:
   // Project for a point whose norm can be taken without overflow or underflow.
@@ -146,11 +147,12 @@ void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit);
 
 // The spline value s is a direction up to scale. Its scale is not unit length but that of the
 // unified (Geyer-Daniilidis, Mei) model's lifting of the sphere: s_z + xi |s| = 1, in the frame
-// of the fit (the calibrator's: z along the mean calibrated ray). For xi = 0 that is the plane z = 1, on which an undistorted pinhole's
-// s is affine in the pixel (K^-1 (u, v, 1), zero curvature); xi = 1 is the paraboloid of a
-// para-catadioptric camera; larger xi straighten a fisheye's field. With a lifting that makes the
-// true field nearly affine, a stiff curvature penalty pulls towards the true camera family rather
-// than bending the field. The angle data term is independent of the scale.
+// of the fit (the calibrator's: z along the mean calibrated ray). For xi = 0 that is the plane z =
+// 1, on which an undistorted pinhole's s is affine in the pixel (K^-1 (u, v, 1), zero curvature);
+// xi = 1 is the paraboloid of a para-catadioptric camera; larger xi straighten a fisheye's field.
+// With a lifting that makes the true field nearly affine, a stiff curvature penalty pulls towards
+// the true camera family rather than bending the field. The angle data term is independent of the
+// scale.
 //
 // A lifting xi is admissible for observations whose directions all have d_z + xi >= 0.5 (the
 // lifting's scale 1 / (d_z + xi) stays at most 2): xi = 0 for fields of view up to 120 degrees,
@@ -166,9 +168,9 @@ inline constexpr double kLiftingWeight = 1.0;
 // kLiftingWeight^2 ((e_z + xi d) . s - 1)^2 (the lifting residual, |s| replaced by d . s) +
 // curvature_penalty * curvature (above), one sparse solve. A tiny ridge keeps control points far
 // from the data defined. Returns false if the system is singular.
-bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
-                        double curvature_penalty, double lifting_xi, PixelSpline* spline,
-                        std::string* error);
+[[nodiscard]] bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
+                                      double curvature_penalty, double lifting_xi,
+                                      PixelSpline* spline, std::string* error);
 
 // FitDirectionSpline's system for one set of observations, lifting and spline layout, built once
 // and solved for any number of curvature penalties: the data and curvature parts are kept apart,
@@ -185,7 +187,7 @@ class DirectionSplineSystem {
   DirectionSplineSystem& operator+=(const DirectionSplineSystem& other);
   // Sets *spline (laid out as `layout`) to the fit with curvature_penalty. False with a sentence
   // when there are no observations or the system is singular.
-  bool Solve(double curvature_penalty, PixelSpline* spline, std::string* error);
+  [[nodiscard]] bool Solve(double curvature_penalty, PixelSpline* spline, std::string* error);
 
  private:
   struct Impl;
@@ -199,12 +201,14 @@ void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit) {
   for (int r = 0; r < spline.rows; ++r) {
     for (int c = 0; c < spline.cols; ++c) {
       if (c + 2 < spline.cols) {
-        visit(std::array<int, 3>{spline.Index(c, r), spline.Index(c + 1, r), spline.Index(c + 2, r)},
-              std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
+        visit(
+            std::array<int, 3>{spline.Index(c, r), spline.Index(c + 1, r), spline.Index(c + 2, r)},
+            std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
       }
       if (r + 2 < spline.rows) {
-        visit(std::array<int, 3>{spline.Index(c, r), spline.Index(c, r + 1), spline.Index(c, r + 2)},
-              std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
+        visit(
+            std::array<int, 3>{spline.Index(c, r), spline.Index(c, r + 1), spline.Index(c, r + 2)},
+            std::array<double, 3>{inv_h, -2.0 * inv_h, inv_h});
       }
       if (c + 1 < spline.cols && r + 1 < spline.rows) {
         visit(std::array<int, 4>{spline.Index(c, r), spline.Index(c + 1, r), spline.Index(c, r + 1),

@@ -1,17 +1,18 @@
 #include "calib/generic_camera.h"
 
-#include <cmath>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <cmath>
+#include <random>
 
 namespace raycal {
 namespace {
 
 // A pinhole direction field: the truth the interpolant must reproduce.
 Eigen::Vector3d PinholeDirection(const Eigen::Vector2d& pixel) {
-  return Eigen::Vector3d((pixel.x() - 320.0) / 400.0, (pixel.y() - 240.0) / 400.0, 1.0).normalized();
+  return Eigen::Vector3d((pixel.x() - 320.0) / 400.0, (pixel.y() - 240.0) / 400.0, 1.0)
+      .normalized();
 }
 
 double Angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -58,7 +59,9 @@ TEST(PixelSplineTest, ReproducesAffineFunctionsAndItsDerivatives) {
   EXPECT_EQ(spline.cols, 9 + 3);
   EXPECT_EQ(spline.rows, 6 + 3);
   // Control points at their Greville abscissae reproduce an affine function exactly.
-  auto affine = [](double u, double v) { return Eigen::Vector3d(0.3 * u - 2.0, -0.1 * v + 0.05 * u, 7.0); };
+  auto affine = [](double u, double v) {
+    return Eigen::Vector3d(0.3 * u - 2.0, -0.1 * v + 0.05 * u, 7.0);
+  };
   for (int r = 0; r < spline.rows; ++r) {
     for (int c = 0; c < spline.cols; ++c) {
       spline.control[spline.Index(c, r)] = affine(-0.5 + (c - 1) * 12.0, -0.5 + (r - 1) * 12.0);
@@ -172,7 +175,8 @@ TEST(GenericCameraTest, ProjectInvertsUnproject) {
 TEST(GenericCameraTest, ProjectionIsScaleInvariant) {
   const GenericCamera camera = FittedPinhole(false);
   for (const Eigen::Vector3d& direction :
-       {Eigen::Vector3d(0.0, 0.0, 1.0), Eigen::Vector3d(0.1, -0.05, 1.0), Eigen::Vector3d(-0.3, 0.2, 0.9)}) {
+       {Eigen::Vector3d(0.0, 0.0, 1.0), Eigen::Vector3d(0.1, -0.05, 1.0),
+        Eigen::Vector3d(-0.3, 0.2, 0.9)}) {
     Eigen::Vector2d at_unit;
     ASSERT_TRUE(camera.Project(direction, &at_unit)) << direction.transpose();
     for (double scale : {1e-160, 1e-20, 1e20, 1e160}) {
@@ -188,8 +192,8 @@ TEST(GenericCameraTest, ProjectionIsScaleInvariant) {
 TEST(GenericCameraTest, OutsideTheCalibratedFieldOfViewIsRefused) {
   const GenericCamera camera = FittedPinhole(true);
   Ray ray;
-  EXPECT_FALSE(camera.Unproject({50.0, 200.0}, &ray));    // masked-out cell
-  EXPECT_FALSE(camera.Unproject({700.0, 200.0}, &ray));   // outside the image
+  EXPECT_FALSE(camera.Unproject({50.0, 200.0}, &ray));   // masked-out cell
+  EXPECT_FALSE(camera.Unproject({700.0, 200.0}, &ray));  // outside the image
   EXPECT_TRUE(camera.Unproject({500.0, 200.0}, &ray));
   Eigen::Vector2d q;
   EXPECT_FALSE(camera.Project(Eigen::Vector3d(0.0, 0.0, -1.0), &q));  // behind the camera

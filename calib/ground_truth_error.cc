@@ -1,10 +1,9 @@
 #include "calib/ground_truth_error.h"
 
-#include <algorithm>
-#include <cmath>
-
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
 
 #include "calib/board_interpolation.h"
 
@@ -21,8 +20,9 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
     for (double u = 0.0; u < model.width; u += step_px) {
       const Eigen::Vector2d pixel(u, v);
       Eigen::Vector2d x;
-      const bool in_union = std::any_of(interpolators.begin(), interpolators.end(),
-                                        [&](const BoardInterpolator& b) { return b.Interpolate(pixel, &x); });
+      const bool in_union =
+          std::any_of(interpolators.begin(), interpolators.end(),
+                      [&](const BoardInterpolator& b) { return b.Interpolate(pixel, &x); });
       if (!in_union) continue;
       ++result.union_pixels;
       Ray ray, true_ray;
@@ -32,7 +32,8 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
     }
   }
   if (result.union_pixels > 0) {
-    result.union_calibrated_fraction = static_cast<double>(result.calibrated_pixels) / result.union_pixels;
+    result.union_calibrated_fraction =
+        static_cast<double>(result.calibrated_pixels) / result.union_pixels;
   }
   const AlignedAngles angles = AlignedAngularError(pairs);
   result.rms_angle_rad = angles.rms_rad;

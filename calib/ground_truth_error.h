@@ -4,10 +4,9 @@
 #ifndef RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
 #define RAYCAL_CALIB_GROUND_TRUTH_ERROR_H_
 
+#include <Eigen/Core>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/board.h"
 #include "calib/generic_camera.h"

@@ -5,10 +5,9 @@
 #ifndef RAYCAL_CALIB_MATCH_H_
 #define RAYCAL_CALIB_MATCH_H_
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace raycal {
 

@@ -4,10 +4,11 @@
 #ifndef RAYCAL_CALIB_POSE_BLOCK_H_
 #define RAYCAL_CALIB_POSE_BLOCK_H_
 
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 
 namespace raycal {
 

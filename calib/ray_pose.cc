@@ -1,13 +1,13 @@
 #include "calib/ray_pose.h"
 
+#include <ceres/ceres.h>
+
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <random>
-
-#include <Eigen/Eigenvalues>
-#include <ceres/ceres.h>
 
 namespace raycal {
 namespace {
@@ -208,7 +208,8 @@ int SolveThreeRayPose(const std::array<Ray, 3>& rays_in_ref,
   const Poly alpha = {-2.0 * b[1].dot(b[2])};
   const Poly beta = Add(Scale(b01, -1.0), Poly{2.0 * b[1].dot(a12)});
   const Poly gamma = Add(Scale(b02, -1.0), Poly{-2.0 * b[2].dot(a12)});
-  const Poly delta = Add(Add(Scale(c01, -1.0), Scale(c02, -1.0)), Poly{a12.squaredNorm() - eq.d2[2]});
+  const Poly delta =
+      Add(Add(Scale(c01, -1.0), Scale(c02, -1.0)), Poly{a12.squaredNorm() - eq.d2[2]});
   // l2 = -(gamma l3 + delta) / (alpha l3 + beta) into F01: e2 l3^2 + e1 l3 + e0 = 0.
   const Poly e2 = Add(Add(Mul(gamma, gamma), Scale(Mul(Mul(b01, gamma), alpha), -1.0)),
                       Mul(c01, Mul(alpha, alpha)));
@@ -218,9 +219,9 @@ int SolveThreeRayPose(const std::array<Ray, 3>& rays_in_ref,
   const Poly e0 = Add(Add(Mul(delta, delta), Scale(Mul(Mul(b01, delta), beta), -1.0)),
                       Mul(c01, Mul(beta, beta)));
   // Resultant in l3 of that quadratic and F02: degree 8 in l1.
-  const Poly p = Add(Mul(e2, c02), Scale(e0, -1.0));              // e2 c02 - e0
-  const Poly q = Add(Mul(e2, b02), Scale(e1, -1.0));              // e2 b02 - e1
-  const Poly r = Add(Mul(e1, c02), Scale(Mul(e0, b02), -1.0));    // e1 c02 - e0 b02
+  const Poly p = Add(Mul(e2, c02), Scale(e0, -1.0));            // e2 c02 - e0
+  const Poly q = Add(Mul(e2, b02), Scale(e1, -1.0));            // e2 b02 - e1
+  const Poly r = Add(Mul(e1, c02), Scale(Mul(e0, b02), -1.0));  // e1 c02 - e0 b02
   const Poly resultant = Add(Mul(p, p), Scale(Mul(q, r), -1.0));
 
   std::vector<Eigen::Vector3d> depths;
@@ -228,7 +229,8 @@ int SolveThreeRayPose(const std::array<Ray, 3>& rays_in_ref,
     const double qv = Eval(q, l1);
     const double l3 = std::abs(qv) > 1e-300 ? -Eval(p, l1) / qv : 0.0;
     const double den = Eval(alpha, l1) * l3 + Eval(beta, l1);
-    const double l2 = std::abs(den) > 1e-300 ? -(Eval(gamma, l1) * l3 + Eval(delta, l1)) / den : 0.0;
+    const double l2 =
+        std::abs(den) > 1e-300 ? -(Eval(gamma, l1) * l3 + Eval(delta, l1)) / den : 0.0;
     Eigen::Vector3d l(l1, l2, l3);
     if (!RefineDepths(eq, &l)) continue;
     const bool repeated = std::any_of(depths.begin(), depths.end(), [&](const Eigen::Vector3d& o) {

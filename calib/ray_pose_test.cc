@@ -1,8 +1,8 @@
 #include "calib/ray_pose.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "calib/testing/synthetic_scene.h"
 
@@ -23,7 +23,8 @@ std::vector<ViewRays> RaysOfViews(const std::string& camera_name, int num_images
   SyntheticRigOptions options;
   options.num_images = num_images;
   SyntheticScene scene;
-  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, 0.0, 0, &scene, &error)) << error;
+  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, 0.0, 0, &scene, &error))
+      << error;
   std::vector<ViewRays> out;
   for (const SyntheticView& view : scene.views) {
     ViewRays v;
@@ -56,19 +57,21 @@ TEST_P(ThreeRayPoseTest, TruePoseIsAmongTheSolutions) {
       if (e1.cross(e2).norm() < 0.02 * 0.02) continue;  // skip (nearly) collinear triples
       ++trials;
       std::vector<Eigen::Isometry3d> solutions;
-      const int count = SolveThreeRayPose({view.rays[i], view.rays[j], view.rays[k]},
-                                          {view.x_in_board[i], view.x_in_board[j], view.x_in_board[k]},
-                                          &solutions);
+      const int count = SolveThreeRayPose(
+          {view.rays[i], view.rays[j], view.rays[k]},
+          {view.x_in_board[i], view.x_in_board[j], view.x_in_board[k]}, &solutions);
       ASSERT_EQ(count, static_cast<int>(solutions.size()));
       ASSERT_GE(count, 1);
       ASSERT_LE(count, 8);
       double best = 1e9;
       for (const Eigen::Isometry3d& pose : solutions) {
-        for (int idx : {i, j, k}) EXPECT_LT(view.rays[idx].DistanceTo(pose * view.x_in_board[idx]), 1e-9);
+        for (int idx : {i, j, k})
+          EXPECT_LT(view.rays[idx].DistanceTo(pose * view.x_in_board[idx]), 1e-9);
         best = std::min(best, RotationErrorRad(pose, view.ref_from_board) +
                                   (pose.translation() - view.ref_from_board.translation()).norm());
       }
-      EXPECT_LT(best, 1e-9) << GetParam() << " trial " << trials << " with " << count << " solutions";
+      EXPECT_LT(best, 1e-9) << GetParam() << " trial " << trials << " with " << count
+                            << " solutions";
     }
   }
   EXPECT_GE(trials, 40);
@@ -81,7 +84,8 @@ INSTANTIATE_TEST_SUITE_P(Cameras, ThreeRayPoseTest,
 TEST(ThreeRayPose, CentralSolutionsComeInReflectedPairs) {
   const Eigen::Vector3d centre(0.1, -0.2, 0.3);
   const Eigen::Isometry3d ref_from_board =
-      Eigen::Translation3d(0.05, 0.02, 0.8) * Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 0.5).normalized());
+      Eigen::Translation3d(0.05, 0.02, 0.8) *
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 0.5).normalized());
   const std::array<Eigen::Vector3d, 3> x = {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0.2, 0, 0),
                                             Eigen::Vector3d(0.05, 0.15, 0)};
   std::array<Ray, 3> rays;
@@ -126,7 +130,8 @@ TEST_P(RayPoseRansacTest, RecoversThePoseWithThirtyPercentOutliers) {
     std::vector<int> expected_inliers;
     for (int i = 0; i < n; ++i) {
       if (i % 10 < 3) {
-        view.rays[i].direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+        view.rays[i].direction =
+            Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
       } else {
         expected_inliers.push_back(i);
       }
@@ -134,7 +139,8 @@ TEST_P(RayPoseRansacTest, RecoversThePoseWithThirtyPercentOutliers) {
     Eigen::Isometry3d pose;
     std::vector<int> inliers;
     std::string error;
-    ASSERT_TRUE(EstimatePoseFromRays(view.rays, view.x_in_board, RayPoseOptions(), &pose, &inliers, &error))
+    ASSERT_TRUE(
+        EstimatePoseFromRays(view.rays, view.x_in_board, RayPoseOptions(), &pose, &inliers, &error))
         << error;
     EXPECT_LT(RotationErrorRad(pose, view.ref_from_board), 1e-9);
     EXPECT_LT((pose.translation() - view.ref_from_board.translation()).norm(), 1e-9);
@@ -149,15 +155,18 @@ TEST_P(RayPoseRansacTest, NoisyRaysGiveABoundedError) {
   std::normal_distribution<double> normal(0.0, 0.5e-3);
   for (ViewRays& view : views) {
     for (Ray& ray : view.rays) {
-      ray.direction = (ray.direction + Eigen::Vector3d(normal(rng), normal(rng), normal(rng))).normalized();
+      ray.direction =
+          (ray.direction + Eigen::Vector3d(normal(rng), normal(rng), normal(rng))).normalized();
     }
     Eigen::Isometry3d pose;
     std::vector<int> inliers;
     std::string error;
-    ASSERT_TRUE(EstimatePoseFromRays(view.rays, view.x_in_board, RayPoseOptions(), &pose, &inliers, &error))
+    ASSERT_TRUE(
+        EstimatePoseFromRays(view.rays, view.x_in_board, RayPoseOptions(), &pose, &inliers, &error))
         << error;
     const double depth = view.ref_from_board.translation().norm();
-    EXPECT_LT(RotationErrorRad(pose, view.ref_from_board), 0.02);  // oblique boards: ~10x the ray noise
+    EXPECT_LT(RotationErrorRad(pose, view.ref_from_board),
+              0.02);  // oblique boards: ~10x the ray noise
     EXPECT_LT((pose.translation() - view.ref_from_board.translation()).norm(), 0.01 * depth);
     EXPECT_GT(inliers.size(), 0.9 * view.rays.size());
   }
@@ -194,8 +203,10 @@ TEST(RayPoseRansac, ReportsBadInput) {
   std::vector<Ray> random_rays = view.rays;
   std::mt19937 rng(11);
   std::normal_distribution<double> normal;
-  for (Ray& ray : random_rays) ray.direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
-  EXPECT_FALSE(EstimatePoseFromRays(random_rays, view.x_in_board, RayPoseOptions(), &pose, &inliers, &error));
+  for (Ray& ray : random_rays)
+    ray.direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+  EXPECT_FALSE(EstimatePoseFromRays(random_rays, view.x_in_board, RayPoseOptions(), &pose, &inliers,
+                                    &error));
   EXPECT_NE(error.find("no consensus"), std::string::npos) << error;
 
   RayPoseOptions bad;

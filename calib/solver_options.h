@@ -48,7 +48,7 @@ struct CentralInitOptions {
   // linear steps use every shared point.
   int polish_points_per_pair = 32;
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 // EstimatePoseFromRays (calib/ray_pose.h).
@@ -71,7 +71,7 @@ struct RayPoseOptions {
   bool refine = true;
   int refine_max_iterations = 50;
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 // AdjustCentralRays and AdjustDirectionSpline (calib/bundle_adjustment.h).
@@ -85,7 +85,7 @@ struct BundleAdjustmentOptions {
   double outlier_factor = 4.0;
   double function_tolerance = 1e-10;
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 struct BundleAdjustmentSummary {

@@ -17,13 +17,14 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
   int num_rays = 0, num_projected = 0;
   for (const Match& match : image.matches) {
     ++stats.num_points;
-    const Eigen::Vector3d x_in_cam = cam_from_board * Eigen::Vector3d(match.x_in_board.x(),
-                                                                      match.x_in_board.y(), 0.0);
+    const Eigen::Vector3d x_in_cam =
+        cam_from_board * Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0.0);
     Ray ray;
     if (camera.Unproject(match.pixel, &ray)) {
       const double distance = ray.DistanceTo(x_in_cam);
       const Eigen::Vector3d to_point = (x_in_cam - ray.origin).normalized();
-      const double angle = std::atan2(to_point.cross(ray.direction).norm(), to_point.dot(ray.direction));
+      const double angle =
+          std::atan2(to_point.cross(ray.direction).norm(), to_point.dot(ray.direction));
       sum_distance += distance * distance;
       sum_angle += angle * angle;
       ++num_rays;
@@ -118,7 +119,8 @@ void SummariseImages(CalibrationStatistics* statistics) {
   statistics->rms_distance_m = n_rays > 0 ? std::sqrt(sum_distance / n_rays) : 0.0;
   statistics->rms_angle_rad = n_rays > 0 ? std::sqrt(sum_angle / n_rays) : 0.0;
   statistics->rms_reprojection_px = n_px > 0 ? std::sqrt(sum_px / n_px) : nan;
-  statistics->held_out_rms_px = n_held_out_px > 0 ? std::sqrt(sum_held_out_px / n_held_out_px) : nan;
+  statistics->held_out_rms_px =
+      n_held_out_px > 0 ? std::sqrt(sum_held_out_px / n_held_out_px) : nan;
 }
 
 std::string CalibrationStatistics::Table() const {

@@ -5,11 +5,10 @@
 #ifndef RAYCAL_CALIB_STATISTICS_H_
 #define RAYCAL_CALIB_STATISTICS_H_
 
+#include <Eigen/Geometry>
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "calib/generic_camera.h"
 #include "calib/match.h"
@@ -32,13 +31,13 @@ struct ImageStatistics {
 struct CalibrationStatistics {
   int num_images = 0;
   int num_images_used = 0;
-  int num_rays = 0;    // calibrated ray samples of the model
-  int num_points = 0;  // detected grid points of the used images
+  int num_rays = 0;           // calibrated ray samples of the model
+  int num_points = 0;         // detected grid points of the used images
   double scene_size_m = 0.0;  // largest distance between grid points of the used images
   double rms_distance_m = 0.0;
   double rms_angle_rad = 0.0;
   double rms_reprojection_px = std::numeric_limits<double>::quiet_NaN();
-  int num_outliers = 0;  // final bundle adjustment outliers (BundleAdjustmentOptions)
+  int num_outliers = 0;              // final bundle adjustment outliers (BundleAdjustmentOptions)
   double calibrated_fraction = 0.0;  // of the image area
   // Interpolant stiffness chosen by k-fold validation and its held-out RMS angle.
   double knot_spacing_px = 0.0;
@@ -69,9 +68,9 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
 // Held-out evaluation: estimates the pose of `image` from the model's rays (RANSAC,
 // calib/ray_pose.h), refines it with the model fixed (angular residual), then evaluates it.
 // Returns false with a sentence when fewer than 6 of its points are calibrated or no pose is found.
-bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
-                          ImageStatistics* statistics, Eigen::Isometry3d* cam_from_board,
-                          std::string* error);
+[[nodiscard]] bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
+                                        ImageStatistics* statistics,
+                                        Eigen::Isometry3d* cam_from_board, std::string* error);
 
 // Fills the totals of *statistics (points, RMS values) from its used images.
 void SummariseImages(CalibrationStatistics* statistics);

@@ -105,9 +105,9 @@ Status OpenFrameSource(const std::string& uri, std::unique_ptr<FrameSource>* sou
     }
     return backend.open(parsed, source);
   }
-  return Status(StatusCode::kInvalidArgument,
-                "unknown source scheme '" + parsed.scheme + "' in '" + uri +
-                    "': use replay:, v4l2:, libcamera: or aravis:");
+  return Status(StatusCode::kInvalidArgument, "unknown source scheme '" + parsed.scheme + "' in '" +
+                                                  uri +
+                                                  "': use replay:, v4l2:, libcamera: or aravis:");
 }
 
 std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings,
@@ -119,7 +119,8 @@ std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings,
     if (backend.list == nullptr && backend.open != nullptr) continue;
     BackendSearch search{backend.scheme, false, ""};
     if (backend.list == nullptr) {
-      search.why_not = std::string("not built in (configure with -D") + backend.cmake_option + "=ON)";
+      search.why_not =
+          std::string("not built in (configure with -D") + backend.cmake_option + "=ON)";
     } else if (!backend.lists_locally && !options.network_discovery) {
       search.why_not = "its discovery sends packets on the network; not requested";
     } else {

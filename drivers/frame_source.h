@@ -22,10 +22,9 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "drivers/status.h"
 
@@ -62,7 +61,7 @@ struct StreamConfig {
   double frames_per_second = 0.0;
   double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN: unchanged; < 0: auto
   double gain_db = std::numeric_limits<double>::quiet_NaN();      // NaN: unchanged; < 0: auto
-  bool software_trigger = false;  // frames only on Trigger()
+  bool software_trigger = false;                                  // frames only on Trigger()
 };
 
 // What the source is, as recorded in a captured set's session.json.
@@ -72,7 +71,7 @@ struct SourceInfo {
   std::string uri;
   int width = 0;
   int height = 0;
-  std::string pixel_format;  // native format on the wire
+  std::string pixel_format;                                       // native format on the wire
   double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN where unknown
   double gain_db = std::numeric_limits<double>::quiet_NaN();
 };
@@ -96,7 +95,9 @@ class FrameSource {
   virtual Status Stop() = 0;
 
   // With StreamConfig::software_trigger: asks for one frame.
-  virtual Status Trigger() { return Status(StatusCode::kUnsupported, "this source has no trigger"); }
+  virtual Status Trigger() {
+    return Status(StatusCode::kUnsupported, "this source has no trigger");
+  }
 
   virtual SourceInfo Info() const = 0;
   virtual SourceStats Stats() const { return {}; }

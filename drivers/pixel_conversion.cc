@@ -1,7 +1,6 @@
 #include "drivers/pixel_conversion.h"
 
 #include <algorithm>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -45,8 +44,8 @@ std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
 }
 
-Status DecodeJpeg(const uint8_t* data, size_t bytes_used, int width, int height,
-                  OutputColor output, cv::Mat* image) {
+Status DecodeJpeg(const uint8_t* data, size_t bytes_used, int width, int height, OutputColor output,
+                  cv::Mat* image) {
   // libjpeg decodes a truncated stream "successfully", padding it with grey: a frame cut short
   // on the bus must be caught before, by its missing end-of-image marker (FF D9; the entropy
   // coded data never holds that pair, and drivers may pad the buffer after it).
@@ -61,8 +60,8 @@ Status DecodeJpeg(const uint8_t* data, size_t bytes_used, int width, int height,
   const cv::Mat encoded(1, static_cast<int>(bytes_used), CV_8UC1, const_cast<uint8_t*>(data));
   cv::Mat decoded;
   try {
-    decoded = cv::imdecode(encoded, output == OutputColor::kMono ? cv::IMREAD_GRAYSCALE
-                                                                 : cv::IMREAD_COLOR);
+    decoded = cv::imdecode(encoded,
+                           output == OutputColor::kMono ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
   } catch (const cv::Exception&) {
     decoded.release();  // OpenCV reports some corrupt streams by throwing, others by an empty Mat
   }
@@ -111,7 +110,8 @@ Status ConvertToImage(PixelLayout layout, const uint8_t* data, size_t bytes_used
                   "a frame of " + SizeText(width, height) + " pixels is empty");
   }
   if (data == nullptr) bytes_used = 0;
-  if (layout == PixelLayout::kJpeg) return DecodeJpeg(data, bytes_used, width, height, output, image);
+  if (layout == PixelLayout::kJpeg)
+    return DecodeJpeg(data, bytes_used, width, height, output, image);
   const LayoutRow& row = Row(layout);
   if (layout == PixelLayout::kMono16 && output != OutputColor::kNative) {
     return Status(StatusCode::kUnsupported,
@@ -129,10 +129,10 @@ Status ConvertToImage(PixelLayout layout, const uint8_t* data, size_t bytes_used
   // The last row needs only its pixels, not its padding.
   const size_t needed = bytes_per_line * (plane_rows - 1) + row_bytes;
   if (bytes_used < needed) {
-    return Status(StatusCode::kIncompleteFrame,
-                  std::string("a ") + row.name + " frame holds " + std::to_string(bytes_used) +
-                      " bytes where " + SizeText(width, height) + " pixels need " +
-                      std::to_string(needed));
+    return Status(StatusCode::kIncompleteFrame, std::string("a ") + row.name + " frame holds " +
+                                                    std::to_string(bytes_used) + " bytes where " +
+                                                    SizeText(width, height) + " pixels need " +
+                                                    std::to_string(needed));
   }
   const int cv_type =
       layout == PixelLayout::kMono16 ? CV_16UC1 : CV_MAKETYPE(CV_8U, row.bytes_per_pixel);
@@ -142,8 +142,10 @@ Status ConvertToImage(PixelLayout layout, const uint8_t* data, size_t bytes_used
   cv::Mat converted;
   switch (layout) {
     case PixelLayout::kMono8:
-      if (output == OutputColor::kBgr) cv::cvtColor(plane, converted, cv::COLOR_GRAY2BGR);
-      else converted = plane.clone();
+      if (output == OutputColor::kBgr)
+        cv::cvtColor(plane, converted, cv::COLOR_GRAY2BGR);
+      else
+        converted = plane.clone();
       break;
     case PixelLayout::kMono16:
       // Little-endian on the wire, as this host stores uint16.
@@ -156,12 +158,16 @@ Status ConvertToImage(PixelLayout layout, const uint8_t* data, size_t bytes_used
       cv::cvtColor(plane, converted, mono ? cv::COLOR_RGB2GRAY : cv::COLOR_RGB2BGR);
       break;
     case PixelLayout::kBgr8:
-      if (mono) cv::cvtColor(plane, converted, cv::COLOR_BGR2GRAY);
-      else converted = plane.clone();
+      if (mono)
+        cv::cvtColor(plane, converted, cv::COLOR_BGR2GRAY);
+      else
+        converted = plane.clone();
       break;
     case PixelLayout::kNv12:
-      if (mono) converted = plane.rowRange(0, height).clone();
-      else cv::cvtColor(plane, converted, cv::COLOR_YUV2BGR_NV12);
+      if (mono)
+        converted = plane.rowRange(0, height).clone();
+      else
+        cv::cvtColor(plane, converted, cv::COLOR_YUV2BGR_NV12);
       break;
     default:  // Bayer
       cv::cvtColor(plane, converted, row.demosaic);
@@ -200,8 +206,10 @@ Status ImageToLayout(const cv::Mat& image, const cv::Rect& roi, PixelLayout layo
   switch (layout) {
     case PixelLayout::kMono8: {
       cv::Mat out(roi.height, roi.width, CV_8UC1, data);
-      if (source.type() == CV_8UC3) cv::cvtColor(source, out, cv::COLOR_BGR2GRAY);
-      else source.copyTo(out);
+      if (source.type() == CV_8UC3)
+        cv::cvtColor(source, out, cv::COLOR_BGR2GRAY);
+      else
+        source.copyTo(out);
       break;
     }
     case PixelLayout::kMono16: {

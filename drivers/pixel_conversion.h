@@ -19,10 +19,9 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <string>
-
 #include <opencv2/core/mat.hpp>
 #include <opencv2/core/types.hpp>
+#include <string>
 
 #include "drivers/status.h"
 

@@ -1,11 +1,11 @@
 #include "drivers/pixel_conversion.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstring>
-#include <vector>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <vector>
 
 namespace raycal {
 namespace {
@@ -36,7 +36,8 @@ TEST(PixelConversion, GreyIsPixelExactAndIgnoresRowPadding) {
     for (int x = 0; x < width; ++x) bytes[y * pitch + x] = static_cast<uint8_t>(y * 31 + x * 3);
   cv::Mat image;
   ASSERT_TRUE(ConvertToImage(kGrey, bytes.data(), bytes.size(), width, height, pitch,
-                                 OutputColor::kMono, &image).ok());
+                             OutputColor::kMono, &image)
+                  .ok());
   ASSERT_EQ(image.type(), CV_8UC1);
   ASSERT_EQ(image.size(), cv::Size(width, height));
   for (int y = 0; y < height; ++y)
@@ -49,13 +50,15 @@ TEST(PixelConversion, GreyIsPixelExactAndIgnoresRowPadding) {
 TEST(PixelConversion, YuyvMonoIsTheLumaSamples) {
   const int width = 4, height = 2;
   const uint8_t bytes[] = {16, 90, 100, 240, 235, 128, 50, 128,  // row 0: Y0 U Y1 V ...
-                           17, 0, 18, 255, 19, 60, 20, 200};
+                           17, 0,  18,  255, 19,  60,  20, 200};
   cv::Mat image;
-  ASSERT_TRUE(ConvertToImage(kYuyv, bytes, sizeof(bytes), width, height, 8, OutputColor::kMono,
-                                 &image).ok());
+  ASSERT_TRUE(
+      ConvertToImage(kYuyv, bytes, sizeof(bytes), width, height, 8, OutputColor::kMono, &image)
+          .ok());
   const uint8_t expected[2][4] = {{16, 100, 235, 50}, {17, 18, 19, 20}};
   for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) EXPECT_EQ(image.at<uint8_t>(y, x), expected[y][x]) << x << "," << y;
+    for (int x = 0; x < width; ++x)
+      EXPECT_EQ(image.at<uint8_t>(y, x), expected[y][x]) << x << "," << y;
 }
 
 TEST(PixelConversion, YuyvBgrFollowsBt601) {
@@ -69,7 +72,8 @@ TEST(PixelConversion, YuyvBgrFollowsBt601) {
   }
   cv::Mat image;
   ASSERT_TRUE(ConvertToImage(kYuyv, bytes.data(), bytes.size(), width, 1, bytes.size(),
-                                 OutputColor::kBgr, &image).ok());
+                             OutputColor::kBgr, &image)
+                  .ok());
   ASSERT_EQ(image.type(), CV_8UC3);
   for (size_t i = 0; i < std::size(samples); ++i) {
     const cv::Vec3b expected = Bt601ToBgr(samples[i][0], samples[i][1], samples[i][2]);
@@ -82,8 +86,8 @@ TEST(PixelConversion, YuyvBgrFollowsBt601) {
 TEST(PixelConversion, Rgb24BecomesBgrExactly) {
   const uint8_t bytes[] = {10, 20, 30, 40, 50, 60};
   cv::Mat image;
-  ASSERT_TRUE(ConvertToImage(PixelLayout::kRgb8, bytes, 6, 2, 1, 6,
-                                 OutputColor::kBgr, &image).ok());
+  ASSERT_TRUE(
+      ConvertToImage(PixelLayout::kRgb8, bytes, 6, 2, 1, 6, OutputColor::kBgr, &image).ok());
   EXPECT_EQ(image.at<cv::Vec3b>(0, 0), cv::Vec3b(30, 20, 10));
   EXPECT_EQ(image.at<cv::Vec3b>(0, 1), cv::Vec3b(60, 50, 40));
 }
@@ -93,12 +97,14 @@ TEST(PixelConversion, Nv12MonoIsTheLumaPlane) {
   std::vector<uint8_t> bytes = {1, 2, 3, 4, 5, 6, 7, 8, 128, 128, 128, 128};
   cv::Mat mono, bgr;
   ASSERT_TRUE(ConvertToImage(kNv12, bytes.data(), bytes.size(), width, height, width,
-                                 OutputColor::kMono, &mono).ok());
+                             OutputColor::kMono, &mono)
+                  .ok());
   EXPECT_EQ(mono.at<uint8_t>(1, 3), 8);
   EXPECT_EQ(mono.at<uint8_t>(0, 1), 2);
   // One byte short of the chroma plane is a damaged frame.
   EXPECT_EQ(ConvertToImage(kNv12, bytes.data(), bytes.size() - 1, width, height, width,
-                               OutputColor::kBgr, &bgr).code(),
+                           OutputColor::kBgr, &bgr)
+                .code(),
             StatusCode::kIncompleteFrame);
 }
 
@@ -107,10 +113,12 @@ TEST(PixelConversion, BayerRggbOfAUniformColourDemosaicsToIt) {
   const uint8_t r = 200, g = 100, b = 40;
   std::vector<uint8_t> bytes(width * height);
   for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) bytes[y * width + x] = (y % 2 == 0) ? (x % 2 == 0 ? r : g) : (x % 2 == 0 ? g : b);
+    for (int x = 0; x < width; ++x)
+      bytes[y * width + x] = (y % 2 == 0) ? (x % 2 == 0 ? r : g) : (x % 2 == 0 ? g : b);
   cv::Mat image;
-  ASSERT_TRUE(ConvertToImage(PixelLayout::kBayerRggb8, bytes.data(), bytes.size(), width,
-                                 height, width, OutputColor::kBgr, &image).ok());
+  ASSERT_TRUE(ConvertToImage(PixelLayout::kBayerRggb8, bytes.data(), bytes.size(), width, height,
+                             width, OutputColor::kBgr, &image)
+                  .ok());
   EXPECT_EQ(image.at<cv::Vec3b>(4, 4), cv::Vec3b(b, g, r));
   EXPECT_EQ(image.at<cv::Vec3b>(3, 5), cv::Vec3b(b, g, r));
 }
@@ -118,27 +126,32 @@ TEST(PixelConversion, BayerRggbOfAUniformColourDemosaicsToIt) {
 TEST(PixelConversion, MjpegDecodesAndRejectsDamage) {
   cv::Mat original(48, 64, CV_8UC1);
   for (int y = 0; y < original.rows; ++y)
-    for (int x = 0; x < original.cols; ++x) original.at<uint8_t>(y, x) = static_cast<uint8_t>((x / 8 + y / 8) % 2 ? 220 : 30);
+    for (int x = 0; x < original.cols; ++x)
+      original.at<uint8_t>(y, x) = static_cast<uint8_t>((x / 8 + y / 8) % 2 ? 220 : 30);
   std::vector<uint8_t> jpeg;
   ASSERT_TRUE(cv::imencode(".jpg", original, jpeg, {cv::IMWRITE_JPEG_QUALITY, 95}));
   cv::Mat decoded;
-  ASSERT_TRUE(ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 64, 48, 0, OutputColor::kMono,
-                                 &decoded).ok());
+  ASSERT_TRUE(
+      ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 64, 48, 0, OutputColor::kMono, &decoded)
+          .ok());
   EXPECT_LT(cv::norm(decoded, original, cv::NORM_L1) / original.total(), 3.0);
-  ASSERT_TRUE(ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 64, 48, 0, OutputColor::kBgr,
-                                 &decoded).ok());
+  ASSERT_TRUE(
+      ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 64, 48, 0, OutputColor::kBgr, &decoded)
+          .ok());
   EXPECT_EQ(decoded.type(), CV_8UC3);
 
-  EXPECT_EQ(ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 640, 480, 0, OutputColor::kMono,
-                               &decoded).code(),
-            StatusCode::kIncompleteFrame);
-  EXPECT_EQ(ConvertToImage(kMjpeg, jpeg.data(), jpeg.size() / 2, 64, 48, 0, OutputColor::kMono,
-                               &decoded).code(),
-            StatusCode::kIncompleteFrame);  // cut short on the bus
+  EXPECT_EQ(
+      ConvertToImage(kMjpeg, jpeg.data(), jpeg.size(), 640, 480, 0, OutputColor::kMono, &decoded)
+          .code(),
+      StatusCode::kIncompleteFrame);
+  EXPECT_EQ(
+      ConvertToImage(kMjpeg, jpeg.data(), jpeg.size() / 2, 64, 48, 0, OutputColor::kMono, &decoded)
+          .code(),
+      StatusCode::kIncompleteFrame);  // cut short on the bus
   std::vector<uint8_t> garbage(500, 0x5A);
   garbage[0] = 0xFF, garbage[1] = 0xD8, garbage[498] = 0xFF, garbage[499] = 0xD9;
   const Status status = ConvertToImage(kMjpeg, garbage.data(), garbage.size(), 64, 48, 0,
-                                           OutputColor::kMono, &decoded);
+                                       OutputColor::kMono, &decoded);
   EXPECT_EQ(status.code(), StatusCode::kIncompleteFrame);
   EXPECT_NE(status.message().find("does not decode"), std::string::npos);
 }
@@ -146,24 +159,27 @@ TEST(PixelConversion, MjpegDecodesAndRejectsDamage) {
 TEST(PixelConversion, RefusesShortBuffersEmptyFramesAndLossyRequests) {
   std::vector<uint8_t> bytes(100);
   cv::Mat image;
-  EXPECT_EQ(ConvertToImage(kGrey, bytes.data(), bytes.size(), 10, 11, 10, OutputColor::kMono,
-                               &image).code(),
-            StatusCode::kIncompleteFrame);
-  EXPECT_EQ(ConvertToImage(kYuyv, bytes.data(), bytes.size(), 10, 5, 10, OutputColor::kMono,
-                               &image).code(),
+  EXPECT_EQ(
+      ConvertToImage(kGrey, bytes.data(), bytes.size(), 10, 11, 10, OutputColor::kMono, &image)
+          .code(),
+      StatusCode::kIncompleteFrame);
+  EXPECT_EQ(ConvertToImage(kYuyv, bytes.data(), bytes.size(), 10, 5, 10, OutputColor::kMono, &image)
+                .code(),
             StatusCode::kInvalidArgument);  // pitch shorter than a row
-  EXPECT_EQ(ConvertToImage(kGrey, bytes.data(), bytes.size(), 0, 10, 10, OutputColor::kMono,
-                           &image).code(),
+  EXPECT_EQ(ConvertToImage(kGrey, bytes.data(), bytes.size(), 0, 10, 10, OutputColor::kMono, &image)
+                .code(),
             StatusCode::kInvalidArgument);
-  EXPECT_EQ(ConvertToImage(kGrey, nullptr, bytes.size(), 10, 10, 10, OutputColor::kMono,
-                           &image).code(),
-            StatusCode::kIncompleteFrame);
+  EXPECT_EQ(
+      ConvertToImage(kGrey, nullptr, bytes.size(), 10, 10, 10, OutputColor::kMono, &image).code(),
+      StatusCode::kIncompleteFrame);
   // 16-bit grey is delivered as it is, never squeezed into 8 bits.
   EXPECT_EQ(ConvertToImage(PixelLayout::kMono16, bytes.data(), bytes.size(), 5, 5, 0,
-                           OutputColor::kMono, &image).code(),
+                           OutputColor::kMono, &image)
+                .code(),
             StatusCode::kUnsupported);
   EXPECT_EQ(ConvertToImage(PixelLayout::kMono16, bytes.data(), bytes.size(), 5, 5, 0,
-                           OutputColor::kBgr, &image).code(),
+                           OutputColor::kBgr, &image)
+                .code(),
             StatusCode::kUnsupported);
 }
 
@@ -182,9 +198,9 @@ bool Equal(const cv::Mat& a, const cv::Mat& b) {
 
 std::vector<uint8_t> ToWire(const cv::Mat& image, PixelLayout layout) {
   std::vector<uint8_t> wire(image.total() * PixelLayoutBytesPerPixel(layout));
-  EXPECT_TRUE(ImageToLayout(image, cv::Rect(0, 0, image.cols, image.rows), layout, wire.data(),
-                            wire.size())
-                  .ok());
+  EXPECT_TRUE(
+      ImageToLayout(image, cv::Rect(0, 0, image.cols, image.rows), layout, wire.data(), wire.size())
+          .ok());
   return wire;
 }
 
@@ -271,16 +287,16 @@ TEST(PixelConversion, BadWireInputIsRefused) {
                           big.data(), big.size())
                 .code(),
             StatusCode::kUnsupported);
-  EXPECT_EQ(ImageToLayout(deep, cv::Rect(40, 0, 20, 5), PixelLayout::kMono16, big.data(),
-                          big.size())
-                .code(),
-            StatusCode::kInvalidArgument);
+  EXPECT_EQ(
+      ImageToLayout(deep, cv::Rect(40, 0, 20, 5), PixelLayout::kMono16, big.data(), big.size())
+          .code(),
+      StatusCode::kInvalidArgument);
   const cv::Mat grey = RandomImage(CV_8UC1, 5);
   EXPECT_EQ(ImageToLayout(grey, cv::Rect(0, 0, 4, 4), PixelLayout::kMono8, big.data(), 15).code(),
             StatusCode::kInvalidArgument);  // a buffer short of the region
-  EXPECT_EQ(ImageToLayout(grey, cv::Rect(0, 0, 4, 4), PixelLayout::kYuyv, big.data(), big.size())
-                .code(),
-            StatusCode::kUnsupported);
+  EXPECT_EQ(
+      ImageToLayout(grey, cv::Rect(0, 0, 4, 4), PixelLayout::kYuyv, big.data(), big.size()).code(),
+      StatusCode::kUnsupported);
 }
 
 }  // namespace

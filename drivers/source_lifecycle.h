@@ -43,7 +43,7 @@ class LifecycleSource : public FrameSource {
   virtual Status DoConfigure(const StreamConfig& config) = 0;  // opened or configured
   virtual Status DoStart() = 0;                                // configured
   virtual Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) = 0;  // streaming
-  virtual Status DoStop() = 0;                                 // streaming
+  virtual Status DoStop() = 0;                                                      // streaming
   // Streaming with a software-triggered configuration; only on sources that have a trigger.
   virtual Status DoTrigger();
 

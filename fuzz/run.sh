@@ -14,8 +14,14 @@ build=${BUILD_DIR:-$root/build-fuzz}
 
 export CCACHE_BASEDIR="$root" CCACHE_NOHASHDIR=true
 if [ ! -f "$build/build.ninja" ]; then
+  # clang brings libFuzzer (Debian: clang, libclang-rt-14-dev); without it, GCC and fuzz/driver.cc.
+  compilers=""
+  if command -v clang++ >/dev/null 2>&1; then
+    compilers="-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++"
+  fi
+  # shellcheck disable=SC2086
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRAYCAL_FUZZ=ON \
-    -DRAYCAL_BUILD_BENCHMARKS=OFF >/dev/null
+    -DRAYCAL_BUILD_BENCHMARKS=OFF $compilers >/dev/null
 fi
 set --
 for target in $targets; do set -- "$@" "fuzz_$target"; done

@@ -1,4 +1,4 @@
-// bench_capture: the capture preview at 1280x1024 (issue 6's targets).
+// bench_capture: the capture preview at 1280x1024 (docs/benchmarks.md).
 //   BM_Preview             one preview frame: NextFrame, live detection, the acceptance rules and
 //                          the overlay drawing, on a board drifting and coming to rest (a video);
 //                          keeps up with 30 frames/s if frame_ms < 33.3.
@@ -30,7 +30,8 @@ PinholeScene BigScene() {
 }
 
 // Video of the board visiting `stops` poses: 8 frames moving 2 px per frame, 6 at rest at each.
-std::vector<cv::Mat> Video(const PinholeScene& scene, const std::vector<std::array<double, 5>>& stops) {
+std::vector<cv::Mat> Video(const PinholeScene& scene,
+                           const std::vector<std::array<double, 5>>& stops) {
   std::vector<cv::Mat> frames;
   for (const auto& p : stops) {
     for (int i = 8; i > 0; --i)
@@ -48,17 +49,19 @@ double ThreadCpuMs() {
 }
 
 struct PreviewRun {
-  std::vector<double> ms;          // per preview frame, wall clock
-  std::vector<double> cpu_ms;      // per preview frame, the preview thread's CPU time
-  std::vector<bool> calibrating;   // calibrator busy during that frame
+  std::vector<double> ms;         // per preview frame, wall clock
+  std::vector<double> cpu_ms;     // per preview frame, the preview thread's CPU time
+  std::vector<bool> calibrating;  // calibrator busy during that frame
   std::vector<bool> accepted;
 };
 
-PreviewRun RunPreview(const std::vector<cv::Mat>& frames, const PinholeScene& scene, const std::string& dir) {
+PreviewRun RunPreview(const std::vector<cv::Mat>& frames, const PinholeScene& scene,
+                      const std::string& dir) {
   std::filesystem::remove_all(dir);
   testing::VectorSource source(frames);
   std::string error;
-  auto session = CaptureSession::Create(&source, scene.board, dir, CaptureOptions(), nullptr, &error);
+  auto session =
+      CaptureSession::Create(&source, scene.board, dir, CaptureOptions(), nullptr, &error);
   PreviewRun run;
   if (!session) return run;
   CoverageLayer layer;
@@ -70,7 +73,9 @@ PreviewRun RunPreview(const std::vector<cv::Mat>& frames, const PinholeScene& sc
     if (step != StepResult::kFrame) break;
     const bool busy = session->Progress().calibration_pending > 0;
     benchmark::DoNotOptimize(DrawCaptureOverlay(*session, &layer));
-    run.ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    run.ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+            .count());
     run.cpu_ms.push_back(ThreadCpuMs() - cpu_start);
     run.calibrating.push_back(busy);
     run.accepted.push_back(decision.verdict == FrameVerdict::kAccepted);
@@ -93,7 +98,8 @@ void Report(benchmark::State& state, const std::vector<double>& ms, const std::s
 
 void BM_Preview(benchmark::State& state) {
   const PinholeScene scene = BigScene();
-  const std::vector<cv::Mat> frames = Video(scene, {testing::VariedPoses()[0], testing::VariedPoses()[1]});
+  const std::vector<cv::Mat> frames =
+      Video(scene, {testing::VariedPoses()[0], testing::VariedPoses()[1]});
   std::vector<double> all, cpu;
   for (auto _ : state) {
     const PreviewRun run = RunPreview(frames, scene, "/tmp/raycal_bench_preview");

@@ -1,6 +1,7 @@
 // `raycal capture --headless` end to end on replays of captured sets: the board from the replayed
 // set's manifest, the handoff (model, coverage image, summary), and Ctrl-C in the middle of a
 // never-ending replay leaving a valid set.
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -9,10 +10,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <thread>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "acquire/captured_set.h"
 #include "tests/capture_test_scene.h"
@@ -53,7 +52,9 @@ std::string WriteInputSet(const PinholeScene& scene, const std::string& name) {
     const auto& p = testing::VariedPoses()[i];
     FrameRecord record;
     record.accept_reason = "test scene";
-    EXPECT_TRUE(writer->AddFrame(scene.Render(scene.Pose(p[0], p[1], p[2], p[3], p[4])), record, &error)) << error;
+    EXPECT_TRUE(
+        writer->AddFrame(scene.Render(scene.Pose(p[0], p[1], p[2], p[3], p[4])), record, &error))
+        << error;
   }
   return dir;
 }
@@ -69,7 +70,8 @@ TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
   ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
   EXPECT_EQ(set.board_spec, scene.board.ToSpec());
   EXPECT_EQ(set.frames.size(), 9u);
-  for (const FrameRecord& frame : set.frames) EXPECT_EQ(frame.accept_reason.rfind("auto: still shot", 0), 0u);
+  for (const FrameRecord& frame : set.frames)
+    EXPECT_EQ(frame.accept_reason.rfind("auto: still shot", 0), 0u);
   EXPECT_TRUE(std::filesystem::exists(output + "/coverage.png"));
   // The background calibration, as the summary records it once it took every frame: the nine
   // boards calibrate a third of the image (the union of their regions), to a few hundredths of a
@@ -100,7 +102,8 @@ TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
   EXPECT_EQ(::testing::internal::GetCapturedStderr().find("points (1/9)"), std::string::npos);
   ::testing::internal::CaptureStderr();
   EXPECT_EQ(RunCommand({"detect", output, "--redetect", "-o", corners}), 0);
-  EXPECT_NE(::testing::internal::GetCapturedStderr().find("0000.png: 54 of 54 points (1/9)"), std::string::npos);
+  EXPECT_NE(::testing::internal::GetCapturedStderr().find("0000.png: 54 of 54 points (1/9)"),
+            std::string::npos);
   std::filesystem::remove(corners);
   // The set's manifest is an input: refused as the output, left as it was.
   const std::string manifest = ReadText(output + "/session.json");
@@ -139,11 +142,15 @@ TEST(CaptureCommandTest, ClearErrors) {
   std::filesystem::create_directories(plain);
   const PinholeScene scene = DefaultScene();
   // No board recorded anywhere.
-  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "-o", plain + "_out", "--headless"}), 1);
-  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board", "checkerboard:9x6:0.03", "-o",
-                        plain + "_out", "--headless"}),
+  EXPECT_EQ(
+      RunCommand({"capture", "--source", "replay:" + plain, "-o", plain + "_out", "--headless"}),
+      1);
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board",
+                        "checkerboard:9x6:0.03", "-o", plain + "_out", "--headless"}),
             1);  // an empty folder is no source
-  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board", "chess:9", "-o", plain + "_out"}), 1);
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + plain, "--board", "chess:9", "-o",
+                        plain + "_out"}),
+            1);
   EXPECT_EQ(RunCommand({"capture", "--board", "checkerboard:9x6:0.03"}), 2);  // usage
   EXPECT_FALSE(std::filesystem::exists(plain + "_out/session.json"));
   std::filesystem::remove_all(plain);
@@ -161,8 +168,8 @@ TEST(CaptureCommandTest, SigintLeavesAValidSetAndHandsOff) {
   ASSERT_GE(child, 0);
   if (child == 0) {
     const std::string source = "replay:" + input + "?fps=20&loop=1";
-    execl(raycal.c_str(), "raycal", "capture", "--source", source.c_str(), "-o", output.c_str(), "--headless",
-          static_cast<char*>(nullptr));
+    execl(raycal.c_str(), "raycal", "capture", "--source", source.c_str(), "-o", output.c_str(),
+          "--headless", static_cast<char*>(nullptr));
     _exit(127);
   }
   // Wait for the first accepted frames, at most a minute (slow sanitizer builds).

@@ -1,10 +1,10 @@
 // The coverage map of a headless session on a replay of a rendered set (acquire/render) matches
 // the union of the accepted boards' regions by the ground truth (gt/points.json): the session's
 // map comes from the live detections, the truth from the exact projections of the board points.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <iostream>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
@@ -24,7 +24,8 @@ Detection TruthOf(const nlohmann::json& points, size_t index) {
   for (const nlohmann::json& point : points["frames"][index]["points"])
     if (point["visible"].get<bool>())
       detection.points.push_back(
-          {point["id"].get<int>(), Eigen::Vector2d(point["pixel"][0].get<double>(), point["pixel"][1].get<double>())});
+          {point["id"].get<int>(),
+           Eigen::Vector2d(point["pixel"][0].get<double>(), point["pixel"][1].get<double>())});
   return detection;
 }
 
@@ -72,7 +73,8 @@ TEST_P(CoverageTruthTest, CoverageMatchesTheUnionOfTruthRegions) {
   cv::Mat truth = cv::Mat::zeros(measured.height(), measured.width(), CV_16UC1);
   for (uint64_t frame : accepted) {
     BoardRegion region;
-    BoardRegionOf(board, TruthOf(points, frame), cv::Size(measured.width(), measured.height()), &region);
+    BoardRegionOf(board, TruthOf(points, frame), cv::Size(measured.width(), measured.height()),
+                  &region);
     cv::Mat roi = truth(region.box);
     cv::add(roi, 1, roi, region.mask, CV_16U);
   }
@@ -82,11 +84,12 @@ TEST_P(CoverageTruthTest, CoverageMatchesTheUnionOfTruthRegions) {
   const double union_px = cv::countNonZero(measured_covered | truth_covered);
   ASSERT_GT(union_px, 0);
   const double same_count = cv::countNonZero(measured.counts() == truth);
-  std::cout << GetParam() << ": " << accepted.size() << "/" << views.size() << " frames accepted, IoU "
-            << intersection / union_px << ", same count on "
+  std::cout << GetParam() << ": " << accepted.size() << "/" << views.size()
+            << " frames accepted, IoU " << intersection / union_px << ", same count on "
             << same_count / (measured.width() * measured.height()) << " of the pixels\n";
   EXPECT_GT(intersection / union_px, 0.95) << "covered pixels: measured vs truth IoU";
-  EXPECT_GT(same_count / (measured.width() * measured.height()), 0.97) << "pixels with the truth's count";
+  EXPECT_GT(same_count / (measured.width() * measured.height()), 0.97)
+      << "pixels with the truth's count";
   std::filesystem::remove_all(input);
   std::filesystem::remove_all(output);
 }

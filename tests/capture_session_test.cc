@@ -2,12 +2,11 @@
 // frames the rules must accept, which they must reject and why.
 #include "acquire/capture_session.h"
 
+#include <gtest/gtest.h>
 #include <sys/resource.h>
 
 #include <csignal>
 #include <filesystem>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "acquire/captured_set.h"
@@ -41,12 +40,14 @@ SessionRun StepToEnd(CaptureSession* session) {
 
 class CaptureSessionTest : public ::testing::Test {
  protected:
-  std::unique_ptr<CaptureSession> Start(std::vector<cv::Mat> frames, bool independent, int lose_after = -1) {
+  std::unique_ptr<CaptureSession> Start(std::vector<cv::Mat> frames, bool independent,
+                                        int lose_after = -1) {
     source_ = std::make_unique<VectorSource>(std::move(frames), lose_after);
     CaptureOptions options;
     options.independent_frames = independent;
     std::string error;
-    auto session = CaptureSession::Create(source_.get(), scene_.board, set_dir_, options, nullptr, &error);
+    auto session =
+        CaptureSession::Create(source_.get(), scene_.board, set_dir_, options, nullptr, &error);
     EXPECT_NE(session, nullptr) << error;
     return session;
   }
@@ -59,14 +60,16 @@ class CaptureSessionTest : public ::testing::Test {
   void TearDown() override { std::filesystem::remove_all(set_dir_); }
 
   PinholeScene scene_ = DefaultScene();
-  std::string set_dir_ = TemporaryPath(::testing::UnitTest::GetInstance()->current_test_info()->name());
+  std::string set_dir_ =
+      TemporaryPath(::testing::UnitTest::GetInstance()->current_test_info()->name());
   std::unique_ptr<VectorSource> source_;
 };
 
 TEST_F(CaptureSessionTest, StillBoardInVideoIsAcceptedOnce) {
   std::vector<cv::Mat> frames;
   // The operator brings the board to rest: about 3.5 px per frame, then still.
-  for (int i = 0; i < 3; ++i) frames.push_back(scene_.Render(scene_.Pose(-0.012 + 0.004 * i, 0.0, 0.6)));
+  for (int i = 0; i < 3; ++i)
+    frames.push_back(scene_.Render(scene_.Pose(-0.012 + 0.004 * i, 0.0, 0.6)));
   for (int i = 0; i < 6; ++i) frames.push_back(scene_.Render(scene_.Pose(0.0, 0.0, 0.6)));
   auto session = Start(frames, /*independent=*/false);
   ASSERT_NE(session, nullptr);
@@ -74,9 +77,11 @@ TEST_F(CaptureSessionTest, StillBoardInVideoIsAcceptedOnce) {
   ASSERT_EQ(run.last, StepResult::kEndOfStream) << run.error;
   ASSERT_EQ(run.decisions.size(), frames.size());
   for (int i = 0; i < 5; ++i)
-    EXPECT_EQ(run.decisions[i].verdict, FrameVerdict::kMoving) << i << ": " << run.decisions[i].reason;
+    EXPECT_EQ(run.decisions[i].verdict, FrameVerdict::kMoving)
+        << i << ": " << run.decisions[i].reason;
   int accepted = 0;
-  for (const FrameDecision& decision : run.decisions) accepted += decision.verdict == FrameVerdict::kAccepted;
+  for (const FrameDecision& decision : run.decisions)
+    accepted += decision.verdict == FrameVerdict::kAccepted;
   EXPECT_EQ(accepted, 1);
   // still_frames = 3: the third frame at rest is the first still one.
   EXPECT_EQ(run.decisions[5].verdict, FrameVerdict::kAccepted) << run.decisions[5].reason;
@@ -84,7 +89,8 @@ TEST_F(CaptureSessionTest, StillBoardInVideoIsAcceptedOnce) {
 
   const CapturedSet set = ReadSet();
   ASSERT_EQ(set.frames.size(), 1u);
-  EXPECT_EQ(set.frames[0].accept_reason.rfind("auto: still,", 0), 0u) << set.frames[0].accept_reason;
+  EXPECT_EQ(set.frames[0].accept_reason.rfind("auto: still,", 0), 0u)
+      << set.frames[0].accept_reason;
   ASSERT_TRUE(set.frames[0].detection.has_value());
   EXPECT_EQ(set.frames[0].detection->points.size(), 54u);
   EXPECT_EQ(set.board_spec, "checkerboard:9x6:0.03");
@@ -103,7 +109,8 @@ TEST_F(CaptureSessionTest, RepeatedPoseIsRejectedAsAddingNothing) {
   ASSERT_EQ(run.decisions.size(), 4u) << run.error;
   EXPECT_EQ(run.decisions[0].verdict, FrameVerdict::kAccepted) << run.decisions[0].reason;
   EXPECT_EQ(run.decisions[1].verdict, FrameVerdict::kNotNew);
-  EXPECT_NE(run.decisions[1].reason.find("repeats accepted board 0"), std::string::npos) << run.decisions[1].reason;
+  EXPECT_NE(run.decisions[1].reason.find("repeats accepted board 0"), std::string::npos)
+      << run.decisions[1].reason;
   EXPECT_EQ(run.decisions[2].verdict, FrameVerdict::kAccepted) << run.decisions[2].reason;
   EXPECT_NEAR(run.decisions[2].coverage.pose.tilt_rad * 180 / 3.14159265, 35.0, 5.0);
   EXPECT_EQ(run.decisions[3].verdict, FrameVerdict::kNotNew) << run.decisions[3].reason;
@@ -138,7 +145,8 @@ TEST(EdgeBlurTest, MeasuresTheBlurSigma) {
     const double expected = std::sqrt(sigma * sigma + sharp * sharp);
     EXPECT_NEAR(EdgeBlurPx(scene.Render(pose, sigma), region), expected, 0.2 * expected) << sigma;
   }
-  EXPECT_TRUE(std::isinf(EdgeBlurPx(cv::Mat(scene.height, scene.width, CV_8UC1, cv::Scalar(90)), region)));
+  EXPECT_TRUE(
+      std::isinf(EdgeBlurPx(cv::Mat(scene.height, scene.width, CV_8UC1, cv::Scalar(90)), region)));
 }
 
 TEST(PointMotionTest, LargestMotionOfCommonPoints) {
@@ -153,12 +161,11 @@ TEST(PointMotionTest, LargestMotionOfCommonPoints) {
 }
 
 TEST_F(CaptureSessionTest, BoardOffTheCalibratedRegionIsFlagged) {
-  const std::vector<cv::Mat> frames = {
-      scene_.Render(scene_.Pose(0.0, 0.0, 0.6)),
-      scene_.Render(scene_.Pose(0.05, 0.02, 0.6, 30.0)),
-      scene_.Render(scene_.Pose(-0.04, -0.02, 0.55, 30.0, 0.0)),
-      // The upper left corner, far from the three above.
-      scene_.Render(scene_.Pose(-0.24, -0.17, 0.7, 10.0))};
+  const std::vector<cv::Mat> frames = {scene_.Render(scene_.Pose(0.0, 0.0, 0.6)),
+                                       scene_.Render(scene_.Pose(0.05, 0.02, 0.6, 30.0)),
+                                       scene_.Render(scene_.Pose(-0.04, -0.02, 0.55, 30.0, 0.0)),
+                                       // The upper left corner, far from the three above.
+                                       scene_.Render(scene_.Pose(-0.24, -0.17, 0.7, 10.0))};
   auto session = Start(frames, /*independent=*/true);
   ASSERT_NE(session, nullptr);
   const SessionRun run = StepToEnd(session.get());
@@ -179,7 +186,8 @@ TEST_F(CaptureSessionTest, BoardOffTheCalibratedRegionIsFlagged) {
   ASSERT_EQ(set.frames.size(), 4u);
   EXPECT_NE(set.frames[3].accept_reason.find("not joinable yet"), std::string::npos)
       << set.frames[3].accept_reason;
-  EXPECT_NE(set.frames[1].accept_reason.find("joins:"), std::string::npos) << set.frames[1].accept_reason;
+  EXPECT_NE(set.frames[1].accept_reason.find("joins:"), std::string::npos)
+      << set.frames[1].accept_reason;
 }
 
 TEST_F(CaptureSessionTest, UndoRemovesTheLastFrameEverywhere) {
@@ -219,8 +227,10 @@ TEST_F(CaptureSessionTest, KeyAcceptsWhatTheRulesRejectAndSaysSo) {
   ASSERT_TRUE(session->AcceptNow(&error)) << error;
   const CapturedSet set = ReadSet();
   ASSERT_EQ(set.frames.size(), 2u);
-  EXPECT_EQ(set.frames[0].accept_reason.rfind("key: passes every rule", 0), 0u) << set.frames[0].accept_reason;
-  EXPECT_EQ(set.frames[1].accept_reason.rfind("key: not new", 0), 0u) << set.frames[1].accept_reason;
+  EXPECT_EQ(set.frames[0].accept_reason.rfind("key: passes every rule", 0), 0u)
+      << set.frames[0].accept_reason;
+  EXPECT_EQ(set.frames[1].accept_reason.rfind("key: not new", 0), 0u)
+      << set.frames[1].accept_reason;
   EXPECT_EQ(session->Progress().rejected.count("not new"), 0u);
 }
 
@@ -233,7 +243,8 @@ TEST_F(CaptureSessionTest, LostCameraEndsWithAValidSet) {
   const SessionRun run = StepToEnd(session.get());
   EXPECT_EQ(run.last, StepResult::kError);
   EXPECT_NE(run.error.find("camera was lost"), std::string::npos) << run.error;
-  EXPECT_NE(run.error.find(set_dir_ + " is valid and holds the 2 frames"), std::string::npos) << run.error;
+  EXPECT_NE(run.error.find(set_dir_ + " is valid and holds the 2 frames"), std::string::npos)
+      << run.error;
   EXPECT_EQ(ReadSet().frames.size(), 2u);
 }
 

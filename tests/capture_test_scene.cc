@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
 
 namespace raycal::testing {
 namespace {
@@ -21,10 +21,12 @@ Eigen::Isometry3d PinholeScene::Pose(double x_m, double y_m, double depth_m, dou
   const double axis = axis_deg * kPi / 180.0;
   Eigen::Isometry3d cam_from_board = Eigen::Isometry3d::Identity();
   cam_from_board.linear() =
-      Eigen::AngleAxisd(tilt_deg * kPi / 180.0, Eigen::Vector3d(std::cos(axis), std::sin(axis), 0)).matrix();
+      Eigen::AngleAxisd(tilt_deg * kPi / 180.0, Eigen::Vector3d(std::cos(axis), std::sin(axis), 0))
+          .matrix();
   const Eigen::Vector3d centre_in_board(board.square_m * (board.PointCols() - 1) / 2.0,
                                         board.square_m * (board.PointRows() - 1) / 2.0, 0.0);
-  cam_from_board.translation() = Eigen::Vector3d(x_m, y_m, depth_m) - cam_from_board.linear() * centre_in_board;
+  cam_from_board.translation() =
+      Eigen::Vector3d(x_m, y_m, depth_m) - cam_from_board.linear() * centre_in_board;
   return cam_from_board;
 }
 
@@ -53,8 +55,8 @@ cv::Mat PinholeScene::Render(const Eigen::Isometry3d& cam_from_board, double blu
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) h.at<double>(r, c) = pixel_from_texture(r, c);
   cv::Mat image;
-  cv::warpPerspective(texture, image, h, cv::Size(width, height), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-                      cv::Scalar(110));
+  cv::warpPerspective(texture, image, h, cv::Size(width, height), cv::INTER_LINEAR,
+                      cv::BORDER_CONSTANT, cv::Scalar(110));
   cv::GaussianBlur(image, image, cv::Size(0, 0), std::sqrt(0.5 * 0.5 + blur_px * blur_px));
   return image;
 }
@@ -63,7 +65,8 @@ Detection PinholeScene::Truth(const Eigen::Isometry3d& cam_from_board) const {
   Detection detection;
   for (int id = 0; id < board.NumPoints(); ++id) {
     const Eigen::Vector2d x_in_board = board.PointInBoard(id);
-    const Eigen::Vector3d x_in_cam = cam_from_board * Eigen::Vector3d(x_in_board.x(), x_in_board.y(), 0.0);
+    const Eigen::Vector3d x_in_cam =
+        cam_from_board * Eigen::Vector3d(x_in_board.x(), x_in_board.y(), 0.0);
     const Eigen::Vector2d pixel(focal_px * x_in_cam.x() / x_in_cam.z() + (width - 1) / 2.0,
                                 focal_px * x_in_cam.y() / x_in_cam.z() + (height - 1) / 2.0);
     if (pixel.x() >= 0 && pixel.y() >= 0 && pixel.x() <= width - 1 && pixel.y() <= height - 1)
@@ -75,7 +78,8 @@ Detection PinholeScene::Truth(const Eigen::Isometry3d& cam_from_board) const {
 PinholeScene DefaultScene() {
   PinholeScene scene;
   std::string error;
-  ParseBoardSpec("checkerboard:9x6:0.03", &scene.board, &error);
+  if (!ParseBoardSpec("checkerboard:9x6:0.03", &scene.board, &error))
+    throw std::runtime_error(error);
   return scene;
 }
 

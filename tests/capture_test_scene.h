@@ -5,13 +5,12 @@
 #ifndef RAYCAL_TESTS_CAPTURE_TEST_SCENE_H_
 #define RAYCAL_TESTS_CAPTURE_TEST_SCENE_H_
 
+#include <Eigen/Geometry>
 #include <array>
 #include <chrono>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
-#include <opencv2/core/mat.hpp>
 
 #include "acquire/detection.h"
 #include "calib/board.h"

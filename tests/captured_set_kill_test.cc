@@ -17,12 +17,11 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <random>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "acquire/captured_set.h"
 
@@ -49,7 +48,8 @@ FrameRecord ExpectedRecord(int index) {
   FrameRecord record;
   record.timestamp_ns = 33'333'333LL * index;
   record.accept_reason = "frame " + std::to_string(index);
-  if (index % 2 == 0) record.detection = Detection{{{index % 12, {index * 0.5, 1.0 / (index + 1)}}}};
+  if (index % 2 == 0)
+    record.detection = Detection{{{index % 12, {index * 0.5, 1.0 / (index + 1)}}}};
   return record;
 }
 
@@ -184,7 +184,7 @@ TEST(CapturedSetKill, AKilledWriterLeavesAValidSetWithEveryReportedFrame) {
   for (int run = 0; run < kRuns; ++run) {
     const bool anchored_run = run < kRuns - 4;
     const int32_t anchor = anchored_run ? kChildStarted + run % kAnchors : kChildStarted;
-    const std::chrono::microseconds delay(!anchored_run                ? later_us(rng)
+    const std::chrono::microseconds delay(!anchored_run             ? later_us(rng)
                                           : anchor == kChildStarted ? at_once_us(rng)
                                                                     : soon_us(rng));
     const std::string dir = root + "/run" + std::to_string(run);

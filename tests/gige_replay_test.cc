@@ -1,9 +1,8 @@
 // `raycal serve-gige` as the peer of the aravis: backend: a recorded set on disk, served by the
 // real program in its own process, received through the real GigE Vision protocol on 127.0.0.1
 // inside this test's private network namespace, compared byte for byte with the PNGs.
-#include <gtest/gtest.h>
-
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -14,10 +13,9 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
-#include <thread>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "drivers/aravis/private_network.h"
 #include "drivers/frame_source.h"
@@ -118,8 +116,9 @@ class GigeReplayTest : public ::testing::Test {
     static std::string error;
     static const bool in_private_network = EnterPrivateNetwork(&error);
     if (!in_private_network) GTEST_SKIP() << "GigE Vision tests need a private network: " << error;
-    set_dir_ = fs::temp_directory_path() / ("raycal_gige_" + std::to_string(getpid()) + "_" +
-                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    set_dir_ = fs::temp_directory_path() /
+               ("raycal_gige_" + std::to_string(getpid()) + "_" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::create_directories(set_dir_);
   }
   void TearDown() override {

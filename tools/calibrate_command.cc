@@ -25,9 +25,11 @@ int RunCalibrate(int argc, char** argv) {
                   "model file to write (a new or regular file, not an input; a link's target is "
                   "written)")
       ->required();
-  app->add_option("--model", model, "central, noncentral, axial or auto (only central is available)")
+  app->add_option("--model", model,
+                  "central, noncentral, axial or auto (only central is available)")
       ->capture_default_str();
-  app->add_option("--corners", corners, "detections in mrcal's corners.vnl format instead of SET_DIR");
+  app->add_option("--corners", corners,
+                  "detections in mrcal's corners.vnl format instead of SET_DIR");
   app->add_option("--image-size", image_size, "WxH in pixels, with --corners (e.g. 1280x1024)");
   app->add_option("--corrections", corrections,
                   "corrections by hand applied to the detections (docs/corrections.md)");
@@ -41,12 +43,14 @@ int RunCalibrate(int argc, char** argv) {
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   if (model == "auto") {
-    std::cerr << "raycal calibrate: --model auto: only the central model is available, fitting it\n";
+    std::cerr
+        << "raycal calibrate: --model auto: only the central model is available, fitting it\n";
     model = "central";
   }
   CameraKind kind;
   if (!ParseCameraKind(model, &kind)) {
-    return Fail("calibrate", "--model must be central, noncentral, axial or auto, not '" + model + "'");
+    return Fail("calibrate",
+                "--model must be central, noncentral, axial or auto, not '" + model + "'");
   }
   if (kind != CameraKind::kCentral) {
     return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
@@ -54,7 +58,8 @@ int RunCalibrate(int argc, char** argv) {
   if (corners.empty() == set_dir.empty()) {
     return Fail("calibrate", "give either SET_DIR or --corners CORNERS.vnl");
   }
-  if (holdout < 0) return Fail("calibrate", "--holdout must be 0 or more, not " + std::to_string(holdout));
+  if (holdout < 0)
+    return Fail("calibrate", "--holdout must be 0 or more, not " + std::to_string(holdout));
   CalibrationInput input;
   input.set_dir = set_dir;
   input.corners_path = corners;
@@ -63,7 +68,8 @@ int RunCalibrate(int argc, char** argv) {
   input.corrections_path = corrections;
   std::string error;
   if (!image_size.empty()) {
-    if (corners.empty()) return Fail("calibrate", "--image-size goes with --corners (a set knows its size)");
+    if (corners.empty())
+      return Fail("calibrate", "--image-size goes with --corners (a set knows its size)");
     if (!ParseImageSize("--image-size", image_size, &input.width, &input.height, &error))
       return Fail("calibrate", error);
   }
@@ -72,12 +78,15 @@ int RunCalibrate(int argc, char** argv) {
   std::string model_path;
   if (!CheckOutputPath("-o", output, false, job.input_files(), &model_path, &error))
     return Fail("calibrate", error);
-  if (!job.Detect([](const std::string& line) { std::cerr << "raycal calibrate: " << line << "\n"; }, &error))
+  if (!job.Detect(
+          [](const std::string& line) { std::cerr << "raycal calibrate: " << line << "\n"; },
+          &error))
     return Fail("calibrate", error);
 
   CalibrationJobOptions options;
   options.holdout = holdout;
-  std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source() << "\n";
+  std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source()
+            << "\n";
   CalibrationOutcome outcome;
   if (!job.Calibrate(options, &outcome, &error)) return Fail("calibrate", error);
   std::cout << outcome.statistics.Table();

@@ -1,15 +1,14 @@
 // `raycal calibrate` through its Run function: a rendered set calibrated, then `raycal unproject`
 // and `raycal project` of its model compared with the set's ground truth (docs/ground-truth.md);
 // and the command line's bad input (docs/calibration.md, "The calibration job").
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <Eigen/SVD>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
-#include <Eigen/SVD>
-#include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <sstream>
 
 #include "acquire/captured_set.h"
 #include "acquire/corners_vnl.h"
@@ -80,9 +79,11 @@ Eigen::Matrix3d Align(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector
 TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
   const std::string dir = Folder("rendered");
   const std::string set = dir + "/set", model = dir + "/model.json";
-  Output render = RunRaycal({"render", "pinhole", set, "--images", "12", "--supersample", "2", "--no-rays"});
+  Output render =
+      RunRaycal({"render", "pinhole", set, "--images", "12", "--supersample", "2", "--no-rays"});
   ASSERT_EQ(render.code, 0) << render.err;
-  EXPECT_NE(render.out.find("captured set: " + set + " (12 images"), std::string::npos) << render.out;
+  EXPECT_NE(render.out.find("captured set: " + set + " (12 images"), std::string::npos)
+      << render.out;
   EXPECT_NE(render.out.find(set + "/gt/points.json"), std::string::npos) << render.out;
   Output calibrate = RunRaycal({"calibrate", set, "-o", model});
   ASSERT_EQ(calibrate.code, 0) << calibrate.err;
@@ -117,7 +118,8 @@ TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
     if (line.rfind("nan", 0) == 0) continue;
     std::istringstream in(line);
     Eigen::Vector3d origin, direction;
-    ASSERT_TRUE(in >> origin.x() >> origin.y() >> origin.z() >> direction.x() >> direction.y() >> direction.z())
+    ASSERT_TRUE(in >> origin.x() >> origin.y() >> origin.z() >> direction.x() >> direction.y() >>
+                direction.z())
         << line;
     EXPECT_LT(origin.norm(), 1e-9) << "a central model's rays start at its centre";
     pairs.emplace_back(direction, true_rays[i]);
@@ -128,7 +130,8 @@ TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
   const Eigen::Matrix3d truth_from_model = Align(pairs);
   double sum_sq_rad = 0.0;
   for (const auto& [model_ray, true_ray] : pairs) {
-    const double angle = std::acos(std::clamp((truth_from_model * model_ray).dot(true_ray), -1.0, 1.0));
+    const double angle =
+        std::acos(std::clamp((truth_from_model * model_ray).dot(true_ray), -1.0, 1.0));
     sum_sq_rad += angle * angle;
   }
   const double rms_mrad = 1e3 * std::sqrt(sum_sq_rad / pairs.size());
@@ -160,13 +163,14 @@ TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
   // Measured 0.048 px; allowed 0.1 px.
   EXPECT_LT(rms_px, 0.1) << "RMS reprojection against the exact pixels";
   RecordProperty("rms_project_px", std::to_string(rms_px));
-  std::cerr << "rendered pinhole: ray error " << rms_mrad << " mrad, projection error " << rms_px << " px over "
-            << projected_count << " points\n";
+  std::cerr << "rendered pinhole: ray error " << rms_mrad << " mrad, projection error " << rms_px
+            << " px over " << projected_count << " points\n";
   fs::remove_all(dir);
 }
 
 // corners.vnl of synthetic pinhole views (exact pixels); views in `without_board` not found.
-std::string WriteSyntheticCorners(const std::string& dir, int num_views, const std::vector<int>& without_board) {
+std::string WriteSyntheticCorners(const std::string& dir, int num_views,
+                                  const std::vector<int>& without_board) {
   std::string error;
   Board board;
   EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error));
@@ -179,8 +183,10 @@ std::string WriteSyntheticCorners(const std::string& dir, int num_views, const s
   for (size_t i = 0; i < views.size(); ++i) {
     ImageDetection image;
     image.filename = cv::format("%04zu.png", i);
-    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) == without_board.end())
-      for (const Match& m : views[i].matches.matches) image.detection.points.push_back({m.point_id, m.pixel});
+    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) ==
+        without_board.end())
+      for (const Match& m : views[i].matches.matches)
+        image.detection.points.push_back({m.point_id, m.pixel});
     images.push_back(image);
   }
   const std::string path = dir + "/corners.vnl";
@@ -201,11 +207,13 @@ TEST(CalibrateCommand, HoldoutAndCorrectionsGoThroughTheJob) {
   const std::string corners = WriteSyntheticCorners(dir, 12, {4, 7});
   const std::string corrections = dir + "/corrections.json";
   std::ofstream(corrections) << R"({"version": 1, "images": {"0005.png": {"reject": true}}})";
-  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
-                    "640x480", "--holdout", "3", "--corrections", corrections, "-o", dir + "/model.json"});
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03",
+                          "--image-size", "640x480", "--holdout", "3", "--corrections", corrections,
+                          "-o", dir + "/model.json"});
   ASSERT_EQ(run.code, 0) << run.err;
   EXPECT_NE(TableRow(run.out, "0004.png").find("(board not found)"), std::string::npos) << run.out;
-  EXPECT_NE(TableRow(run.out, "0005.png").find("(rejected by the corrections)"), std::string::npos) << run.out;
+  EXPECT_NE(TableRow(run.out, "0005.png").find("(rejected by the corrections)"), std::string::npos)
+      << run.out;
   // Three held out, spread over the 9 usable images (0 1 2 3 6 8 9 10 11): the 2nd, 5th and 8th,
   // 1, 6 and 10.
   EXPECT_NE(run.out.find("held out: 3 images"), std::string::npos) << run.out;
@@ -219,28 +227,30 @@ TEST(CalibrateCommand, SaysWhatIsMissing) {
   const std::string dir = Folder("missing");
   const std::string empty = dir + "/empty.vnl";
   std::ofstream(empty) << "";
-  const std::vector<std::string> corners_args = {"--board", "checkerboard:9x6:0.03", "--image-size", "640x480",
-                                                 "-o", dir + "/model.json"};
+  const std::vector<std::string> corners_args = {
+      "--board", "checkerboard:9x6:0.03", "--image-size", "640x480", "-o", dir + "/model.json"};
   auto with = [&](std::vector<std::string> args) {
     args.insert(args.end(), corners_args.begin(), corners_args.end());
     return RunRaycal(args);
   };
   Output run = with({"calibrate", "--corners", empty});
   EXPECT_EQ(run.code, 1);
-  EXPECT_NE(run.err.find("corners file '" + empty + "' lists no image"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("corners file '" + empty + "' lists no image"), std::string::npos)
+      << run.err;
   EXPECT_EQ(run.err.find("--holdout"), std::string::npos) << run.err;
   const std::string two = WriteSyntheticCorners(dir, 2, {});
   run = with({"calibrate", "--corners", two});
   EXPECT_EQ(run.code, 1);
-  EXPECT_NE(run.err.find("only 2 of the 2 images"), std::string::npos)
-      << run.err;
+  EXPECT_NE(run.err.find("only 2 of the 2 images"), std::string::npos) << run.err;
   // A captured set without frames.
   const std::string set = dir + "/set";
   std::string error;
-  ASSERT_TRUE(CapturedSetWriter::Create(set, SourceInfo(), "checkerboard:9x6:0.03", &error)) << error;
+  ASSERT_TRUE(CapturedSetWriter::Create(set, SourceInfo(), "checkerboard:9x6:0.03", &error))
+      << error;
   run = RunRaycal({"calibrate", set, "-o", dir + "/model.json"});
   EXPECT_EQ(run.code, 1);
-  EXPECT_NE(run.err.find("captured set '" + set + "' lists no frames"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("captured set '" + set + "' lists no frames"), std::string::npos)
+      << run.err;
   EXPECT_FALSE(fs::exists(dir + "/model.json"));
   fs::remove_all(dir);
 }
@@ -249,12 +259,13 @@ TEST(CalibrateCommand, NamesABadImageSize) {
   const std::string dir = Folder("size");
   const std::string corners = WriteSyntheticCorners(dir, 3, {});
   for (const std::string size : {"640x", "0x0", "1x1"}) {
-    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size", size,
-                      "-o", dir + "/model.json"});
+    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03",
+                            "--image-size", size, "-o", dir + "/model.json"});
     EXPECT_EQ(run.code, 1) << size;
     EXPECT_NE(run.err.find("--image-size '" + size + "'"), std::string::npos) << run.err;
   }
-  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "-o", dir + "/m.json"});
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03",
+                          "-o", dir + "/m.json"});
   EXPECT_EQ(run.code, 1);
   EXPECT_NE(run.err.find("--image-size WxH"), std::string::npos) << run.err;
   fs::remove_all(dir);
@@ -267,28 +278,29 @@ TEST(CalibrateCommand, OutputIsCheckedBeforeAnyWork) {
   const std::string fifo = dir + "/fifo";
   ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
   fs::create_symlink(corners, dir + "/link.json");
-  for (const std::string& output : std::vector<std::string>{corners, dir + "/link.json", fifo, dir, dir + "/missing/model.json", "-"}) {
-    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
-                      "640x480", "-o", output});
+  for (const std::string& output : std::vector<std::string>{corners, dir + "/link.json", fifo, dir,
+                                                            dir + "/missing/model.json", "-"}) {
+    Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03",
+                            "--image-size", "640x480", "-o", output});
     EXPECT_EQ(run.code, 1) << output;
     EXPECT_NE(run.err.find("raycal calibrate: error: -o"), std::string::npos) << run.err;
-    EXPECT_EQ(run.err.find("calibrating"), std::string::npos) << "refused only after the work: " << run.err;
+    EXPECT_EQ(run.err.find("calibrating"), std::string::npos)
+        << "refused only after the work: " << run.err;
   }
   EXPECT_EQ(ReadText(corners), before);
   EXPECT_TRUE(fs::is_fifo(fifo));
   EXPECT_TRUE(fs::is_symlink(dir + "/link.json"));
   // A link to a new file: the link's target is written, the link stays.
   fs::create_symlink("target.json", dir + "/latest.json");
-  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03", "--image-size",
-                    "640x480", "-o", dir + "/latest.json"});
+  Output run = RunRaycal({"calibrate", "--corners", corners, "--board", "checkerboard:9x6:0.03",
+                          "--image-size", "640x480", "-o", dir + "/latest.json"});
   ASSERT_EQ(run.code, 0) << run.err;
   EXPECT_TRUE(fs::is_symlink(dir + "/latest.json"));
   EXPECT_TRUE(fs::is_regular_file(dir + "/target.json"));
   fs::remove_all(dir);
 }
 
-
-// Other command-line findings of issue 15: eval-detect's real sets are given, not assumed; the
+// Other command-line rules: eval-detect's real sets are given, not assumed; the
 // noise options name their units; render takes calibrate's --image-size and says what it wrote.
 TEST(CommandLine, EvalDetectNeedsItsDatasets) {
   Output run = RunRaycal({"eval-detect", "--no-synthetic"});
@@ -297,7 +309,8 @@ TEST(CommandLine, EvalDetectNeedsItsDatasets) {
   const std::string dir = Folder("datasets");
   run = RunRaycal({"eval-detect", "--no-synthetic", "--datasets", dir});
   EXPECT_EQ(run.code, 1);
-  EXPECT_NE(run.err.find("the real set opencv_stereo_chess is missing from --datasets " + dir), std::string::npos)
+  EXPECT_NE(run.err.find("the real set opencv_stereo_chess is missing from --datasets " + dir),
+            std::string::npos)
       << run.err;
   EXPECT_EQ(run.out, "") << "refused before any output";
   fs::remove_all(dir);
@@ -315,16 +328,17 @@ TEST(CommandLine, NoiseOptionsNameTheirUnits) {
   EXPECT_NE(help.out.find("--model TEXT=central"), std::string::npos) << help.out;
 
   const std::string dir = Folder("render");
-  // DESIGN.md's spelling (--noise, grey levels) and the new ones give the same set.
-  Output a = RunRaycal({"render", "pinhole", dir + "/a", "--images", "2", "--supersample", "1", "--no-rays",
-                        "--noise", "2", "--size", "320x240"});
+  // The documented contract's spelling (--noise, grey levels) and the new ones give the same set.
+  Output a = RunRaycal({"render", "pinhole", dir + "/a", "--images", "2", "--supersample", "1",
+                        "--no-rays", "--noise", "2", "--size", "320x240"});
   ASSERT_EQ(a.code, 0) << a.err;
-  Output b = RunRaycal({"render", "pinhole", dir + "/b", "--images", "2", "--supersample", "1", "--no-rays",
-                        "--noise-grey", "2", "--image-size", "320x240"});
+  Output b = RunRaycal({"render", "pinhole", dir + "/b", "--images", "2", "--supersample", "1",
+                        "--no-rays", "--noise-grey", "2", "--image-size", "320x240"});
   ASSERT_EQ(b.code, 0) << b.err;
   EXPECT_EQ(ReadText(dir + "/a/0001.png"), ReadText(dir + "/b/0001.png"));
-  EXPECT_EQ(b.out, "captured set: " + dir + "/b (2 images, " + dir + "/b/session.json)\nground truth: " + dir +
-                       "/b/gt/camera.json, " + dir + "/b/gt/poses.json, " + dir + "/b/gt/points.json\n");
+  EXPECT_EQ(b.out, "captured set: " + dir + "/b (2 images, " + dir +
+                       "/b/session.json)\nground truth: " + dir + "/b/gt/camera.json, " + dir +
+                       "/b/gt/poses.json, " + dir + "/b/gt/points.json\n");
   Output bad = RunRaycal({"render", "pinhole", dir + "/c", "--image-size", "640x"});
   EXPECT_EQ(bad.code, 1);
   EXPECT_NE(bad.err.find("--image-size '640x'"), std::string::npos) << bad.err;

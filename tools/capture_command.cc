@@ -49,7 +49,8 @@ bool BoardOfReplayedSet(const std::string& uri, std::string* board_spec, std::st
   SourceUri parsed;
   if (!SourceUri::Parse(uri, &parsed).ok() || parsed.scheme != "replay") return true;
   std::error_code ec;
-  if (!std::filesystem::exists(std::filesystem::path(parsed.path) / "session.json", ec)) return true;
+  if (!std::filesystem::exists(std::filesystem::path(parsed.path) / "session.json", ec))
+    return true;
   CapturedSet set;
   if (!ReadCapturedSet(parsed.path, &set, error)) return false;
   *board_spec = set.board_spec;
@@ -60,7 +61,8 @@ bool BoardOfReplayedSet(const std::string& uri, std::string* board_spec, std::st
 // most every `every` otherwise (logs, tests).
 class ProgressLine {
  public:
-  explicit ProgressLine(std::chrono::milliseconds every) : every_(every), tty_(isatty(STDERR_FILENO)) {}
+  explicit ProgressLine(std::chrono::milliseconds every)
+      : every_(every), tty_(isatty(STDERR_FILENO)) {}
   void Show(const CaptureProgress& progress, bool force) {
     const auto now = std::chrono::steady_clock::now();
     if (!force && now - last_ < every_) return;
@@ -92,18 +94,26 @@ int RunCapture(int argc, char** argv) {
   std::string uri, board_spec, set_dir;
   bool headless = false, video = false, manual = false;
   CaptureOptions options;
-  app->add_option("--source", uri, "frame source URI: replay:PATH[?fps=N&loop=1], v4l2:/dev/videoN, "
-                                   "libcamera:ID, aravis:ADDRESS")->required();
-  app->add_option("--board", board_spec, "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one a "
-                                         "replayed captured set records)");
-  app->add_option("-o,--output", set_dir, "the captured set to create (a new or empty folder)")->required();
-  app->add_flag("--headless", headless, "no window: accept automatically, progress on stderr, "
-                                        "SET_DIR/coverage.png rewritten as the capture goes");
-  app->add_flag("--video", video, "a replay is a recorded video: judge stillness by motion between "
-                                  "frames (default for replays: each frame is an independent still)");
-  app->add_flag("--manual", manual, "start with automatic acceptance off (window only; A toggles it)");
+  app->add_option("--source", uri,
+                  "frame source URI: replay:PATH[?fps=N&loop=1], v4l2:/dev/videoN, "
+                  "libcamera:ID, aravis:ADDRESS")
+      ->required();
+  app->add_option("--board", board_spec,
+                  "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one a "
+                  "replayed captured set records)");
+  app->add_option("-o,--output", set_dir, "the captured set to create (a new or empty folder)")
+      ->required();
+  app->add_flag("--headless", headless,
+                "no window: accept automatically, progress on stderr, "
+                "SET_DIR/coverage.png rewritten as the capture goes");
+  app->add_flag("--video", video,
+                "a replay is a recorded video: judge stillness by motion between "
+                "frames (default for replays: each frame is an independent still)");
+  app->add_flag("--manual", manual,
+                "start with automatic acceptance off (window only; A toggles it)");
   app->add_option("--target", options.coverage.target_count,
-                  "boards wanted over every pixel: 1 central, 2 non-central")->check(CLI::Range(1, 3))
+                  "boards wanted over every pixel: 1 central, 2 non-central")
+      ->check(CLI::Range(1, 3))
       ->capture_default_str();
   app->add_option("--max-blur", options.max_edge_blur_px, "largest edge blur accepted, pixels")
       ->capture_default_str();
@@ -113,23 +123,29 @@ int RunCapture(int argc, char** argv) {
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   std::string error;
-  if (board_spec.empty() && !BoardOfReplayedSet(uri, &board_spec, &error)) return Fail("capture", error);
+  if (board_spec.empty() && !BoardOfReplayedSet(uri, &board_spec, &error))
+    return Fail("capture", error);
   if (board_spec.empty())
-    return Fail("capture", "--board is required: the source is not a replay of a captured set that "
-                           "records its board");
+    return Fail("capture",
+                "--board is required: the source is not a replay of a captured set that "
+                "records its board");
   Board board;
   if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("capture", error);
 
   // Everything that can fail before the first frame is checked before the set folder is made,
   // so that a failed start leaves nothing behind and the retry is not refused.
-  if (std::error_code ec; std::filesystem::exists(set_dir, ec) &&
-                          (!std::filesystem::is_directory(set_dir, ec) || !std::filesystem::is_empty(set_dir, ec)))
-    return Fail("capture", "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
+  if (std::error_code ec;
+      std::filesystem::exists(set_dir, ec) &&
+      (!std::filesystem::is_directory(set_dir, ec) || !std::filesystem::is_empty(set_dir, ec)))
+    return Fail(
+        "capture",
+        "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
   std::unique_ptr<FrameSource> source;
   Status status = OpenFrameSource(uri, &source);
   if (status.ok()) status = source->Configure(StreamConfig());
   if (status.ok()) status = source->Start();
-  if (!status.ok()) return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
+  if (!status.ok())
+    return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
   std::unique_ptr<CaptureView> view;
   if (!headless) {
     view = CaptureView::Open("raycal capture", &error);
@@ -165,8 +181,10 @@ int RunCapture(int argc, char** argv) {
       const CaptureProgress progress = session->Progress();
       progress_line.Show(progress, false);
       const auto now = std::chrono::steady_clock::now();
-      if (progress.accepted != coverage_written_at && now - last_coverage_write > std::chrono::seconds(2)) {
-        if (!session->WriteCoverageImage(&error)) std::cerr << "raycal capture: warning: " << error << "\n";
+      if (progress.accepted != coverage_written_at &&
+          now - last_coverage_write > std::chrono::seconds(2)) {
+        if (!session->WriteCoverageImage(&error))
+          std::cerr << "raycal capture: warning: " << error << "\n";
         coverage_written_at = progress.accepted;
         last_coverage_write = now;
       }
@@ -189,15 +207,17 @@ int RunCapture(int argc, char** argv) {
     progress_line.End();
   }
   view.reset();
-  source->Stop();
+  if (Status stopped = source->Stop(); !stopped.ok())
+    std::cerr << "raycal capture: warning: the source did not stop cleanly (" << stopped.ToString()
+              << "); the set holds every accepted frame\n";
   const int accepted = session->Progress().accepted;
   if (failed) {
     std::cerr << "raycal capture: error: " << error << ". Calibrate it with: raycal calibrate "
               << set_dir << " -o " << set_dir << "/model.json\n";
     return 1;
   }
-  std::cerr << "raycal capture: " << ended_by << "; the captured set " << set_dir << " is complete with "
-            << accepted << " frames. Calibrating...\n";
+  std::cerr << "raycal capture: " << ended_by << "; the captured set " << set_dir
+            << " is complete with " << accepted << " frames. Calibrating...\n";
   CaptureResult result;
   if (!session->Finish(&result, &error))
     return Fail("capture", error + " (the captured set " + set_dir + " is valid)");
@@ -206,7 +226,8 @@ int RunCapture(int argc, char** argv) {
             << "summary: " << result.summary_path << "\n";
   if (!result.calibrated)
     return Fail("capture", "the calibration failed: " + result.calibration_note +
-                               " (the captured set " + set_dir + " is valid; add frames and run raycal calibrate)");
+                               " (the captured set " + set_dir +
+                               " is valid; add frames and run raycal calibrate)");
   std::cout << "model: " << result.model_path << "\n" << result.statistics;
   return 0;
 }

@@ -6,11 +6,10 @@
 #ifndef RAYCAL_TOOLS_COMMAND_H_
 #define RAYCAL_TOOLS_COMMAND_H_
 
+#include <CLI/CLI.hpp>
 #include <memory>
 #include <span>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 namespace raycal {
 

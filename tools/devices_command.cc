@@ -24,7 +24,8 @@ int RunDevices(int argc, char** argv) {
   std::vector<std::string> warnings;
   std::vector<BackendSearch> searches;
   const std::vector<DeviceInfo> devices = ListDevices(&warnings, options, &searches);
-  for (const std::string& warning : warnings) std::cerr << "raycal devices: warning: " << warning << "\n";
+  for (const std::string& warning : warnings)
+    std::cerr << "raycal devices: warning: " << warning << "\n";
 
   for (const DeviceInfo& device : devices) {
     std::cout << device.uri << "  " << device.description << "\n";
@@ -36,7 +37,8 @@ int RunDevices(int argc, char** argv) {
       searched += (searched.empty() ? "" : ", ") + search.scheme;
     } else {
       std::string why = search.why_not;
-      if (search.scheme == "aravis" && why.find("network") != std::string::npos) why += "; pass --gige";
+      if (search.scheme == "aravis" && why.find("network") != std::string::npos)
+        why += "; pass --gige";
       not_searched += (not_searched.empty() ? "" : "; ") + search.scheme + " (" + why + ")";
     }
   }

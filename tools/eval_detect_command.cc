@@ -2,21 +2,20 @@
 // rig's renderer, acquire/render/renderer.h, or a set written by `raycal render`) and against
 // OpenCV's findChessboardCornersSB on real image sets. Prints one markdown table per part; the
 // numbers of docs/evaluation.md's "Detection" section come from it.
+#include <time.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <map>
-#include <sstream>
-#include <string>
-#include <vector>
-
-#include <time.h>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "acquire/detector.h"
 #include "acquire/render/ground_truth.h"
@@ -150,7 +149,7 @@ int EvaluateSynthetic(const std::vector<std::string>& cameras,
   for (const std::string& camera_name : cameras) {
     const std::unique_ptr<AnalyticCamera> camera = MakeAnalyticCamera(camera_name, 0, 0, &error);
     for (const std::string& spec : boards) {
-      ParseBoardSpec(spec, &board, &error);
+      if (!ParseBoardSpec(spec, &board, &error)) return Fail("eval-detect", "--boards: " + error);
       SyntheticRigOptions rig;
       rig.num_images = num_images;
       rig.seed = seed;
@@ -230,8 +229,9 @@ int EvaluateReal(const std::string& datasets) {
   // Every set is looked for before anything is printed.
   for (const RealSet& set : sets) {
     if (std::error_code ec; !std::filesystem::is_directory(datasets + "/" + set.folder, ec))
-      return Fail("eval-detect", "the real set " + set.folder + " is missing from --datasets " + datasets +
-                                     "; give the folder of the real sets (docs/evaluation.md) or --no-real");
+      return Fail("eval-detect",
+                  "the real set " + set.folder + " is missing from --datasets " + datasets +
+                      "; give the folder of the real sets (docs/evaluation.md) or --no-real");
   }
   std::printf(
       "\n# real sets: images with the board found and points, raycal (full mode) vs OpenCV "
@@ -245,7 +245,8 @@ int EvaluateReal(const std::string& datasets) {
   for (const RealSet& set : sets) {
     const std::string dir = datasets + "/" + set.folder;
     std::vector<std::string> files;
-    if (Status status = ListImageFiles(dir, &files); !status.ok()) return Fail("eval-detect", status.message());
+    if (Status status = ListImageFiles(dir, &files); !status.ok())
+      return Fail("eval-detect", status.message());
     std::string error;
     Board board;
     std::unique_ptr<Detector> detector =
@@ -352,8 +353,9 @@ int RunEvalDetect(int argc, char** argv) {
   if (images < 1) return Fail("eval-detect", "--images must be at least 1");
   // Checked before the synthetic part, which takes minutes.
   if (!skip_real && datasets.empty())
-    return Fail("eval-detect", "the real part needs --datasets DIR (the folder of the real sets, "
-                               "docs/evaluation.md), or --no-real to skip it");
+    return Fail("eval-detect",
+                "the real part needs --datasets DIR (the folder of the real sets, "
+                "docs/evaluation.md), or --no-real to skip it");
   if (std::error_code ec; !skip_real && !std::filesystem::is_directory(datasets, ec))
     return Fail("eval-detect", "--datasets '" + datasets + "' is not a folder");
   cv::setNumThreads(1);  // one core, as the live mode's 30 frames/s target is stated

@@ -1,5 +1,6 @@
-// `raycal evaluate`: raycal's accuracy against OpenCV's parametric calibrations (issue 4's
-// targets). Method and measured tables: docs/evaluation.md.
+// `raycal evaluate`: raycal's accuracy against OpenCV's parametric calibrations.
+// Method and measured tables: docs/evaluation.md.
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -9,8 +10,6 @@
 #include <random>
 #include <string>
 #include <vector>
-
-#include <Eigen/SVD>
 
 #include "acquire/calibration_job.h"
 #include "acquire/detection.h"
@@ -58,7 +57,7 @@ struct SyntheticResult {
   int opencv_failed_pixels = 0;  // pixels of the set where OpenCV's model has no ray
   std::string opencv_error;
   double knot_spacing_px = 0.0, curvature_penalty = 0.0, lifting_xi = 0.0;  // raycal's interpolant
-  std::string poses;  // how raycal fixed the grid poses
+  std::string poses;                       // how raycal fixed the grid poses
   std::vector<std::string> unused_images;  // "name: reason" of the images raycal did not use
 };
 
@@ -144,8 +143,8 @@ bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& c
         continue;
       }
       raycal_pairs.emplace_back(ray.direction, true_ray.direction);
-      sum_rad_per_px += 2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction),
-                                                   -1.0, 1.0));
+      sum_rad_per_px +=
+          2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction), -1.0, 1.0));
       Eigen::Vector3d direction;
       if (!opencv_ok) continue;
       if (opencv.Unproject(pixel, &direction)) {
@@ -156,8 +155,8 @@ bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& c
     }
   }
   if (raycal_pairs.empty()) {
-    *error = "raycal calibrated no pixel inside the boards of the synthetic " + camera_name +
-             " camera.";
+    *error =
+        "raycal calibrated no pixel inside the boards of the synthetic " + camera_name + " camera.";
     return false;
   }
   const double rad_per_px = sum_rad_per_px / raycal_pairs.size();
@@ -191,10 +190,13 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::string& camera,
     std::printf("%-10s %-9s %8.1f%% %12.5f %10.4f %12.5f %10.4f %7.2f %8s\n", name.c_str(),
                 r.opencv_model.c_str(), 100.0 * r.union_fraction, r.raycal.rms_angle_rad * kDeg,
                 r.raycal.rms_px, r.opencv.rms_angle_rad * kDeg, r.opencv.rms_px, ratio,
-                !comparable ? "n/a" : met ? "met" : "MISSED");
-    std::printf("  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g; "
-                "grid poses %s\n",
-                r.knot_spacing_px, r.curvature_penalty, r.lifting_xi, r.poses.c_str());
+                !comparable ? "n/a"
+                : met       ? "met"
+                            : "MISSED");
+    std::printf(
+        "  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g; "
+        "grid poses %s\n",
+        r.knot_spacing_px, r.curvature_penalty, r.lifting_xi, r.poses.c_str());
     for (const std::string& unused : r.unused_images) {
       std::printf("  raycal did not use %s\n", unused.c_str());
     }
@@ -222,7 +224,8 @@ bool DetectSet(const std::string& dir, const std::string& pattern, const Board& 
   if (!job.Open(input, error) || !job.Detect(nullptr, error)) return false;
   for (size_t i = 0; i < job.detections().size(); ++i) {
     std::string reason;
-    if (!job.Usable(i, &reason)) std::printf("  %s: %s, left out\n", job.detections()[i].filename.c_str(), reason.c_str());
+    if (!job.Usable(i, &reason))
+      std::printf("  %s: %s, left out\n", job.detections()[i].filename.c_str(), reason.c_str());
   }
   *images = job.UsableMatches();
   *width = job.width();
@@ -314,8 +317,8 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
     for (int j = 0; j < holdout; ++j) fold_of[static_cast<int>((j + 0.5) * n / holdout)] = 0;
   } else {
     if (folds < 2 || folds > n) {
-      return Fail(kName, "--folds must be between 2 and the number of images (" +
-                             std::to_string(n) + ").");
+      return Fail(
+          kName, "--folds must be between 2 and the number of images (" + std::to_string(n) + ").");
     }
     for (int i = 0; i < n; ++i) fold_of[i] = i % folds;
   }
@@ -324,7 +327,8 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
 
   std::vector<MethodRow> rows(1 + models.size());
   rows[0].method = "raycal";
-  for (size_t k = 0; k < models.size(); ++k) rows[k + 1].method = "opencv " + OpenCvModelName(models[k]);
+  for (size_t k = 0; k < models.size(); ++k)
+    rows[k + 1].method = "opencv " + OpenCvModelName(models[k]);
   OpenCvFitOptions fit_options;
   fit_options.focal_guess_px = focal_guess_px;
   for (int fold = 0; fold < num_folds; ++fold) {
@@ -416,10 +420,11 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
     }
   }
   if (best != nullptr) {
-    std::printf("best OpenCV model: %s; raycal / best = %.2f on the common points (%.2f against "
-                "its error on all points)\n",
-                best->method.c_str(), rows[0].common_held_out.Rms() / best->common_held_out.Rms(),
-                rows[0].all_held_out.Rms() / best->all_held_out.Rms());
+    std::printf(
+        "best OpenCV model: %s; raycal / best = %.2f on the common points (%.2f against "
+        "its error on all points)\n",
+        best->method.c_str(), rows[0].common_held_out.Rms() / best->common_held_out.Rms(),
+        rows[0].all_held_out.Rms() / best->all_held_out.Rms());
   }
   for (const MethodRow& row : rows) {
     for (const std::string& note : row.notes) {
@@ -438,7 +443,8 @@ int RunEvaluate(int argc, char** argv) {
                      "error (docs/evaluation.md).");
   app->require_subcommand(1);
   CLI::App* synthetic = app->add_subcommand(
-      "synthetic", "angular ray error against the truth, raycal vs the true family fitted by OpenCV");
+      "synthetic",
+      "angular ray error against the truth, raycal vs the true family fitted by OpenCV");
   std::string camera = "pinhole";
   int num_images = 20;
   double noise_px = 0.3;
@@ -450,9 +456,10 @@ int RunEvaluate(int argc, char** argv) {
   synthetic->add_option("--images", num_images, "number of synthetic views")
       ->check(CLI::Range(4, 1000))
       ->capture_default_str();
-  synthetic->add_option("--noise-px,--noise", noise_px,
-                        "Gaussian noise sigma added to the exact board point positions, pixels "
-                        "(--noise: the same, kept for scripts)")
+  synthetic
+      ->add_option("--noise-px,--noise", noise_px,
+                   "Gaussian noise sigma added to the exact board point positions, pixels "
+                   "(--noise: the same, kept for scripts)")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
   synthetic->add_option("--seed", seed, "seed of the poses and the noise")->capture_default_str();
@@ -490,9 +497,10 @@ int RunEvaluate(int argc, char** argv) {
                     "candidate curvature penalties of the interpolant (dimensionless)")
         ->check(CLI::PositiveNumber)
         ->capture_default_str();
-    sub->add_option("--lifting-xis", calibrator.lifting_xis,
-                    "liftings xi of the interpolant's scale: the first one the directions admit is used "
-                    "(calib/calibrator.h)")
+    sub->add_option(
+           "--lifting-xis", calibrator.lifting_xis,
+           "liftings xi of the interpolant's scale: the first one the directions admit is used "
+           "(calib/calibrator.h)")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
   }

@@ -1,11 +1,11 @@
 #include "tools/opencv_baseline.h"
 
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/ccalib/omnidir.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -74,10 +74,14 @@ struct PoseReprojection {
 
 std::string OpenCvModelName(OpenCvModel model) {
   switch (model) {
-    case OpenCvModel::kPinhole: return "pinhole";
-    case OpenCvModel::kRational: return "rational";
-    case OpenCvModel::kFisheye: return "fisheye";
-    case OpenCvModel::kOmnidir: return "omnidir";
+    case OpenCvModel::kPinhole:
+      return "pinhole";
+    case OpenCvModel::kRational:
+      return "rational";
+    case OpenCvModel::kFisheye:
+      return "fisheye";
+    case OpenCvModel::kOmnidir:
+      return "omnidir";
   }
   return "";
 }
@@ -98,9 +102,9 @@ bool OpenCvCamera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* dire
     case OpenCvModel::kPinhole:
     case OpenCvModel::kRational: {
       Points2 in = {cv::Point2d(pixel.x(), pixel.y())}, out;
-      cv::undistortPoints(in, out, camera_matrix, distortion, cv::noArray(), cv::noArray(),
-                          cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100,
-                                           1e-14));
+      cv::undistortPoints(
+          in, out, camera_matrix, distortion, cv::noArray(), cv::noArray(),
+          cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-14));
       if (!std::isfinite(out[0].x) || !std::isfinite(out[0].y)) return false;
       *direction = Eigen::Vector3d(out[0].x, out[0].y, 1.0).normalized();
       return true;
@@ -153,8 +157,10 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
     ToCv(image, &object.back(), &pixels.back());
   }
   if (object.size() < 3) {
-    *error = "OpenCV's " + OpenCvModelName(model) + " calibration needs at least 3 images with 6 "
-             "or more points; got " + std::to_string(object.size()) + ".";
+    *error = "OpenCV's " + OpenCvModelName(model) +
+             " calibration needs at least 3 images with 6 "
+             "or more points; got " +
+             std::to_string(object.size()) + ".";
     return false;
   }
   OpenCvCamera result;
@@ -246,10 +252,10 @@ bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image
   }
   double pose[6] = {rvec[0], rvec[1], rvec[2], tvec[0], tvec[1], tvec[2]};
   ceres::Problem problem;
-  auto* cost = new ceres::NumericDiffCostFunction<PoseReprojection, ceres::CENTRAL, ceres::DYNAMIC,
-                                                  6>(new PoseReprojection{&camera, &image},
-                                                     ceres::TAKE_OWNERSHIP,
-                                                     2 * static_cast<int>(image.matches.size()));
+  auto* cost =
+      new ceres::NumericDiffCostFunction<PoseReprojection, ceres::CENTRAL, ceres::DYNAMIC, 6>(
+          new PoseReprojection{&camera, &image}, ceres::TAKE_OWNERSHIP,
+          2 * static_cast<int>(image.matches.size()));
   problem.AddResidualBlock(cost, nullptr, pose);
   ceres::Solver::Options options;
   options.max_num_iterations = 50;

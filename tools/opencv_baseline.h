@@ -14,11 +14,10 @@
 #ifndef RAYCAL_TOOLS_OPENCV_BASELINE_H_
 #define RAYCAL_TOOLS_OPENCV_BASELINE_H_
 
-#include <string>
-#include <vector>
-
 #include <Eigen/Geometry>
 #include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -33,11 +32,11 @@ bool ParseOpenCvModel(const std::string& name, OpenCvModel* model);
 
 struct OpenCvCamera {
   OpenCvModel model = OpenCvModel::kPinhole;
-  int width = 0;   // pixels
-  int height = 0;  // pixels
-  cv::Mat camera_matrix;  // 3x3 CV_64F
-  cv::Mat distortion;     // CV_64F row: 5, 8 or 4 terms (fisheye), 4 terms (omnidir)
-  double xi = 0.0;        // omnidir only
+  int width = 0;              // pixels
+  int height = 0;             // pixels
+  cv::Mat camera_matrix;      // 3x3 CV_64F
+  cv::Mat distortion;         // CV_64F row: 5, 8 or 4 terms (fisheye), 4 terms (omnidir)
+  double xi = 0.0;            // omnidir only
   double train_rms_px = 0.0;  // the RMS reprojection error the calibration function returned
   int num_train_images = 0;   // images OpenCV kept (omnidir drops images it cannot initialise)
 
@@ -57,16 +56,16 @@ struct OpenCvFitOptions {
 
 // Calibrates `model` on `images` (detected points, point ids set) of `board`. Returns false with a
 // sentence when OpenCV throws or fails (too few images, no convergence).
-bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images, int width,
-                     int height, const OpenCvFitOptions& options, OpenCvCamera* camera,
-                     std::string* error);
+[[nodiscard]] bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
+                                   int width, int height, const OpenCvFitOptions& options,
+                                   OpenCvCamera* camera, std::string* error);
 
 // Held-out evaluation with the model fixed: the pose from the model's rays (cv::solvePnP on the
 // rays in front of the camera), refined by Levenberg-Marquardt (Ceres) on the reprojection error,
 // then each point's reprojection error in pixels (*errors_px, one per match, in order). False with
 // a sentence when fewer than 6 points have a ray or the pose cannot be found.
-bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
-                           std::vector<double>* errors_px, std::string* error);
+[[nodiscard]] bool EvaluateOpenCvHeldOut(const OpenCvCamera& camera, const ImageMatches& image,
+                                         std::vector<double>* errors_px, std::string* error);
 
 }  // namespace raycal
 

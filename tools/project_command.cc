@@ -9,10 +9,11 @@
 namespace raycal {
 
 int RunProject(int argc, char** argv) {
-  auto app = MakeApp("project",
-                     "Reads lines 'x y z' (metres, camera frame) on stdin and writes one line per "
-                     "input: 'u v' (pixels, integer values at pixel centres), or 'nan nan' where the "
-                     "point is outside the calibrated field of view or the line cannot be read.");
+  auto app =
+      MakeApp("project",
+              "Reads lines 'x y z' (metres, camera frame) on stdin and writes one line per "
+              "input: 'u v' (pixels, integer values at pixel centres), or 'nan nan' where the "
+              "point is outside the calibrated field of view or the line cannot be read.");
   std::string model_path;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
@@ -24,7 +25,8 @@ int RunProject(int argc, char** argv) {
     std::istringstream in(line);
     Eigen::Vector3d x_in_cam;
     Eigen::Vector2d pixel;
-    if (!(in >> x_in_cam.x() >> x_in_cam.y() >> x_in_cam.z()) || !camera.Project(x_in_cam, &pixel)) {
+    if (!(in >> x_in_cam.x() >> x_in_cam.y() >> x_in_cam.z()) ||
+        !camera.Project(x_in_cam, &pixel)) {
       std::printf("nan nan\n");
       continue;
     }

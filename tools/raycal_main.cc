@@ -12,8 +12,9 @@ void PrintUsage(std::ostream& out) {
       << "Usage: raycal COMMAND [OPTIONS]   (raycal COMMAND --help for a command's options)\n\n"
       << "Commands:\n";
   for (const raycal::Command& command : raycal::Commands())
-    out << "  " << command.name << std::string(12 - std::min<size_t>(11, std::strlen(command.name)), ' ')
-        << command.summary << "\n";
+    out << "  " << command.name
+        << std::string(12 - std::min<size_t>(11, std::strlen(command.name)), ' ') << command.summary
+        << "\n";
 }
 
 }  // namespace
@@ -31,6 +32,7 @@ int main(int argc, char** argv) {
   for (const raycal::Command& command : raycal::Commands())
     if (name == command.name || (name == "--version" && std::strcmp(command.name, "version") == 0))
       return command.run(argc - 1, argv + 1);
-  std::cerr << "raycal: error: unknown command '" << name << "'. Run 'raycal --help' for the list.\n";
+  std::cerr << "raycal: error: unknown command '" << name
+            << "'. Run 'raycal --help' for the list.\n";
   return 2;
 }

@@ -52,13 +52,15 @@ int RunRender(int argc, char** argv) {
                   "turntable: one axis, evenly spaced angles")
       ->check(CLI::IsMember({"chains", "turntable"}))
       ->capture_default_str();
-  app->add_option("--image-size,--size", size, "image size WxH in pixels (default 640x480; rig3 1920x480)");
+  app->add_option("--image-size,--size", size,
+                  "image size WxH in pixels (default 640x480; rig3 1920x480)");
   app->add_flag("--no-rays", no_rays, "skip gt/rays.npy (W x H x 48 bytes)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   int width = 0, height = 0;
   std::string error;
-  if (!size.empty() && !ParseImageSize("--image-size", size, &width, &height, &error)) return Fail("render", error);
+  if (!size.empty() && !ParseImageSize("--image-size", size, &width, &height, &error))
+    return Fail("render", error);
   const std::unique_ptr<AnalyticCamera> camera =
       MakeAnalyticCamera(camera_name, width, height, &error);
   if (camera == nullptr) return Fail("render", error);
@@ -96,8 +98,8 @@ int RunRender(int argc, char** argv) {
   // What was written, one path per line: the set, then the ground truth (docs/ground-truth.md).
   std::cout << "captured set: " << out_dir << " (" << views.size() << " images, " << out_dir
             << "/session.json)\n"
-            << "ground truth: " << out_dir << "/gt/camera.json, " << out_dir << "/gt/poses.json, " << out_dir
-            << "/gt/points.json";
+            << "ground truth: " << out_dir << "/gt/camera.json, " << out_dir << "/gt/poses.json, "
+            << out_dir << "/gt/points.json";
   if (!no_rays) std::cout << ", " << out_dir << "/gt/rays.npy";
   std::cout << "\n";
   return 0;

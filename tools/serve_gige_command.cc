@@ -31,7 +31,7 @@ Status LoadSet(const std::string& set_dir, std::vector<cv::Mat>* frames) {
     if (!status.ok()) return status;
     frames->push_back(frame.image);
   }
-  replay->Stop();
+  if (Status stopped = replay->Stop(); !stopped.ok()) return stopped;
   if (frames->empty()) {
     return Status(StatusCode::kNotFound, "'" + set_dir + "' holds no readable frame to serve");
   }
@@ -99,8 +99,9 @@ int RunServeGige(int argc, char** argv) {
 #else
 
 int RunServeGige(int argc, char** argv) {
-  return Fail("serve-gige", "raycal was built without GigE Vision; configure with "
-                            "-DRAYCAL_WITH_ARAVIS=ON (needs libaravis-dev)");
+  return Fail("serve-gige",
+              "raycal was built without GigE Vision; configure with "
+              "-DRAYCAL_WITH_ARAVIS=ON (needs libaravis-dev)");
 }
 
 #endif

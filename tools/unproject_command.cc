@@ -9,11 +9,12 @@
 namespace raycal {
 
 int RunUnproject(int argc, char** argv) {
-  auto app = MakeApp("unproject",
-                     "Reads lines 'u v' (pixels, integer values at pixel centres) on stdin and "
-                     "writes one line per input: 'ox oy oz dx dy dz' (ray origin in metres and unit "
-                     "direction, camera frame), or a line starting with 'nan' where the pixel is not "
-                     "calibrated or the line cannot be read.");
+  auto app =
+      MakeApp("unproject",
+              "Reads lines 'u v' (pixels, integer values at pixel centres) on stdin and "
+              "writes one line per input: 'ox oy oz dx dy dz' (ray origin in metres and unit "
+              "direction, camera frame), or a line starting with 'nan' where the pixel is not "
+              "calibrated or the line cannot be read.");
   std::string model_path;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
@@ -29,8 +30,8 @@ int RunUnproject(int argc, char** argv) {
       std::printf("nan nan nan nan nan nan\n");
       continue;
     }
-    std::printf("%.9g %.9g %.9g %.12g %.12g %.12g\n", ray.origin.x(), ray.origin.y(), ray.origin.z(),
-                ray.direction.x(), ray.direction.y(), ray.direction.z());
+    std::printf("%.9g %.9g %.9g %.12g %.12g %.12g\n", ray.origin.x(), ray.origin.y(),
+                ray.origin.z(), ray.direction.x(), ray.direction.y(), ray.direction.z());
   }
   return 0;
 }

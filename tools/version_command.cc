@@ -1,8 +1,8 @@
 #include <ceres/version.h>
-#include <opencv2/core/version.hpp>
-#include <Eigen/Core>
 
+#include <Eigen/Core>
 #include <iostream>
+#include <opencv2/core/version.hpp>
 
 #include "tools/command.h"
 

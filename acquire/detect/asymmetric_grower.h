@@ -6,9 +6,8 @@
 #ifndef RAYCAL_ACQUIRE_DETECT_ASYMMETRIC_GROWER_H_
 #define RAYCAL_ACQUIRE_DETECT_ASYMMETRIC_GROWER_H_
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "acquire/detection.h"
 #include "calib/board.h"

@@ -2,10 +2,9 @@
 // in this file, so a newer OpenCV (objdetect's cv::aruco::CharucoDetector) replaces only it.
 // Markers number the corners absolutely: partial views are detected and never relabelled.
 #include <algorithm>
-#include <vector>
-
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "acquire/aruco_dictionary.h"
 #include "acquire/detect/detectors.h"
@@ -18,7 +17,8 @@ class CharucoDetector : public Detector {
   CharucoDetector(const Board& board, cv::Ptr<cv::aruco::Dictionary> dictionary)
       : board_(board),
         dictionary_(dictionary),
-        charuco_(cv::aruco::CharucoBoard::create(board.cols, board.rows, static_cast<float>(board.square_m),
+        charuco_(cv::aruco::CharucoBoard::create(board.cols, board.rows,
+                                                 static_cast<float>(board.square_m),
                                                  static_cast<float>(board.marker_m), dictionary)),
         parameters_(cv::aruco::DetectorParameters::create()) {
     parameters_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
@@ -37,8 +37,9 @@ class CharucoDetector : public Detector {
     cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, gray, charuco_, corners, ids);
     for (size_t i = 0; i < ids.size(); ++i)
       detection->points.push_back({ids[i], Eigen::Vector2d(corners[i].x, corners[i].y)});
-    std::sort(detection->points.begin(), detection->points.end(),
-              [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
+    std::sort(
+        detection->points.begin(), detection->points.end(),
+        [](const DetectedPoint& a, const DetectedPoint& b) { return a.point_id < b.point_id; });
     RefineCheckerboardCorners(gray, board_, detection);
     return true;
   }

@@ -22,10 +22,9 @@
 // board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin.
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "acquire/detect/detectors.h"
 #include "acquire/detect/grid_orientation.h"
@@ -38,8 +37,9 @@ Detection FromOpenCv(const std::vector<cv::Point2f>& corners, double scale = 1.0
   Detection detection;
   for (size_t i = 0; i < corners.size(); ++i) {
     // Pixel centres at integers at both scales: full = scale * (small + 0.5) - 0.5.
-    detection.points.push_back({static_cast<int>(i), Eigen::Vector2d(scale * (corners[i].x + 0.5) - 0.5,
-                                                                     scale * (corners[i].y + 0.5) - 0.5)});
+    detection.points.push_back(
+        {static_cast<int>(i),
+         Eigen::Vector2d(scale * (corners[i].x + 0.5) - 0.5, scale * (corners[i].y + 0.5) - 0.5)});
   }
   return detection;
 }
@@ -66,11 +66,13 @@ bool GridIsSmooth(const Board& board, const Detection& detection, double toleran
     for (int col = 0; col < cols; ++col) {
       if (col + 2 < cols) {
         const double spacing = (at(row, col + 1) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row, col + 1) + at(row, col + 2)).norm() > tolerance * spacing) return false;
+        if ((at(row, col) - 2 * at(row, col + 1) + at(row, col + 2)).norm() > tolerance * spacing)
+          return false;
       }
       if (row + 2 < rows) {
         const double spacing = (at(row + 1, col) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row + 1, col) + at(row + 2, col)).norm() > tolerance * spacing) return false;
+        if ((at(row, col) - 2 * at(row + 1, col) + at(row + 2, col)).norm() > tolerance * spacing)
+          return false;
       }
     }
   return true;
@@ -118,8 +120,9 @@ class CheckerboardDetector : public Detector {
   // found by one detector is not looked for again by the next.
   Detection DetectFull(const cv::Mat& gray, bool* partial) const {
     std::vector<cv::Point2f> corners;
-    if (cv::findChessboardCornersSB(gray, size_, corners,
-                                    cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+    if (cv::findChessboardCornersSB(
+            gray, size_, corners,
+            cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY | cv::CALIB_CB_NORMALIZE_IMAGE)) {
       // The sector detector finds boards robustly but places corners less precisely than the
       // gradient-orthogonality refinement (measured by `raycal eval-detect`).
       return Complete(gray, FromOpenCv(corners));
@@ -128,8 +131,9 @@ class CheckerboardDetector : public Detector {
     // The classic detector's adaptive thresholds take seconds on an image without a board (6.3 s
     // of CPU on 640x480 noise): it runs only where its fast check sees a checkerboard-like
     // pattern (5 ms).
-    if (cv::findChessboardCorners(gray, size_, corners,
-                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
+    if (cv::findChessboardCorners(
+            gray, size_, corners,
+            cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK))
       return Complete(gray, FromOpenCv(corners));
     return DetectByGrowing(gray, partial);
   }
@@ -153,7 +157,8 @@ class CheckerboardDetector : public Detector {
     std::vector<DetectedPoint> seen;
     for (const DetectedPoint& p : detection->points) {
       const Eigen::Vector2d& x = p.pixel;
-      const bool in_image = x.x() >= -0.5 && x.y() >= -0.5 && x.x() < gray.cols - 0.5 && x.y() < gray.rows - 0.5;
+      const bool in_image =
+          x.x() >= -0.5 && x.y() >= -0.5 && x.x() < gray.cols - 0.5 && x.y() < gray.rows - 0.5;
       if (!partial) {
         // A board corner with clutter close beyond the board's margin shows its X-junction only
         // nearer (stereo chess right02.jpg, point 53); beyond an image circle there is none at
@@ -189,10 +194,13 @@ class CheckerboardDetector : public Detector {
   Detection DetectByGrowing(const cv::Mat& gray, bool* partial) const {
     const std::vector<Eigen::Vector2d> saddles = FindSaddlePoints(gray);
     // Room for a stray row or column beyond the board, which LatticeToDetection drops.
-    const Lattice lattice = GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
+    const Lattice lattice =
+        GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
     Detection detection;
-    if (LatticeToDetection(board_, lattice, &detection)) return Complete(gray, std::move(detection));
-    if (!PartialLatticeToDetection(board_, lattice, ExamineCheckerboardLattice(gray, lattice), &detection))
+    if (LatticeToDetection(board_, lattice, &detection))
+      return Complete(gray, std::move(detection));
+    if (!PartialLatticeToDetection(board_, lattice, ExamineCheckerboardLattice(gray, lattice),
+                                   &detection))
       return {};
     *partial = true;
     RefineCheckerboardCorners(gray, board_, &detection);
@@ -209,8 +217,9 @@ class CheckerboardDetector : public Detector {
       // The refinement stays put where there is no corner: each tracked point must still be one.
       bool moved_little = true;
       for (size_t i = 0; i < tracked.points.size() && moved_little; ++i)
-        moved_little = (tracked.points[i].pixel - previous_.points[i].pixel).norm() < 0.2 * spacing &&
-                       IsCheckerboardCorner(gray, tracked.points[i].pixel, std::max(2.5, 0.25 * spacing));
+        moved_little =
+            (tracked.points[i].pixel - previous_.points[i].pixel).norm() < 0.2 * spacing &&
+            IsCheckerboardCorner(gray, tracked.points[i].pixel, std::max(2.5, 0.25 * spacing));
       if (moved_little && spacing > 6.0 && GridIsSmooth(board_, tracked, 0.15)) return tracked;
     }
     cv::Mat small = gray;
@@ -248,7 +257,8 @@ class CheckerboardDetector : public Detector {
 
 }  // namespace
 
-std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options) {
+std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board,
+                                                   const DetectorOptions& options) {
   return std::make_unique<CheckerboardDetector>(board, options);
 }
 

@@ -7,14 +7,13 @@
 // neighbours (LocalMap) into board coordinates, where it is a circle again, its coverage-weighted
 // centroid taken there and mapped back. Two passes: the second uses the maps of the refined
 // centres.
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
-#include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "acquire/detect/asymmetric_grower.h"
 #include "acquire/detect/detectors.h"
@@ -111,7 +110,8 @@ class CircleGridDetector : public Detector {
       blobs->detect(gray, keypoints);
       // findCirclesGrid's search grows with the blobs: on 640x480 noise it ran for minutes. An
       // image with far more blobs than the board has circles shows no circle grid to find.
-      if (static_cast<int>(keypoints.size()) > std::max(kMaxBlobs, 10 * board_.NumPoints())) continue;
+      if (static_cast<int>(keypoints.size()) > std::max(kMaxBlobs, 10 * board_.NumPoints()))
+        continue;
       std::vector<cv::Point2f> centres;
       if (cv::findCirclesGrid(gray, size, centres, flags, blobs)) {
         for (size_t i = 0; i < centres.size(); ++i)

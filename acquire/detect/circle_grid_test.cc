@@ -1,11 +1,11 @@
-// Circle grids on wide cameras (issue 3): asymmetric grids grown on the diagonal lattice, and
+// Circle grids on wide cameras: asymmetric grids grown on the diagonal lattice, and
 // circle centres refined through a local map that follows the camera's distortion. Renders of the
 // pose plan `raycal eval-detect` uses (clean, 4 x 4 supersamples), scored against their exact
 // projections.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <gtest/gtest.h>
 
 #include "acquire/detect/asymmetric_grower.h"
 #include "acquire/detect/detector_testing.h"

@@ -2,11 +2,12 @@
 // (acquire/render/renderer.h), live mode (tracking, and cold frames without a previous
 // detection) beside the full mode. Counters: points found per frame and their RMS error against
 // the exact projections, pixels.
-#include <cmath>
-#include <vector>
-
 #include <benchmark/benchmark.h>
+
+#include <cmath>
 #include <opencv2/core/utility.hpp>
+#include <stdexcept>
+#include <vector>
 
 #include "acquire/detector.h"
 #include "acquire/render/renderer.h"
@@ -27,7 +28,7 @@ struct Frames {
 Frames MakeMovingBoard(bool cut_by_border) {
   Frames f;
   std::string error;
-  ParseBoardSpec("checkerboard:9x6:0.04", &f.board, &error);
+  if (!ParseBoardSpec("checkerboard:9x6:0.04", &f.board, &error)) throw std::runtime_error(error);
   const auto camera = MakeAnalyticCamera("pinhole", 1280, 1024, &error);
   RenderOptions options;
   options.supersample = 2;
@@ -81,7 +82,8 @@ void Run(benchmark::State& state, bool live, bool fresh_detector_per_frame,
     state.PauseTiming();
     for (const DetectedPoint& p : detection.points) {
       double nearest = INFINITY;
-      for (const Eigen::Vector2d& t : frames.truth[frame]) nearest = std::min(nearest, (t - p.pixel).norm());
+      for (const Eigen::Vector2d& t : frames.truth[frame])
+        nearest = std::min(nearest, (t - p.pixel).norm());
       squared_error += nearest * nearest;
       ++points;
     }

@@ -1,11 +1,11 @@
 #include "acquire/detector.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
-
-#include <gtest/gtest.h>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -22,8 +22,8 @@ namespace raycal {
 namespace {
 
 // Two supersamples per pixel and axis, no blur or noise: fast, and enough to check detection and
-// numbering. Their coarse edges leave corners up to 0.36 px off on a clean pinhole render (accuracy,
-// 0.03 to 0.05 px RMS, is asserted on 4 and 6 supersamples below and measured by `raycal
+// numbering. Their coarse edges leave corners up to 0.36 px off on a clean pinhole render
+// (accuracy, 0.03 to 0.05 px RMS, is asserted on 4 and 6 supersamples below and measured by `raycal
 // eval-detect`); each bound on these renders is the largest error measured plus 10 to 25%.
 std::unique_ptr<BoardRenderer> FastRenderer(const AnalyticCamera& camera, const Board& board) {
   RenderOptions options;
@@ -36,7 +36,8 @@ std::unique_ptr<BoardRenderer> FastRenderer(const AnalyticCamera& camera, const 
   return renderer;
 }
 
-cv::Mat RenderFast(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board) {
+cv::Mat RenderFast(const AnalyticCamera& camera, const Board& board,
+                   const Eigen::Isometry3d& cam_from_board) {
   return FastRenderer(camera, board)->Render(cam_from_board, 0);
 }
 
@@ -46,15 +47,17 @@ Eigen::Isometry3d Pose(const Board& board, double distance, double roll, double 
   cam_from_board.linear() = (Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()) *
                              Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitY()))
                                 .toRotationMatrix();
-  const Eigen::Vector2d middle = 0.5 * (board.PointInBoard(0) + board.PointInBoard(board.NumPoints() - 1));
+  const Eigen::Vector2d middle =
+      0.5 * (board.PointInBoard(0) + board.PointInBoard(board.NumPoints() - 1));
   cam_from_board.translation() =
-      Eigen::Vector3d(0, 0, distance) - cam_from_board.linear() * Eigen::Vector3d(middle.x(), middle.y(), 0);
+      Eigen::Vector3d(0, 0, distance) -
+      cam_from_board.linear() * Eigen::Vector3d(middle.x(), middle.y(), 0);
   return cam_from_board;
 }
 
 // Largest distance from a detected point to the exact projection of the board point it names.
-double MaxError(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board,
-                const Detection& detection) {
+double MaxError(const AnalyticCamera& camera, const Board& board,
+                const Eigen::Isometry3d& cam_from_board, const Detection& detection) {
   double worst = 0;
   for (const DetectedPoint& p : detection.points) {
     const Eigen::Vector2d x = board.PointInBoard(p.point_id);
@@ -69,7 +72,8 @@ double MaxError(const AnalyticCamera& camera, const Board& board, const Eigen::I
 // lattice symmetries the orientation rule may apply (the best of them), or INFINITY for a point
 // the camera does not see.
 std::vector<double> PointErrors(const AnalyticCamera& camera, const Board& board,
-                                const Eigen::Isometry3d& cam_from_board, const Detection& detection) {
+                                const Eigen::Isometry3d& cam_from_board,
+                                const Detection& detection) {
   std::vector<double> best;
   double best_sum = INFINITY;
   const int cols = board.PointCols(), rows = board.PointRows();
@@ -96,8 +100,8 @@ std::vector<double> PointErrors(const AnalyticCamera& camera, const Board& board
   return best;
 }
 
-double MaxErrorUpToSymmetry(const AnalyticCamera& camera, const Board& board, const Eigen::Isometry3d& cam_from_board,
-                            const Detection& detection) {
+double MaxErrorUpToSymmetry(const AnalyticCamera& camera, const Board& board,
+                            const Eigen::Isometry3d& cam_from_board, const Detection& detection) {
   const std::vector<double> errors = PointErrors(camera, board, cam_from_board, detection);
   return errors.empty() ? 0.0 : *std::max_element(errors.begin(), errors.end());
 }
@@ -136,7 +140,8 @@ TEST(Detector, NumberingFollowsTheImageNotTheBoardTurn) {
     const Eigen::Vector2d y_axis = detection.points[45].pixel - detection.points[0].pixel;
     EXPECT_GT(x_axis.x(), 0) << roll;
     EXPECT_GT(y_axis.y(), 0) << roll;
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.40) << roll;  // measured 0.356
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.40)
+        << roll;  // measured 0.356
   }
 }
 
@@ -210,7 +215,8 @@ TEST(Detector, CircleGrids) {
     const Eigen::Isometry3d pose = Pose(board, 0.8, 0.05, 0.5);
     const Detection detection = Detect(board, RenderFast(*camera, board, pose));
     ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints()) << spec;
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.10) << spec;  // measured 0.049, 0.080
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, pose, detection), 0.10)
+        << spec;  // measured 0.049, 0.080
   }
 }
 
@@ -220,8 +226,8 @@ struct RenderedPlan {
   std::vector<cv::Mat> images;
 };
 
-RenderedPlan RenderPlan(const AnalyticCamera& camera, const Board& board, int num_images, double min_visible_fraction,
-                        int supersample) {
+RenderedPlan RenderPlan(const AnalyticCamera& camera, const Board& board, int num_images,
+                        double min_visible_fraction, int supersample) {
   RenderedPlan plan;
   SyntheticRigOptions rig;
   rig.num_images = num_images;
@@ -251,15 +257,18 @@ std::vector<Detection> DetectEach(const Board& board, const RenderedPlan& plan) 
 // refinement blurred its patch). At 4 supersamples the render's coarser edges add about 0.02 px.
 TEST(Detector, CheckerboardCornersOnFisheyeAndCatadioptricRenders) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
-  for (const auto& [camera_name, bound] : {std::pair<std::string, double>{"fisheye", 0.040}, {"hypercata", 0.052}}) {
+  for (const auto& [camera_name, bound] :
+       {std::pair<std::string, double>{"fisheye", 0.040}, {"hypercata", 0.052}}) {
     const auto camera = Camera(camera_name);
     const RenderedPlan plan = RenderPlan(*camera, board, 6, 1.0, 6);
     const std::vector<Detection> detections = DetectEach(board, plan);
     double sum = 0;
     int points = 0;
     for (size_t i = 0; i < plan.views.size(); ++i) {
-      EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints()) << camera_name << " view " << i;
-      for (const double error : PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i])) {
+      EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints())
+          << camera_name << " view " << i;
+      for (const double error :
+           PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i])) {
         sum += error * error;
         ++points;
       }
@@ -289,13 +298,16 @@ TEST(Detector, CurvedCatadioptricCornersAreRefinedOnTheBoardPlane) {
       camera->Project(plan.views[i].cam_from_board * Eigen::Vector3d(x.x(), x.y(), 0), &pixel);
       return pixel;
     };
-    const std::vector<double> errors = PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i]);
+    const std::vector<double> errors =
+        PointErrors(*camera, board, plan.views[i].cam_from_board, detections[i]);
     for (size_t k = 0; k < errors.size(); ++k) {
-      const int row = detections[i].points[k].point_id / cols, col = detections[i].points[k].point_id % cols;
+      const int row = detections[i].points[k].point_id / cols,
+                col = detections[i].points[k].point_id % cols;
       if (row == 0 || col == 0 || row == rows - 1 || col == cols - 1) continue;
       const Eigen::Vector2d centre = truth(row, col);
-      const double spacing = std::min({(truth(row, col - 1) - centre).norm(), (truth(row, col + 1) - centre).norm(),
-                                       (truth(row - 1, col) - centre).norm(), (truth(row + 1, col) - centre).norm()});
+      const double spacing =
+          std::min({(truth(row, col - 1) - centre).norm(), (truth(row, col + 1) - centre).norm(),
+                    (truth(row - 1, col) - centre).norm(), (truth(row + 1, col) - centre).norm()});
       if (!(spacing >= 12.0)) continue;
       sum += errors[k] * errors[k];
       ++points;
@@ -317,7 +329,9 @@ TEST(Detector, CheckerboardCornersBeyondTheImageCircleAreDropped) {
     const bool partial = static_cast<int>(plan.views[i].matches.matches.size()) < board.NumPoints();
     partial_views_found += partial && detections[i].found();
     // Measured at most 0.176 (view 4).
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.20) << "view " << i;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]),
+              0.20)
+        << "view " << i;
   }
   EXPECT_GT(partial_views_found, 0) << "the plan has no partly visible board the detector finds";
 }
@@ -338,7 +352,9 @@ TEST(Detector, CircleGridsOnCatadioptricRenders) {
     ++found;
     EXPECT_EQ(static_cast<int>(detections[i].points.size()), board.NumPoints()) << "view " << i;
     // Measured at most 0.157 (view 19).
-    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]), 0.18) << "view " << i;
+    EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[i].cam_from_board, detections[i]),
+              0.18)
+        << "view " << i;
   }
   EXPECT_GE(found, static_cast<int>(0.8 * plan.views.size()));
 }
@@ -414,7 +430,8 @@ TEST(Detector, LiveModeFindsABoardThatJumped) {
         Detection before, after;
         ASSERT_TRUE(detector->Detect(plan.images[i], &before, &error));
         ASSERT_TRUE(detector->Detect(plan.images[j], &after, &error));
-        EXPECT_EQ(after.found(), Detect(board, plan.images[j], true).found()) << camera_name << " " << i << " " << j;
+        EXPECT_EQ(after.found(), Detect(board, plan.images[j], true).found())
+            << camera_name << " " << i << " " << j;
         // Measured at most 0.421 over the 180 pairs.
         EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after), 0.47)
             << camera_name << " " << i << " " << j;
@@ -463,22 +480,24 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
     const Eigen::Isometry3d pose = Pose(board, 0.7, roll);
     const cv::Mat image = RenderFast(*camera, board, pose);
     EXPECT_EQ(Detect(board, image).points.size(), 54u) << roll;
-    for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04", "checkerboard:8x6:0.04"}) {
+    for (const char* smaller :
+         {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04", "checkerboard:8x6:0.04"}) {
       for (const bool live : {false, true})
-        EXPECT_FALSE(Detect(MakeBoard(smaller), image, live).found()) << smaller << " live " << live << " roll " << roll;
+        EXPECT_FALSE(Detect(MakeBoard(smaller), image, live).found())
+            << smaller << " live " << live << " roll " << roll;
     }
   }
 }
 
 TEST(Detector, BlockOfARealLargerCheckerboardIsRefused) {
-  std::string dir;
-  for (const char* candidate : {"/usr/share/doc/opencv-doc/examples/data", "/work/shared/datasets/opencv_stereo_chess"})
-    if (std::filesystem::exists(std::string(candidate) + "/left01.jpg")) dir = candidate;
-  if (dir.empty()) GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
-  const Board board = MakeBoard("checkerboard:9x6:0.025"), smaller = MakeBoard("checkerboard:7x5:0.025");
+  const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
+  if (!std::filesystem::exists(dir + "/left01.jpg"))
+    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const Board board = MakeBoard("checkerboard:9x6:0.025"),
+              smaller = MakeBoard("checkerboard:7x5:0.025");
   int images = 0, found = 0, found_smaller = 0;
-  for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07", "left08", "left09",
-                           "left11", "left12", "left13", "left14"}) {
+  for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07",
+                           "left08", "left09", "left11", "left12", "left13", "left14"}) {
     const cv::Mat image = cv::imread(dir + "/" + name + ".jpg", cv::IMREAD_GRAYSCALE);
     ASSERT_FALSE(image.empty()) << name;
     ++images;
@@ -514,13 +533,11 @@ TEST(Detector, NoiseIsRejectedQuickly) {
   }
 }
 
-// Real images: OpenCV's stereo sample (Debian package opencv-doc, or the shared datasets folder).
+// Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh).
 TEST(Detector, RealCheckerboardMatchesOpenCv) {
-  std::string path;
-  for (const char* candidate : {"/usr/share/doc/opencv-doc/examples/data/left01.jpg",
-                                "/work/shared/datasets/opencv_stereo_chess/left01.jpg"})
-    if (std::filesystem::exists(candidate)) path = candidate;
-  if (path.empty()) GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const std::string path = "/usr/share/doc/opencv-doc/examples/data/left01.jpg";
+  if (!std::filesystem::exists(path))
+    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
   const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(image.empty()) << path;
   const Board board = MakeBoard("checkerboard:9x6:0.025");

@@ -3,10 +3,10 @@
 #ifndef RAYCAL_ACQUIRE_DETECT_DETECTOR_TESTING_H_
 #define RAYCAL_ACQUIRE_DETECT_DETECTOR_TESTING_H_
 
+#include <gtest/gtest.h>
+
 #include <memory>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "calib/board.h"
 #include "calib/synthetic/analytic_camera.h"

@@ -4,9 +4,8 @@
 #define RAYCAL_ACQUIRE_DETECT_DETECTORS_H_
 
 #include <memory>
-#include <string>
-
 #include <opencv2/core/mat.hpp>
+#include <string>
 
 #include "acquire/detector.h"
 
@@ -14,7 +13,7 @@ namespace raycal {
 
 // `image` as CV_8UC1 (CV_16UC1 scaled by its maximum, BGR converted to grey). False and a sentence
 // in *error for an empty image or another type.
-bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
+[[nodiscard]] bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
 
 // Re-runs cornerSubPix on each detected checkerboard corner, on a lightly blurred patch, with a
 // window that follows the local grid spacing (a third of the distance to its nearest detected
@@ -24,7 +23,8 @@ bool ToGray8(const cv::Mat& image, cv::Mat* gray, std::string* error);
 // again on a patch resampled onto the board plane through that neighbourhood's biquadratic map.
 void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection);
 
-std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board, const DetectorOptions& options);
+std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board,
+                                                   const DetectorOptions& options);
 enum class CircleGridLayout { kSymmetric, kAsymmetric };
 std::unique_ptr<Detector> MakeCircleGridDetector(const Board& board, const DetectorOptions& options,
                                                  CircleGridLayout layout);

@@ -28,7 +28,8 @@ bool IsSymmetry(const Board& board, const Relabelling& r) {
     const auto [row, col] = Apply(r, rows, cols, id / cols, id % cols);
     return board.PointInBoard(row * cols + col);
   };
-  const int refs[3] = {0, std::min(1, board.NumPoints() - 1), std::min(cols, board.NumPoints() - 1)};
+  const int refs[3] = {0, std::min(1, board.NumPoints() - 1),
+                       std::min(cols, board.NumPoints() - 1)};
   for (int ref : refs) {
     for (int id = 0; id < board.NumPoints(); ++id) {
       const double before = (board.PointInBoard(ref) - board.PointInBoard(id)).norm();
@@ -51,8 +52,10 @@ void OrientDetection(const Board& board, Detection* detection) {
     for (int col = 0; col < cols; ++col) {
       const Eigen::Vector2d* p = pixel_of[row * cols + col];
       if (p == nullptr) continue;
-      if (col + 1 < cols && pixel_of[row * cols + col + 1]) x_axis += *pixel_of[row * cols + col + 1] - *p;
-      if (row + 1 < rows && pixel_of[(row + 1) * cols + col]) y_axis += *pixel_of[(row + 1) * cols + col] - *p;
+      if (col + 1 < cols && pixel_of[row * cols + col + 1])
+        x_axis += *pixel_of[row * cols + col + 1] - *p;
+      if (row + 1 < rows && pixel_of[(row + 1) * cols + col])
+        y_axis += *pixel_of[(row + 1) * cols + col] - *p;
     }
   }
   if (x_axis.norm() > 0) x_axis.normalize();
@@ -93,7 +96,8 @@ bool LatticeToDetection(const Board& board, const Lattice& lattice, Detection* d
   if (lattice.empty()) return false;
   const auto [i_min, i_max, j_min, j_max] = LatticeExtent(lattice);
   const int cols = board.PointCols(), rows = board.PointRows();
-  // The board-sized window (either way round) holding the most lattice points; it must hold them all.
+  // The board-sized window (either way round) holding the most lattice points; it must hold them
+  // all.
   int best_count = -1, best_i = 0, best_j = 0;
   bool best_transpose = false;
   for (const bool transpose : {false, true}) {

@@ -20,13 +20,12 @@
 #ifndef RAYCAL_ACQUIRE_DETECT_GRID_ORIENTATION_H_
 #define RAYCAL_ACQUIRE_DETECT_GRID_ORIENTATION_H_
 
+#include <Eigen/Core>
 #include <map>
 #include <utility>
 
-#include <Eigen/Core>
-
-#include "acquire/detection.h"
 #include "acquire/detect/grower.h"
+#include "acquire/detection.h"
 #include "calib/board.h"
 
 namespace raycal {

@@ -1,13 +1,12 @@
 #include "acquire/detect/grower.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <climits>
 #include <cmath>
 #include <numeric>
-#include <optional>
-
-#include <Eigen/LU>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 namespace raycal {
 namespace {
@@ -15,8 +14,10 @@ namespace {
 // Nearest-feature queries on a bucket grid.
 class FeatureIndex {
  public:
-  FeatureIndex(const std::vector<Eigen::Vector2d>& features, double cell) : features_(features), cell_(cell) {
-    for (int i = 0; i < static_cast<int>(features.size()); ++i) buckets_[Key(features[i])].push_back(i);
+  FeatureIndex(const std::vector<Eigen::Vector2d>& features, double cell)
+      : features_(features), cell_(cell) {
+    for (int i = 0; i < static_cast<int>(features.size()); ++i)
+      buckets_[Key(features[i])].push_back(i);
   }
   // Nearest feature to `p` within `radius` that is not used; -1 when none.
   int Nearest(const Eigen::Vector2d& p, double radius, const std::vector<char>& used) const {
@@ -59,7 +60,8 @@ class FeatureIndex {
 
  private:
   std::pair<int, int> Key(const Eigen::Vector2d& p) const {
-    return {static_cast<int>(std::floor(p.x() / cell_)), static_cast<int>(std::floor(p.y() / cell_))};
+    return {static_cast<int>(std::floor(p.x() / cell_)),
+            static_cast<int>(std::floor(p.y() / cell_))};
   }
   const std::vector<Eigen::Vector2d>& features_;
   double cell_;
@@ -97,7 +99,10 @@ class Grower {
  public:
   Grower(const std::vector<Eigen::Vector2d>& features, const FeatureIndex& index, int max_extent,
          const GrowerOptions& options)
-      : features_(features), index_(index), max_extent_(max_extent), options_(options),
+      : features_(features),
+        index_(index),
+        max_extent_(max_extent),
+        options_(options),
         used_(features.size(), 0) {}
 
   Lattice Grow(int p, int a, int b, int d) {
@@ -159,7 +164,8 @@ class Grower {
         const Eigen::Vector3d ca = *h * Eigen::Vector3d(1 - ci, cj, 1.0);
         const Eigen::Vector3d cb = *h * Eigen::Vector3d(ci, 1 - cj, 1.0);
         const Eigen::Vector2d corner = c.head<2>() / c.z();
-        *spacing = std::min({(ca.head<2>() / ca.z() - corner).norm(), (cb.head<2>() / cb.z() - corner).norm(),
+        *spacing = std::min({(ca.head<2>() / ca.z() - corner).norm(),
+                             (cb.head<2>() / cb.z() - corner).norm(),
                              (*prediction - corner).norm() * 2.0});
         best = distance;
       }
@@ -183,11 +189,13 @@ class Grower {
       const Eigen::Vector2d s2 = *p1 - *p2;
       if (Angle(s1, s2) > options_.max_turn_rad) return false;
       const double ratio = s1.norm() / s2.norm();
-      if (!(ratio < options_.max_spacing_ratio && ratio > 1.0 / options_.max_spacing_ratio)) return false;
+      if (!(ratio < options_.max_spacing_ratio && ratio > 1.0 / options_.max_spacing_ratio))
+        return false;
     }
     if (has_direction[0] && has_direction[1]) {
       const double crossing = Angle(direction[0], direction[1]);
-      if (crossing < options_.min_crossing_rad || crossing > M_PI - options_.min_crossing_rad) return false;
+      if (crossing < options_.min_crossing_rad || crossing > M_PI - options_.min_crossing_rad)
+        return false;
     }
     return true;
   }
@@ -217,8 +225,10 @@ class Grower {
 constexpr float kMinContrast = 20.0f;  // grey levels
 
 // An X-junction of a checkerboard: on a small circle around it the intensity crosses its mean
-// exactly four times, with contrast, and is nearly point-symmetric. Tried at two radii so small and large squares both pass.
-bool LooksLikeXCorner(const cv::Mat& smooth, const Eigen::Vector2d& p, std::initializer_list<double> radii = {3.0, 5.0}) {
+// exactly four times, with contrast, and is nearly point-symmetric. Tried at two radii so small and
+// large squares both pass.
+bool LooksLikeXCorner(const cv::Mat& smooth, const Eigen::Vector2d& p,
+                      std::initializer_list<double> radii = {3.0, 5.0}) {
   constexpr int kSamples = 24;
   for (double radius : radii) {
     if (p.x() - radius < 0 || p.y() - radius < 0 || p.x() + radius + 1 >= smooth.cols ||
@@ -231,8 +241,9 @@ bool LooksLikeXCorner(const cv::Mat& smooth, const Eigen::Vector2d& p, std::init
       const double u = p.x() + radius * std::cos(a), v = p.y() + radius * std::sin(a);
       const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
       const float fu = static_cast<float>(u - u0), fv = static_cast<float>(v - v0);
-      values[k] = (1 - fv) * ((1 - fu) * smooth.at<float>(v0, u0) + fu * smooth.at<float>(v0, u0 + 1)) +
-                  fv * ((1 - fu) * smooth.at<float>(v0 + 1, u0) + fu * smooth.at<float>(v0 + 1, u0 + 1));
+      values[k] =
+          (1 - fv) * ((1 - fu) * smooth.at<float>(v0, u0) + fu * smooth.at<float>(v0, u0 + 1)) +
+          fv * ((1 - fu) * smooth.at<float>(v0 + 1, u0) + fu * smooth.at<float>(v0 + 1, u0 + 1));
       lo = std::min(lo, values[k]);
       hi = std::max(hi, values[k]);
       mean += values[k] / kSamples;
@@ -363,7 +374,8 @@ bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, Cell
       continue;
     ++tested;
     const double radius = std::max(2.5, 0.25 * spacing);
-    continued += IsCheckerboardCorner(gray, *next0, radius) && IsCheckerboardCorner(gray, *next1, radius);
+    continued +=
+        IsCheckerboardCorner(gray, *next0, radius) && IsCheckerboardCorner(gray, *next1, radius);
   }
   return tested >= 2 && 2 * continued > tested;
 }
@@ -403,14 +415,16 @@ Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent
     // outgrows the board's extent before it holds every point.
     for (size_t x = 0; x < near.size() && tried < options.max_seeds; ++x) {
       for (size_t y = x + 1; y < near.size() && tried < options.max_seeds; ++y) {
-        const Eigen::Vector2d ea = features[near[x]] - features[p], eb = features[near[y]] - features[p];
+        const Eigen::Vector2d ea = features[near[x]] - features[p],
+                              eb = features[near[y]] - features[p];
         const double crossing = Angle(ea, eb);
         const double ratio = ea.norm() / eb.norm();
         if (crossing < 0.6 || crossing > M_PI - 0.6 || ratio > 2.0 || ratio < 0.5) continue;
         const Eigen::Vector2d predicted = features[p] + ea + eb;
         std::vector<char> none(features.size(), 0);
         none[p] = none[near[x]] = none[near[y]] = 1;
-        const int d = index.Nearest(predicted, options.search_radius * std::min(ea.norm(), eb.norm()), none);
+        const int d =
+            index.Nearest(predicted, options.search_radius * std::min(ea.norm(), eb.norm()), none);
         if (d < 0) continue;
         ++tried;
         Grower grower(features, index, max_extent, options);
@@ -453,7 +467,8 @@ std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_point
     for (int u = border; u < response.cols - border; ++u)
       if (r[u] > threshold && r[u] >= d[u]) peaks.push_back({r[u], cv::Point2f(u, v)});
   }
-  std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::sort(peaks.begin(), peaks.end(),
+            [](const auto& a, const auto& b) { return a.first > b.first; });
   if (static_cast<int>(peaks.size()) > max_points) peaks.resize(max_points);
   if (peaks.empty()) return {};
   // Each peak refined with a 7x7 and a 5x5 window: the larger one is steadier on large squares,
@@ -470,9 +485,10 @@ std::vector<Eigen::Vector2d> FindSaddlePoints(const cv::Mat& gray, int max_point
     // cornerSubPix may drift off a weak candidate; keep the first refinement that stayed near its
     // peak on an X-junction, and merge candidates that converged to the same corner.
     auto is_corner = [&](const cv::Point2f& c) {
-      return cv::norm(c - peaks[i].second) <= 2.5 && LooksLikeXCorner(lightly_smoothed, Eigen::Vector2d(c.x, c.y));
+      return cv::norm(c - peaks[i].second) <= 2.5 &&
+             LooksLikeXCorner(lightly_smoothed, Eigen::Vector2d(c.x, c.y));
     };
-    const cv::Point2f* kept = is_corner(corners[0][i]) ? &corners[0][i]
+    const cv::Point2f* kept = is_corner(corners[0][i])   ? &corners[0][i]
                               : is_corner(corners[1][i]) ? &corners[1][i]
                                                          : nullptr;
     if (kept == nullptr) continue;
@@ -494,7 +510,8 @@ namespace raycal {
 
 bool IsCheckerboardCorner(const cv::Mat& gray, const Eigen::Vector2d& pixel, double radius) {
   const int half = static_cast<int>(std::ceil(radius)) + 2;
-  const cv::Rect window(static_cast<int>(pixel.x()) - half, static_cast<int>(pixel.y()) - half, 2 * half + 1, 2 * half + 1);
+  const cv::Rect window(static_cast<int>(pixel.x()) - half, static_cast<int>(pixel.y()) - half,
+                        2 * half + 1, 2 * half + 1);
   if ((window & cv::Rect(0, 0, gray.cols, gray.rows)) != window) return false;
   cv::Mat patch;
   gray(window).convertTo(patch, CV_32F);
@@ -523,7 +540,8 @@ LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& l
     if (const auto h = CellHomography(lattice, ij.first, ij.second))
       cells[ij] = CellMap{ij.first, ij.second, *h};
   }
-  for (int side = 0; side < 4; ++side) evidence.continues[side] = SideContinues(gray, cells, side, extent);
+  for (int side = 0; side < 4; ++side)
+    evidence.continues[side] = SideContinues(gray, cells, side, extent);
   // The cells' shades by parity of i + j: two clearly different levels, nearly every cell on its
   // parity's side of the level between them (a checkerboard, not saddles of some other pattern).
   std::vector<float> shades[2];

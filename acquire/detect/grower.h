@@ -11,13 +11,12 @@
 #ifndef RAYCAL_ACQUIRE_DETECT_GROWER_H_
 #define RAYCAL_ACQUIRE_DETECT_GROWER_H_
 
+#include <Eigen/Core>
 #include <array>
 #include <map>
+#include <opencv2/core/mat.hpp>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Core>
-#include <opencv2/core/mat.hpp>
 
 namespace raycal {
 

@@ -1,9 +1,8 @@
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "acquire/board_kinds.h"
 #include "acquire/detect/detectors.h"
@@ -40,7 +39,8 @@ namespace {
 // Grid bend (LocalGridMap::NonProjective), pixels, above which a corner is refined again on the
 // board plane, and the smallest cornerSubPix half-window (grid spacing about 10.5 px) where that
 // helps: on smaller squares the resampling costs more than the curvature (`raycal eval-detect`,
-// hypercata, 6 px spacing: 0.061 px RMS on the image, 0.076 on the board plane; 15 px: 0.041, 0.029).
+// hypercata, 6 px spacing: 0.061 px RMS on the image, 0.076 on the board plane; 15 px: 0.041,
+// 0.029).
 constexpr double kCurvedGridPx = 0.1;
 constexpr int kMinRectifiedHalf = 4;
 
@@ -51,9 +51,10 @@ constexpr int kMinRectifiedHalf = 4;
 // point-symmetric, removes most of it.
 bool SubPixOnBlurredPatch(const cv::Mat& gray, double sigma, int half, Eigen::Vector2d* pixel) {
   const int reach = half + static_cast<int>(std::ceil(3.0 * sigma)) + 4;
-  const cv::Rect roi = cv::Rect(0, 0, gray.cols, gray.rows) &
-                       cv::Rect(static_cast<int>(std::lround(pixel->x())) - reach,
-                                static_cast<int>(std::lround(pixel->y())) - reach, 2 * reach + 1, 2 * reach + 1);
+  const cv::Rect roi =
+      cv::Rect(0, 0, gray.cols, gray.rows) &
+      cv::Rect(static_cast<int>(std::lround(pixel->x())) - reach,
+               static_cast<int>(std::lround(pixel->y())) - reach, 2 * reach + 1, 2 * reach + 1);
   // cornerSubPix needs its whole window inside the patch.
   if (roi.width < 2 * half + 5 || roi.height < 2 * half + 5) return false;
   cv::Mat patch;
@@ -98,7 +99,8 @@ class LocalGridMap {
     std::vector<cv::Point2f> mapped;
     cv::perspectiveTransform(board, mapped, h);
     double worst = 0;
-    for (size_t i = 0; i < board.size(); ++i) worst = std::max(worst, static_cast<double>(cv::norm(mapped[i] - image[i])));
+    for (size_t i = 0; i < board.size(); ++i)
+      worst = std::max(worst, static_cast<double>(cv::norm(mapped[i] - image[i])));
     return worst;
   }
 
@@ -113,7 +115,8 @@ class LocalGridMap {
 // false when the patch leaves the image.
 bool SubPixThroughLocalMap(const cv::Mat& gray, const LocalGridMap& map, double sigma, int half,
                            Eigen::Vector2d* pixel) {
-  const double spacing_s = 0.5 * (map(1, 0) - map(-1, 0)).norm(), spacing_t = 0.5 * (map(0, 1) - map(0, -1)).norm();
+  const double spacing_s = 0.5 * (map(1, 0) - map(-1, 0)).norm(),
+               spacing_t = 0.5 * (map(0, 1) - map(0, -1)).norm();
   const int n = 2 * (half + 4) + 1, c = half + 4;
   cv::Mat map_u(n, n, CV_32F), map_v(n, n, CV_32F);
   for (int row = 0; row < n; ++row)
@@ -126,7 +129,8 @@ bool SubPixThroughLocalMap(const cv::Mat& gray, const LocalGridMap& map, double 
   cv::minMaxLoc(map_u, &u_lo, &u_hi);
   cv::minMaxLoc(map_v, &v_lo, &v_hi);
   const int margin = static_cast<int>(std::ceil(3.0 * sigma)) + 2;
-  const cv::Rect roi(static_cast<int>(std::floor(u_lo)) - margin, static_cast<int>(std::floor(v_lo)) - margin,
+  const cv::Rect roi(static_cast<int>(std::floor(u_lo)) - margin,
+                     static_cast<int>(std::floor(v_lo)) - margin,
                      static_cast<int>(std::ceil(u_hi - u_lo)) + 2 * margin + 1,
                      static_cast<int>(std::ceil(v_hi - v_lo)) + 2 * margin + 1);
   if ((roi & cv::Rect(0, 0, gray.cols, gray.rows)) != roi) return false;
@@ -148,9 +152,11 @@ bool SubPixThroughLocalMap(const cv::Mat& gray, const LocalGridMap& map, double 
 void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection) {
   const int cols = board.PointCols(), rows = board.PointRows();
   std::vector<int> index_of(board.NumPoints(), -1);
-  for (size_t i = 0; i < detection->points.size(); ++i) index_of[detection->points[i].point_id] = static_cast<int>(i);
+  for (size_t i = 0; i < detection->points.size(); ++i)
+    index_of[detection->points[i].point_id] = static_cast<int>(i);
   auto neighbour = [&](int row, int col) -> const DetectedPoint* {
-    if (row < 0 || row >= rows || col < 0 || col >= cols || index_of[row * cols + col] < 0) return nullptr;
+    if (row < 0 || row >= rows || col < 0 || col >= cols || index_of[row * cols + col] < 0)
+      return nullptr;
     return &detection->points[index_of[row * cols + col]];
   };
   std::vector<Eigen::Vector2d> refined;
@@ -161,7 +167,8 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
     const int row = p.point_id / cols, col = p.point_id % cols;
     const int neighbours[4][2] = {{row, col - 1}, {row, col + 1}, {row - 1, col}, {row + 1, col}};
     for (const auto& n : neighbours)
-      if (const DetectedPoint* q = neighbour(n[0], n[1])) nearest = std::min(nearest, (q->pixel - p.pixel).norm());
+      if (const DetectedPoint* q = neighbour(n[0], n[1]))
+        nearest = std::min(nearest, (q->pixel - p.pixel).norm());
     if (!std::isfinite(nearest)) nearest = 15.0;
     // The window reaches a third of the way to the nearest neighbour (at most 10 px): a window of
     // 0.4 (at most 12 px) measured the same on renders but raised the held-out reprojection error
@@ -179,7 +186,8 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
     Eigen::Vector2d moved;
     auto refine = [&] {
       moved = p.pixel;
-      return SubPixOnBlurredPatch(gray, sigma, half, &moved) && (moved - p.pixel).norm() < 0.5 * half;
+      return SubPixOnBlurredPatch(gray, sigma, half, &moved) &&
+             (moved - p.pixel).norm() < 0.5 * half;
     };
     bool ok = refine();
     if (!ok && half > 2) {
@@ -196,7 +204,8 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
   std::vector<Eigen::Vector2d> curved = refined;
   for (size_t i = 0; i < detection->points.size(); ++i) {
     if (halves[i] < kMinRectifiedHalf) continue;
-    const int row = detection->points[i].point_id / cols, col = detection->points[i].point_id % cols;
+    const int row = detection->points[i].point_id / cols,
+              col = detection->points[i].point_id % cols;
     Eigen::Vector2d x_in_image[3][3];
     bool complete = true;
     for (int b = 0; b < 3 && complete; ++b)

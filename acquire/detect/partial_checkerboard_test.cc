@@ -1,9 +1,9 @@
 // Checkerboards only partly in view (checkerboard_detector.cc): numbered from the board edges and
 // the colour of the squares the image shows, or refused when that numbering is not unique.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <gtest/gtest.h>
 
 #include "acquire/detect/grid_orientation.h"
 #include "acquire/detect/grower.h"

@@ -1,11 +1,10 @@
 #include "acquire/render/board_pattern.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
-#include <vector>
-
-#include <Eigen/Core>
 #include <opencv2/aruco/charuco.hpp>
+#include <vector>
 
 #include "acquire/aruco_dictionary.h"
 
@@ -43,16 +42,20 @@ class CirclePattern : public BoardPattern {
     lo_ -= Eigen::Vector2d::Constant(board.square_m + radius_);
     hi_ += Eigen::Vector2d::Constant(board.square_m + radius_);
     // A point's column from its x: points of one row are `step` squares apart.
-    step_ = board.PointCols() > 1 ? (board.PointInBoard(1).x() - board.PointInBoard(0).x()) / board.square_m : 1.0;
+    step_ = board.PointCols() > 1
+                ? (board.PointInBoard(1).x() - board.PointInBoard(0).x()) / board.square_m
+                : 1.0;
   }
   float Shade(double x, double y) const override {
     if (x < lo_.x() || y < lo_.y() || x > hi_.x() || y > hi_.y()) return -1.0f;
     const double s = board_.square_m;
     const int cols = board_.PointCols(), rows = board_.PointRows();
     const int nearest_row = static_cast<int>(std::lround(y / s));
-    for (int row = std::max(0, nearest_row - 1); row <= std::min(rows - 1, nearest_row + 1); ++row) {
+    for (int row = std::max(0, nearest_row - 1); row <= std::min(rows - 1, nearest_row + 1);
+         ++row) {
       const double row_x0 = board_.PointInBoard(row * cols).x();
-      const int col = std::clamp(static_cast<int>(std::lround((x - row_x0) / (step_ * s))), 0, cols - 1);
+      const int col =
+          std::clamp(static_cast<int>(std::lround((x - row_x0) / (step_ * s))), 0, cols - 1);
       const Eigen::Vector2d centre = board_.PointInBoard(row * cols + col);
       if (std::hypot(x - centre.x(), y - centre.y()) <= radius_) return 0.0f;
     }
@@ -74,9 +77,9 @@ class CharucoPattern : public BoardPattern {
     int id = 0;
     if (!ArucoDictionaryId(board.dictionary, &id, error)) return false;
     const cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(id);
-    const cv::Ptr<cv::aruco::CharucoBoard> charuco = cv::aruco::CharucoBoard::create(
-        board.cols, board.rows, static_cast<float>(s), static_cast<float>(board.marker_m),
-        dictionary);
+    const cv::Ptr<cv::aruco::CharucoBoard> charuco =
+        cv::aruco::CharucoBoard::create(board.cols, board.rows, static_cast<float>(s),
+                                        static_cast<float>(board.marker_m), dictionary);
     marker_of_square_.assign(board.cols * board.rows, -1);
     for (size_t m = 0; m < charuco->ids.size(); ++m) {
       Marker marker;
@@ -122,7 +125,7 @@ class CharucoPattern : public BoardPattern {
  private:
   struct Marker {
     Eigen::Vector2d corner0, along_bits_col, along_bits_row;  // board frame, metres
-    cv::Mat bits;                                            // markerSize^2, 1 = white
+    cv::Mat bits;                                             // markerSize^2, 1 = white
   };
 
   Board board_;

@@ -6,12 +6,11 @@
 #ifndef RAYCAL_ACQUIRE_RENDER_GROUND_TRUTH_H_
 #define RAYCAL_ACQUIRE_RENDER_GROUND_TRUTH_H_
 
+#include <Eigen/Geometry>
 #include <memory>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "acquire/detection.h"
 #include "calib/board.h"
@@ -50,7 +49,8 @@ GroundTruthFrame MakeGroundTruthFrame(const AnalyticCamera& camera, const Board&
 // Reads set_dir/gt/{camera,poses,points}.json. Returns false and a sentence naming the file and
 // what is wrong in *error when a file is missing, not JSON, of another version, or when poses.json
 // and points.json disagree on the board or the frames.
-bool ReadGroundTruth(const std::string& set_dir, GroundTruth* truth, std::string* error);
+[[nodiscard]] bool ReadGroundTruth(const std::string& set_dir, GroundTruth* truth,
+                                   std::string* error);
 
 // The analytic camera the truth was rendered with: MakeAnalyticCamera(name, width, height), checked
 // against camera.json's parameters (relative difference at most 1e-9). Returns nullptr and a

@@ -2,10 +2,11 @@
 // 640x480 and 1280x1024, pinhole and fisheye, default options (3 x 3 supersamples, blur 0.5 px,
 // noise 0.5 grey levels), one thread; and the one-off cost of BoardRenderer::Create, which
 // unprojects every supersample ray.
-#include <string>
-
 #include <benchmark/benchmark.h>
+
 #include <opencv2/core/utility.hpp>
+#include <stdexcept>
+#include <string>
 
 #include "acquire/render/renderer.h"
 
@@ -25,10 +26,12 @@ Scene MakeScene(const benchmark::State& state) {
   std::string error;
   scene.camera = MakeAnalyticCamera(kCameras[state.range(0)], static_cast<int>(state.range(1)),
                                     static_cast<int>(state.range(2)), &error);
-  ParseBoardSpec("checkerboard:9x6:0.03", &scene.board, &error);
+  if (!ParseBoardSpec("checkerboard:9x6:0.03", &scene.board, &error))
+    throw std::runtime_error(error);
   SyntheticRigOptions rig;
   rig.num_images = 8;
-  MakeSyntheticViews(*scene.camera, scene.board, rig, &scene.views, &error);
+  if (!MakeSyntheticViews(*scene.camera, scene.board, rig, &scene.views, &error))
+    throw std::runtime_error(error);
   return scene;
 }
 

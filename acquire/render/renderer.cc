@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -39,7 +38,7 @@ struct BoardRenderer::Impl {
   // whether the camera has a ray there. Floats: 24 bytes a sample at most.
   std::vector<Eigen::Vector3f> directions, origins;
   std::vector<uint8_t> has_ray;
-  cv::Mat no_ray_pixel;  // CV_8UC1, 1 where no supersample of the pixel has a ray
+  cv::Mat no_ray_pixel;     // CV_8UC1, 1 where no supersample of the pixel has a ray
   cv::Mat vignetting_gain;  // CV_32FC1, empty when vignetting == 0
 };
 
@@ -97,8 +96,7 @@ cv::Mat BoardRenderer::Render(const Eigen::Isometry3d& cam_from_board, int image
   const Impl& m = *impl_;
   const int kk = m.k * m.k;
   // Everything in the board frame: ray o + t d meets z = 0 at t = -o_z / d_z.
-  const Eigen::Matrix3f board_from_cam_rotation =
-      cam_from_board.linear().transpose().cast<float>();
+  const Eigen::Matrix3f board_from_cam_rotation = cam_from_board.linear().transpose().cast<float>();
   const Eigen::Vector3d board_from_cam_translation =
       -(cam_from_board.linear().transpose() * cam_from_board.translation());
   const Eigen::Vector3f camera_origin_in_board = board_from_cam_translation.cast<float>();
@@ -111,10 +109,10 @@ cv::Mat BoardRenderer::Render(const Eigen::Isometry3d& cam_from_board, int image
       for (int s = 0; s < kk; ++s, ++index) {
         if (!m.has_ray[index]) continue;
         const Eigen::Vector3f d = board_from_cam_rotation * m.directions[index];
-        const Eigen::Vector3f o =
-            m.central ? camera_origin_in_board
-                      : Eigen::Vector3f(board_from_cam_rotation * m.origins[index] +
-                                        camera_origin_in_board);
+        const Eigen::Vector3f o = m.central
+                                      ? camera_origin_in_board
+                                      : Eigen::Vector3f(board_from_cam_rotation * m.origins[index] +
+                                                        camera_origin_in_board);
         // The board is seen from the front only: its z axis points away from the camera.
         float value = kBackground;
         if (d.z() > 0.0f && o.z() < 0.0f) {

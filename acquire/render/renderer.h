@@ -18,14 +18,13 @@
 #ifndef RAYCAL_ACQUIRE_RENDER_RENDERER_H_
 #define RAYCAL_ACQUIRE_RENDER_RENDERER_H_
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
-#include <opencv2/core/mat.hpp>
 
 #include "calib/board.h"
 #include "calib/synthetic/analytic_camera.h"
@@ -40,7 +39,7 @@ struct RenderOptions {
   double vignetting = 0.0;     // brightness lost at the image corners, 0..1
   uint64_t seed = 1;           // for the noise
 
-  bool IsValid(std::string* error) const;
+  [[nodiscard]] bool IsValid(std::string* error) const;
 };
 
 // Renders images of one board for one camera. The constructor unprojects the K x K supersample
@@ -73,9 +72,10 @@ struct RenderSetOptions {
 // images, board spec recorded, accept_reason "rendered", no detections; the ground truth under
 // dir/gt/ first (camera.json, poses.json, points.json, rays.npy). Returns false and a sentence
 // naming the file in *error; what was written before the failure stays valid.
-bool RenderCapturedSet(const AnalyticCamera& camera, const Board& board,
-                       const std::vector<SyntheticView>& views, const RenderSetOptions& options,
-                       const std::string& dir, std::string* error);
+[[nodiscard]] bool RenderCapturedSet(const AnalyticCamera& camera, const Board& board,
+                                     const std::vector<SyntheticView>& views,
+                                     const RenderSetOptions& options, const std::string& dir,
+                                     std::string* error);
 
 // The numpy .npy (format version 1.0) serialisation of a C-order little-endian float64 array.
 std::string NpyFloat64(const std::vector<double>& values, const std::vector<size_t>& shape);

@@ -3,13 +3,12 @@
 // files are complete and readable, and detections are scored against them.
 #include "acquire/render/renderer.h"
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
-
-#include <unistd.h>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
@@ -87,7 +86,8 @@ double NeighbourSpacing(const Board& board, const SyntheticView& view, size_t in
                             view.matches.matches[index].point_id % board.PointCols());
     const int dr = std::abs(other.point_id / board.PointCols() -
                             view.matches.matches[index].point_id / board.PointCols());
-    if (dc + dr == 1) spacing = std::min(spacing, (other.pixel - view.matches.matches[index].pixel).norm());
+    if (dc + dr == 1)
+      spacing = std::min(spacing, (other.pixel - view.matches.matches[index].pixel).norm());
   }
   return spacing;
 }
@@ -111,11 +111,11 @@ void ExpectCornersAtGroundTruth(const std::string& camera_name, const std::strin
       // cornerSubPix needs a window inside the squares around the corner.
       const int half_window = std::min(4, static_cast<int>(spacing / 2.5));
       if (half_window < 2 || !FarFromBorder(match.pixel, image, half_window + 3)) continue;
-      std::vector<cv::Point2f> corner = {
-          cv::Point2f(static_cast<float>(match.pixel.x() + 0.8),
-                      static_cast<float>(match.pixel.y() - 0.6))};
-      cv::cornerSubPix(image, corner, cv::Size(half_window, half_window), cv::Size(-1, -1),
-                       cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 100, 1e-4));
+      std::vector<cv::Point2f> corner = {cv::Point2f(static_cast<float>(match.pixel.x() + 0.8),
+                                                     static_cast<float>(match.pixel.y() - 0.6))};
+      cv::cornerSubPix(
+          image, corner, cv::Size(half_window, half_window), cv::Size(-1, -1),
+          cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 100, 1e-4));
       const Eigen::Vector2d error = Eigen::Vector2d(corner[0].x, corner[0].y) - match.pixel;
       bias += error;
       distances.push_back(error.norm());
@@ -174,8 +174,9 @@ TEST(Renderer, CircleCentroidsAreWhereThePinholeProjectsTheCentres) {
           const double angle = a * 2.0 * 3.14159265358979323846 / 720;
           Eigen::Vector2d pixel;
           ASSERT_TRUE(scene.camera->Project(
-              BoardPointInCam(scene.views[k].cam_from_board,
-                              match.x_in_board + radius * Eigen::Vector2d(std::cos(angle), std::sin(angle))),
+              BoardPointInCam(
+                  scene.views[k].cam_from_board,
+                  match.x_in_board + radius * Eigen::Vector2d(std::cos(angle), std::sin(angle))),
               &pixel));
           outline.push_back(pixel);
         }
@@ -216,13 +217,14 @@ TEST(Renderer, CharucoMarkersAndCornersDetectAtGroundTruth) {
     cv::aruco::interpolateCornersCharuco(markers, marker_ids, image, charuco, corners, ids);
     // The interpolation assumes no distortion; refine as the project's detector does.
     if (!corners.empty()) {
-      cv::cornerSubPix(image, corners, cv::Size(4, 4), cv::Size(-1, -1),
-                       cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 100, 1e-4));
+      cv::cornerSubPix(
+          image, corners, cv::Size(4, 4), cv::Size(-1, -1),
+          cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 100, 1e-4));
     }
     for (size_t i = 0; i < ids.size(); ++i) {
-      const auto match = std::find_if(
-          scene.views[k].matches.matches.begin(), scene.views[k].matches.matches.end(),
-          [&](const Match& m) { return m.point_id == ids[i]; });
+      const auto match =
+          std::find_if(scene.views[k].matches.matches.begin(), scene.views[k].matches.matches.end(),
+                       [&](const Match& m) { return m.point_id == ids[i]; });
       ASSERT_NE(match, scene.views[k].matches.matches.end()) << "id " << ids[i];
       EXPECT_LT(std::hypot(corners[i].x - match->pixel.x(), corners[i].y - match->pixel.y()), 0.3)
           << "view " << k << " corner " << ids[i];
@@ -248,9 +250,11 @@ TEST(Renderer, ShadesNoiseAndEmptyPixelsAreAsDocumented) {
   options.vignetting = 0.3;
   const auto noisy_renderer = MakeRenderer(scene, options);
   const cv::Mat noisy = noisy_renderer->Render(scene.views[0].cam_from_board, 0);
-  EXPECT_EQ(cv::norm(noisy, noisy_renderer->Render(scene.views[0].cam_from_board, 0), cv::NORM_INF), 0)
+  EXPECT_EQ(cv::norm(noisy, noisy_renderer->Render(scene.views[0].cam_from_board, 0), cv::NORM_INF),
+            0)
       << "seeded by the image index";
-  EXPECT_GT(cv::norm(noisy, noisy_renderer->Render(scene.views[0].cam_from_board, 1), cv::NORM_INF), 0);
+  EXPECT_GT(cv::norm(noisy, noisy_renderer->Render(scene.views[0].cam_from_board, 1), cv::NORM_INF),
+            0);
   EXPECT_EQ(noisy.at<uint8_t>(0, 0), 0) << "pixels without rays stay black";
   // Where the clean image is background, the noisy one is 128 times the vignetting gain plus
   // noise of the requested sigma.
@@ -260,7 +264,8 @@ TEST(Renderer, ShadesNoiseAndEmptyPixelsAreAsDocumented) {
   for (int v = 0; v < clean.rows; ++v) {
     for (int u = 0; u < clean.cols; ++u) {
       if (clean.at<uint8_t>(v, u) != 128) continue;
-      const double gain = 1.0 - 0.3 * ((u - cx) * (u - cx) + (v - cy) * (v - cy)) / (cx * cx + cy * cy);
+      const double gain =
+          1.0 - 0.3 * ((u - cx) * (u - cx) + (v - cy) * (v - cy)) / (cx * cx + cy * cy);
       sum2 += std::pow(noisy.at<uint8_t>(v, u) - 128.0 * gain, 2);
       ++n;
     }

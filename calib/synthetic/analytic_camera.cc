@@ -1,10 +1,9 @@
 #include "calib/synthetic/analytic_camera.h"
 
+#include <Eigen/Geometry>
 #include <array>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Geometry>
 
 namespace raycal {
 namespace {
@@ -91,9 +90,8 @@ class PinholeCamera : public AnalyticCamera {
     const double x = p.x(), y = p.y();
     const double r2 = x * x + y * y;
     const double radial = 1.0 + r2 * (k_.k1 + r2 * (k_.k2 + r2 * k_.k3));
-    const Eigen::Vector2d distorted(
-        x * radial + 2.0 * k_.p1 * x * y + k_.p2 * (r2 + 2.0 * x * x),
-        y * radial + k_.p1 * (r2 + 2.0 * y * y) + 2.0 * k_.p2 * x * y);
+    const Eigen::Vector2d distorted(x * radial + 2.0 * k_.p1 * x * y + k_.p2 * (r2 + 2.0 * x * x),
+                                    y * radial + k_.p1 * (r2 + 2.0 * y * y) + 2.0 * k_.p2 * x * y);
     if (d_distorted_d_p != nullptr) {
       const double d_radial_d_r2 = k_.k1 + r2 * (2.0 * k_.k2 + 3.0 * r2 * k_.k3);
       Eigen::Matrix2d& j = *d_distorted_d_p;
@@ -116,7 +114,10 @@ class PinholeCamera : public AnalyticCamera {
 class RadialCamera : public AnalyticCamera {
  public:
   RadialCamera(int width, int height, double max_theta)
-      : width_(width), height_(height), max_theta_(max_theta), cx_((width - 1) / 2.0),
+      : width_(width),
+        height_(height),
+        max_theta_(max_theta),
+        cx_((width - 1) / 2.0),
         cy_((height - 1) / 2.0) {}
 
   int Width() const override { return width_; }
@@ -128,8 +129,8 @@ class RadialCamera : public AnalyticCamera {
     const double theta = std::atan2(rho, x_in_cam.z());
     if (x_in_cam.norm() == 0.0 || theta > max_theta_) return false;
     const double r = focal_ * RadiusOfAngle(theta);
-    const Eigen::Vector2d dir = rho > 0.0 ? Eigen::Vector2d(x_in_cam.head<2>() / rho)
-                                          : Eigen::Vector2d(1.0, 0.0);
+    const Eigen::Vector2d dir =
+        rho > 0.0 ? Eigen::Vector2d(x_in_cam.head<2>() / rho) : Eigen::Vector2d(1.0, 0.0);
     *pixel = Eigen::Vector2d(cx_, cy_) + r * dir;
     return InImage(*pixel, width_, height_);
   }
@@ -142,15 +143,17 @@ class RadialCamera : public AnalyticCamera {
     if (!(theta <= max_theta_)) return false;
     const Eigen::Vector2d dir = r > 0.0 ? Eigen::Vector2d(offset / r) : Eigen::Vector2d(1.0, 0.0);
     ray_in_cam->origin.setZero();
-    ray_in_cam->direction = Eigen::Vector3d(std::sin(theta) * dir.x(), std::sin(theta) * dir.y(),
-                                            std::cos(theta));
+    ray_in_cam->direction =
+        Eigen::Vector3d(std::sin(theta) * dir.x(), std::sin(theta) * dir.y(), std::cos(theta));
     return true;
   }
 
  protected:
   // Called by the derived constructor: the image circle (theta = max_theta) gets a radius just
   // inside the image's shorter half-side.
-  void FitImageCircle() { focal_ = (0.5 * std::min(width_, height_) - 2.0) / RadiusOfAngle(max_theta_); }
+  void FitImageCircle() {
+    focal_ = (0.5 * std::min(width_, height_) - 2.0) / RadiusOfAngle(max_theta_);
+  }
   virtual double RadiusOfAngle(double theta) const = 0;  // increasing on [0, max_theta]
   virtual double AngleOfRadius(double radius) const = 0;
 
@@ -186,7 +189,10 @@ class HypercataCamera : public RadialCamera {
   }
   std::string Name() const override { return "hypercata"; }
   std::vector<std::pair<std::string, double>> Parameters() const override {
-    return {{"xi", xi_}, {"gamma", focal_}, {"cx", cx_}, {"cy", cy_},
+    return {{"xi", xi_},
+            {"gamma", focal_},
+            {"cx", cx_},
+            {"cy", cy_},
             {"fov_deg", 2 * max_theta_ / kDeg}};
   }
 
@@ -213,8 +219,12 @@ class HypercataCamera : public RadialCamera {
 class SpherecataCamera : public AnalyticCamera {
  public:
   SpherecataCamera(int width, int height, double radius, double distance, double fov)
-      : width_(width), height_(height), radius_(radius), distance_(distance),
-        cx_((width - 1) / 2.0), cy_((height - 1) / 2.0) {
+      : width_(width),
+        height_(height),
+        radius_(radius),
+        distance_(distance),
+        cx_((width - 1) / 2.0),
+        cy_((height - 1) / 2.0) {
     // Mirror angle beta (of the surface normal off the z axis) at the image circle: reflected
     // angle increases from 0 (beta = 0) to pi (the limb), so bisect for fov / 2.
     double lo = 0.0, hi = std::acos(radius_ / distance_);
@@ -286,8 +296,12 @@ class SpherecataCamera : public AnalyticCamera {
   }
 
   std::vector<std::pair<std::string, double>> Parameters() const override {
-    return {{"mirror_radius_m", radius_}, {"pinhole_distance_m", distance_}, {"f", focal_},
-            {"cx", cx_}, {"cy", cy_}, {"fov_deg", fov_ / kDeg}};
+    return {{"mirror_radius_m", radius_},
+            {"pinhole_distance_m", distance_},
+            {"f", focal_},
+            {"cx", cx_},
+            {"cy", cy_},
+            {"fov_deg", fov_ / kDeg}};
   }
 
  private:
@@ -412,12 +426,13 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
                                   0.08, 0.001, -0.0005, -0.01});
   }
   if (name == "fisheye") return std::make_unique<FisheyeCamera>(width, height, 195.0 * kDeg);
-  if (name == "hypercata") return std::make_unique<HypercataCamera>(width, height, 0.8, 210.0 * kDeg);
+  if (name == "hypercata")
+    return std::make_unique<HypercataCamera>(width, height, 0.8, 210.0 * kDeg);
   if (name == "spherecata") {
     return std::make_unique<SpherecataCamera>(width, height, 0.04, 0.2, 230.0 * kDeg);
   }
-  *error = "unknown camera '" + name +
-           "' (expected pinhole, fisheye, hypercata, spherecata or rig3)";
+  *error =
+      "unknown camera '" + name + "' (expected pinhole, fisheye, hypercata, spherecata or rig3)";
   return nullptr;
 }
 

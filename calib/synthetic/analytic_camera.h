@@ -11,11 +11,10 @@
 #ifndef RAYCAL_CALIB_SYNTHETIC_ANALYTIC_CAMERA_H_
 #define RAYCAL_CALIB_SYNTHETIC_ANALYTIC_CAMERA_H_
 
+#include <Eigen/Core>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/ray.h"
 

@@ -2,10 +2,10 @@
 // of view, centrality as declared.
 #include "calib/synthetic/analytic_camera.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace raycal {
 namespace {
@@ -63,8 +63,8 @@ TEST_P(AnalyticCameraTest, UnprojectOfProjectPassesThroughThePoint) {
   std::uniform_real_distribution<double> distance(0.2, 10.0);
   int seen = 0;
   for (int i = 0; i < 20000; ++i) {
-    const Eigen::Vector3d x = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized() *
-                              distance(rng);
+    const Eigen::Vector3d x =
+        Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized() * distance(rng);
     Eigen::Vector2d pixel;
     if (!camera->Project(x, &pixel)) continue;
     ++seen;
@@ -106,7 +106,8 @@ TEST_P(AnalyticCameraTest, ImageSizeIsOverridable) {
   EXPECT_EQ(camera->Width(), 960);
   EXPECT_EQ(camera->Height(), 720);
   Ray ray;
-  EXPECT_TRUE(camera->Unproject(Eigen::Vector2d(479.5 + (GetParam() == "rig3" ? 0.3 : 0), 359.5), &ray));
+  EXPECT_TRUE(
+      camera->Unproject(Eigen::Vector2d(479.5 + (GetParam() == "rig3" ? 0.3 : 0), 359.5), &ray));
   EXPECT_FALSE(camera->Unproject(Eigen::Vector2d(960.0, 10.0), &ray));
   EXPECT_FALSE(camera->Unproject(Eigen::Vector2d(10.0, -0.6), &ray));
 }

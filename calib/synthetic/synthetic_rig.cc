@@ -116,12 +116,15 @@ Eigen::Isometry3d BoardPose(const PlanContext& context, const Cell& cell, double
   cam_from_board.linear() = Eigen::AngleAxisd(tilt, tilt_axis_in_cam).toRotationMatrix() *
                             Eigen::AngleAxisd(in_plane, d).toRotationMatrix() * facing;
   const Eigen::Vector2d points_centre = 0.5 * (context.points_min + context.points_max);
-  cam_from_board.translation() = cell.ray.At(distance_scale * context.base_distance) -
-                                 cam_from_board.linear() * Eigen::Vector3d(points_centre.x(), points_centre.y(), 0.0);
+  cam_from_board.translation() =
+      cell.ray.At(distance_scale * context.base_distance) -
+      cam_from_board.linear() * Eigen::Vector3d(points_centre.x(), points_centre.y(), 0.0);
   return cam_from_board;
 }
 
-double AngleOffAxis(const Cell& cell) { return std::acos(std::clamp(cell.ray.direction.z(), -1.0, 1.0)); }
+double AngleOffAxis(const Cell& cell) {
+  return std::acos(std::clamp(cell.ray.direction.z(), -1.0, 1.0));
+}
 
 bool PlanChains(const PlanContext& context, Rng* rng, std::vector<SyntheticView>* views) {
   const int n = context.options.num_images;
@@ -216,9 +219,10 @@ bool PlanTurntable(const PlanContext& context, Rng* rng, std::vector<SyntheticVi
     view.cam_from_board.linear() = turn * facing.linear();
     view.cam_from_board.translation() = axis_point + turn * (facing.translation() - axis_point);
     if (!ProjectBoard(context, view.cam_from_board, &view.matches)) {
-      *error = "turntable position " + std::to_string(k) + " at " +
-               std::to_string(angle / kDeg) + " degrees leaves too little of the board visible "
-               "in the " + context.camera.Name() + " camera; use a smaller span or board";
+      *error = "turntable position " + std::to_string(k) + " at " + std::to_string(angle / kDeg) +
+               " degrees leaves too little of the board visible "
+               "in the " +
+               context.camera.Name() + " camera; use a smaller span or board";
       return false;
     }
     views->push_back(std::move(view));
@@ -245,8 +249,8 @@ bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
     return false;
   }
   PlanContext context{camera, board, options, {}, {}, {}, 0.0};
-  const int spacing = std::max(2, static_cast<int>(std::lround(
-                                      std::max(camera.Width(), camera.Height()) / 96.0)));
+  const int spacing =
+      std::max(2, static_cast<int>(std::lround(std::max(camera.Width(), camera.Height()) / 96.0)));
   for (int v = spacing / 2; v < camera.Height(); v += spacing) {
     for (int u = spacing / 2; u < camera.Width(); u += spacing) {
       Cell cell{Eigen::Vector2d(u, v), Ray()};

@@ -3,11 +3,10 @@
 #ifndef RAYCAL_CALIB_SYNTHETIC_SYNTHETIC_RIG_H_
 #define RAYCAL_CALIB_SYNTHETIC_SYNTHETIC_RIG_H_
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -68,9 +67,9 @@ inline Eigen::Vector3d BoardPointInCam(const Eigen::Isometry3d& cam_from_board,
 // kTurntable: the board faces the camera across the image centre on an arm in front of a
 // rotation axis that runs up the image (leaning back 5..15 degrees, from the seed); the views
 // turn it by evenly spaced angles over turntable_span_rad.
-bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
-                        const SyntheticRigOptions& options, std::vector<SyntheticView>* views,
-                        std::string* error);
+[[nodiscard]] bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
+                                      const SyntheticRigOptions& options,
+                                      std::vector<SyntheticView>* views, std::string* error);
 
 }  // namespace raycal
 

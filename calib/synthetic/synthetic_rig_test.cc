@@ -1,8 +1,8 @@
 #include "calib/synthetic/synthetic_rig.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace raycal {
 namespace {

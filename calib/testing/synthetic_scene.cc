@@ -13,7 +13,8 @@ void AddNoise(double noise_px, uint64_t noise_seed, SyntheticScene* scene) {
   for (const SyntheticView& view : scene->views) {
     scene->noisy.push_back(view.matches);
     if (noise_px == 0.0) continue;
-    for (Match& m : scene->noisy.back().matches) m.pixel += noise_px * Eigen::Vector2d(noise(rng), noise(rng));
+    for (Match& m : scene->noisy.back().matches)
+      m.pixel += noise_px * Eigen::Vector2d(noise(rng), noise(rng));
   }
 }
 
@@ -32,9 +33,9 @@ bool MakeSyntheticScene(const std::string& camera_name, const std::string& board
   return true;
 }
 
-bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& board_spec, int num_images,
-                             double tilt_rad, double noise_px, uint64_t seed, SyntheticScene* scene,
-                             std::string* error) {
+bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& board_spec,
+                             int num_images, double tilt_rad, double noise_px, uint64_t seed,
+                             SyntheticScene* scene, std::string* error) {
   *scene = SyntheticScene();
   scene->camera = MakeAnalyticCamera(camera_name, 0, 0, error);
   if (scene->camera == nullptr || !ParseBoardSpec(board_spec, &scene->board, error)) return false;
@@ -54,7 +55,8 @@ bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& 
     const double axis_angle = 180.0 * kDegree * uniform(rng);
     const Eigen::Vector3d tilt_axis(std::cos(axis_angle), std::sin(axis_angle), 0.0);
     const double tilt = 0.25 * tilt_rad * (1.0 + uniform(rng));
-    rotations.push_back((Eigen::AngleAxisd(tilt, tilt_axis) * Eigen::AngleAxisd(25.0 * kDegree, Eigen::Vector3d::UnitX()) *
+    rotations.push_back((Eigen::AngleAxisd(tilt, tilt_axis) *
+                         Eigen::AngleAxisd(25.0 * kDegree, Eigen::Vector3d::UnitX()) *
                          Eigen::AngleAxisd(20.0 * kDegree * uniform(rng), Eigen::Vector3d::UnitZ()))
                             .toRotationMatrix());
     shifts.emplace_back(0.1 * uniform(rng), 0.1 * uniform(rng), 1.0 + 0.1 * uniform(rng));
@@ -70,7 +72,8 @@ bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& 
         Match m;
         m.point_id = id;
         m.x_in_board = points[id];
-        if (!scene->camera->Project(BoardPointInCam(view.cam_from_board, m.x_in_board), &m.pixel)) break;
+        if (!scene->camera->Project(BoardPointInCam(view.cam_from_board, m.x_in_board), &m.pixel))
+          break;
         view.matches.matches.push_back(m);
       }
       if (static_cast<int>(view.matches.matches.size()) < scene->board.NumPoints()) break;

@@ -1,17 +1,16 @@
-// Synthetic scenes for calib/'s tests and benchmarks: an analytic camera, a board, a pose plan of the
-// synthetic rig (calib/synthetic/synthetic_rig.h) and the views' matches with Gaussian pixel noise.
-// One helper, so that every test measures against the same construction.
+// Synthetic scenes for calib/'s tests and benchmarks: an analytic camera, a board, a pose plan of
+// the synthetic rig (calib/synthetic/synthetic_rig.h) and the views' matches with Gaussian pixel
+// noise. One helper, so that every test measures against the same construction.
 //
 // Frames and units as in synthetic_rig.h: cam_from_board per view, metres, pixels.
 #ifndef RAYCAL_CALIB_TESTING_SYNTHETIC_SCENE_H_
 #define RAYCAL_CALIB_TESTING_SYNTHETIC_SCENE_H_
 
+#include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "calib/board.h"
 #include "calib/match.h"
@@ -34,9 +33,10 @@ struct SyntheticScene {
 // default size), parses `board_spec`, makes the plan of `rig` and adds the noise (its own
 // generator, seeded with noise_seed; noise_px = 0 copies the exact matches). False with a sentence
 // in *error when the camera, the board or the plan cannot be made.
-bool MakeSyntheticScene(const std::string& camera_name, const std::string& board_spec,
-                        const SyntheticRigOptions& rig, double noise_px, uint64_t noise_seed,
-                        SyntheticScene* scene, std::string* error, int width_px = 0, int height_px = 0);
+[[nodiscard]] bool MakeSyntheticScene(const std::string& camera_name, const std::string& board_spec,
+                                      const SyntheticRigOptions& rig, double noise_px,
+                                      uint64_t noise_seed, SyntheticScene* scene,
+                                      std::string* error, int width_px = 0, int height_px = 0);
 
 // Like MakeSyntheticScene, but num_images views whose board planes all lie within tilt_rad of one
 // another, as when a board lies on a table and the camera moves around it (the four images of
@@ -45,9 +45,10 @@ bool MakeSyntheticScene(const std::string& camera_name, const std::string& board
 // plane, turns it about its normal by up to 20 degrees and shifts it by up to 10% of its distance.
 // The distance is the smallest (in 10% steps from one board diagonal) at which every view sees
 // every point. False with a sentence in *error when the camera or the board cannot be made.
-bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& board_spec, int num_images,
-                             double tilt_rad, double noise_px, uint64_t seed, SyntheticScene* scene,
-                             std::string* error);
+[[nodiscard]] bool MakeNearlyParallelScene(const std::string& camera_name,
+                                           const std::string& board_spec, int num_images,
+                                           double tilt_rad, double noise_px, uint64_t seed,
+                                           SyntheticScene* scene, std::string* error);
 
 // The angle of the rotation between two poses, radians.
 double RotationErrorRad(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b);

@@ -26,9 +26,9 @@ constexpr guint64 kControlChannelPrivilegeRegister = 0x0a00;
 constexpr guint32 kControlBits = 0x3;  // exclusive | control
 
 bool IsConnectionError(const GError* error) {
-  return error->domain == ARV_DEVICE_ERROR &&
-         (error->code == ARV_DEVICE_ERROR_TIMEOUT || error->code == ARV_DEVICE_ERROR_NOT_CONNECTED ||
-          error->code == ARV_DEVICE_ERROR_TRANSFER_ERROR);
+  return error->domain == ARV_DEVICE_ERROR && (error->code == ARV_DEVICE_ERROR_TIMEOUT ||
+                                               error->code == ARV_DEVICE_ERROR_NOT_CONNECTED ||
+                                               error->code == ARV_DEVICE_ERROR_TRANSFER_ERROR);
 }
 
 // Turns an Aravis GError (freed here) into a Status: kOk without error, kDeviceLost when the
@@ -60,8 +60,8 @@ void ParsePositive(const SourceUri& uri, const char* key, long long* value, Stat
   char* end = nullptr;
   *value = std::strtoll(it->second.c_str(), &end, 10);
   if (it->second.empty() || *end != '\0' || *value <= 0) {
-    *status = Status(StatusCode::kInvalidArgument, "source '" + uri.ToString() + "': " + key +
-                                                       " must be a positive integer");
+    *status = Status(StatusCode::kInvalidArgument,
+                     "source '" + uri.ToString() + "': " + key + " must be a positive integer");
   }
 }
 
@@ -74,7 +74,7 @@ std::vector<std::string> AvailablePixelFormats(ArvCamera* camera, GError** error
 }
 
 struct Params {
-  long long packet_size = 0;  // 0: auto
+  long long packet_size = 0;    // 0: auto
   long long socket_buffer = 0;  // 0: from the payload
   long long buffers = 8;
   long long probe_ms = 500;
@@ -84,7 +84,8 @@ class AravisSource final : public LifecycleSource {
  public:
   AravisSource(SourceUri uri, Params params)
       : LifecycleSource("camera '" + uri.path + "'", /*has_software_trigger=*/true),
-        uri_(std::move(uri)), params_(params) {}
+        uri_(std::move(uri)),
+        params_(params) {}
   ~AravisSource() override {
     if (streaming() && !lost_) StopAcquisition();
     if (lost_) {
@@ -147,22 +148,23 @@ Status AravisSource::Connect() {
   camera_ = arv_camera_new(uri_.path.c_str(), &error);
   if (camera_ == nullptr) {
     Status status = TakeError(&error, StatusCode::kNotFound, "");
-    return Status(StatusCode::kNotFound,
-                  "no GigE Vision or USB3 Vision camera answers as '" + uri_.path + "'" +
-                      status.message() + "; check the address or id, the cable and power");
+    return Status(StatusCode::kNotFound, "no GigE Vision or USB3 Vision camera answers as '" +
+                                             uri_.path + "'" + status.message() +
+                                             "; check the address or id, the cable and power");
   }
   ArvDevice* device = arv_camera_get_device(camera_);
   if (arv_camera_is_gv_device(camera_)) {
     if (!arv_gv_device_is_controller(ARV_GV_DEVICE(device))) {
       CloseCamera();
-      return Status(StatusCode::kBusy, Name() + " is controlled by another program or host; "
-                                                "close it there and retry");
+      return Status(StatusCode::kBusy, Name() +
+                                           " is controlled by another program or host; "
+                                           "close it there and retry");
     }
     if (params_.packet_size > 0) {
       arv_camera_gv_set_packet_size(camera_, static_cast<gint>(params_.packet_size), &error);
-      if (Status status = TakeError(&error, StatusCode::kInvalidArgument,
-                                    Name() + " refuses packet_size=" +
-                                        std::to_string(params_.packet_size));
+      if (Status status =
+              TakeError(&error, StatusCode::kInvalidArgument,
+                        Name() + " refuses packet_size=" + std::to_string(params_.packet_size));
           !status.ok()) {
         CloseCamera();
         return status;
@@ -182,8 +184,8 @@ Status AravisSource::Connect() {
   const char* vendor = arv_camera_get_vendor_name(camera_, nullptr);
   const char* model = arv_camera_get_model_name(camera_, nullptr);
   const char* serial = arv_camera_get_device_serial_number(camera_, nullptr);
-  info_.device_id = std::string(vendor ? vendor : "") + "-" + (model ? model : "") + "-" +
-                    (serial ? serial : "");
+  info_.device_id =
+      std::string(vendor ? vendor : "") + "-" + (model ? model : "") + "-" + (serial ? serial : "");
   last_alive_ = Clock::now();
   return Status::Ok();
 }
@@ -191,22 +193,24 @@ Status AravisSource::Connect() {
 Status AravisSource::ApplyPixelFormat(const std::string& requested) {
   GError* error = nullptr;
   const std::vector<std::string> available = AvailablePixelFormats(camera_, &error);
-  if (Status status = TakeError(&error, StatusCode::kIoError,
-                                "cannot read the pixel formats of " + Name());
+  if (Status status =
+          TakeError(&error, StatusCode::kIoError, "cannot read the pixel formats of " + Name());
       !status.ok())
     return status;
   const auto offered = [&](WireFormat f) {
     return std::find(available.begin(), available.end(), WireFormatName(f)) != available.end();
   };
   std::string offered_list;
-  for (const std::string& name : available) offered_list += (offered_list.empty() ? "" : ", ") + name;
+  for (const std::string& name : available)
+    offered_list += (offered_list.empty() ? "" : ", ") + name;
   WireFormat format;
   if (!requested.empty()) {
     if (!ParseWireFormat(requested, &format)) {
       return Status(StatusCode::kUnsupported,
                     "pixel format '" + requested +
                         "' is not one raycal converts: use Mono8, Mono16, RGB8 or a Bayer*8 "
-                        "format (" + Name() + " offers " + offered_list + ")");
+                        "format (" +
+                        Name() + " offers " + offered_list + ")");
     }
     if (!offered(format)) {
       return Status(StatusCode::kUnsupported, Name() + " does not offer pixel format " + requested +
@@ -214,16 +218,16 @@ Status AravisSource::ApplyPixelFormat(const std::string& requested) {
     }
   } else {
     const ArvPixelFormat current = arv_camera_get_pixel_format(camera_, &error);
-    if (Status status = TakeError(&error, StatusCode::kIoError,
-                                  "cannot read the pixel format of " + Name());
+    if (Status status =
+            TakeError(&error, StatusCode::kIoError, "cannot read the pixel format of " + Name());
         !status.ok())
       return status;
     if (!WireFormatFromCode(current, &format)) {
       const std::vector<WireFormat> supported = SupportedWireFormats();
       const auto it = std::find_if(supported.begin(), supported.end(), offered);
       if (it == supported.end()) {
-        return Status(StatusCode::kUnsupported, Name() + " offers no pixel format raycal converts (" +
-                                                    offered_list + ")");
+        return Status(StatusCode::kUnsupported,
+                      Name() + " offers no pixel format raycal converts (" + offered_list + ")");
       }
       format = *it;
     }
@@ -252,11 +256,11 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
         !status.ok())
       return status;
     if (config.width > sensor_width || config.height > sensor_height) {
-      return Status(StatusCode::kUnsupported,
-                    "a region of " + std::to_string(config.width) + "x" +
-                        std::to_string(config.height) + " exceeds the " +
-                        std::to_string(sensor_width) + "x" + std::to_string(sensor_height) +
-                        " sensor of " + Name());
+      return Status(StatusCode::kUnsupported, "a region of " + std::to_string(config.width) + "x" +
+                                                  std::to_string(config.height) + " exceeds the " +
+                                                  std::to_string(sensor_width) + "x" +
+                                                  std::to_string(sensor_height) + " sensor of " +
+                                                  Name());
     }
     const gint x_step = std::max(1, arv_camera_get_x_offset_increment(camera_, nullptr));
     const gint y_step = std::max(1, arv_camera_get_y_offset_increment(camera_, nullptr));
@@ -280,15 +284,14 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
   if (!std::isnan(config.exposure_us)) {
     const bool has_auto = arv_camera_is_exposure_auto_available(camera_, nullptr);
     if (config.exposure_us < 0.0) {
-      if (!has_auto)
-        return Status(StatusCode::kUnsupported, Name() + " has no automatic exposure");
+      if (!has_auto) return Status(StatusCode::kUnsupported, Name() + " has no automatic exposure");
       arv_camera_set_exposure_time_auto(camera_, ARV_AUTO_CONTINUOUS, &error);
     } else {
       if (has_auto) arv_camera_set_exposure_time_auto(camera_, ARV_AUTO_OFF, &error);
       if (error == nullptr) arv_camera_set_exposure_time(camera_, config.exposure_us, &error);
     }
-    if (Status status = TakeError(&error, StatusCode::kUnsupported,
-                                  Name() + " refuses the exposure setting");
+    if (Status status =
+            TakeError(&error, StatusCode::kUnsupported, Name() + " refuses the exposure setting");
         !status.ok())
       return status;
   }
@@ -320,7 +323,8 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
 
   gint x = 0, y = 0;
   arv_camera_get_region(camera_, &x, &y, &info_.width, &info_.height, &error);
-  if (Status status = TakeError(&error, StatusCode::kIoError, "cannot read the region of " + Name());
+  if (Status status =
+          TakeError(&error, StatusCode::kIoError, "cannot read the region of " + Name());
       !status.ok())
     return status;
   info_.pixel_format = WireFormatName(format_);
@@ -354,17 +358,17 @@ Status AravisSource::StartStream() {
   if (ARV_IS_GV_STREAM(stream_)) {
     // A whole frame arrives in one burst; a socket buffer smaller than a few frames drops packets
     // of large frames whenever the stream thread is descheduled.
-    const long long socket_buffer =
-        params_.socket_buffer > 0 ? params_.socket_buffer
-                                  : std::max<long long>(4LL * payload, 4LL << 20);
+    const long long socket_buffer = params_.socket_buffer > 0
+                                        ? params_.socket_buffer
+                                        : std::max<long long>(4LL * payload, 4LL << 20);
     g_object_set(stream_, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
                  static_cast<gint>(std::min<long long>(socket_buffer, G_MAXINT)), nullptr);
   }
   for (long long i = 0; i < params_.buffers; ++i)
     arv_stream_push_buffer(stream_, arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(camera_, &error);
-  if (Status status = TakeError(&error, StatusCode::kIoError,
-                                "cannot start acquisition on " + Name());
+  if (Status status =
+          TakeError(&error, StatusCode::kIoError, "cannot start acquisition on " + Name());
       !status.ok()) {
     CloseStream();
     return status;
@@ -405,17 +409,17 @@ Status AravisSource::Deliver(ArvBuffer* buffer, Frame* frame) {
     if (!WireFormatFromCode(code, &format)) {
       char hex[16];
       std::snprintf(hex, sizeof hex, "0x%08x", static_cast<unsigned>(code));
-      status = Status(StatusCode::kUnsupported, Name() + " sent a frame in pixel format " + hex +
-                                                    ", not the configured " +
-                                                    WireFormatName(format_));
+      status =
+          Status(StatusCode::kUnsupported, Name() + " sent a frame in pixel format " + hex +
+                                               ", not the configured " + WireFormatName(format_));
     } else {
       size_t size = 0;
       const void* data = arv_buffer_get_image_data(buffer, &size);
       Frame result;
-      status = ConvertToImage(WireFormatLayout(format), static_cast<const uint8_t*>(data), size,
-                              arv_buffer_get_image_width(buffer),
-                              arv_buffer_get_image_height(buffer), 0, OutputColor::kNative,
-                              &result.image);
+      status =
+          ConvertToImage(WireFormatLayout(format), static_cast<const uint8_t*>(data), size,
+                         arv_buffer_get_image_width(buffer), arv_buffer_get_image_height(buffer), 0,
+                         OutputColor::kNative, &result.image);
       if (status.ok()) {
         result.sequence = sequence;
         result.timestamp_ns = RealTimeToMonotonicNs(arv_buffer_get_system_timestamp(buffer));
@@ -434,7 +438,8 @@ bool AravisSource::ProbeAlive(std::string* why) {
     arv_device_read_register(arv_camera_get_device(camera_), kControlChannelPrivilegeRegister,
                              &privilege, &error);
     if (error == nullptr && (privilege & kControlBits) == 0) {
-      *why = Name() + " no longer grants us control (its heartbeat timeout expired, or it restarted)";
+      *why =
+          Name() + " no longer grants us control (its heartbeat timeout expired, or it restarted)";
       return false;
     }
   } else {
@@ -605,7 +610,8 @@ Status ListAravisDevices(std::vector<DeviceInfo>* devices) {
       for (const std::string& format : AvailablePixelFormats(camera, nullptr)) {
         WireFormat wire;
         if (ParseWireFormat(format, &wire))
-          info.formats.push_back(format + " " + std::to_string(width) + "x" + std::to_string(height));
+          info.formats.push_back(format + " " + std::to_string(width) + "x" +
+                                 std::to_string(height));
       }
       g_object_unref(camera);
     } else {

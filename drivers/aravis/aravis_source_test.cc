@@ -5,9 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <thread>
-
 #include <opencv2/core.hpp>
+#include <thread>
 
 #include "drivers/aravis/gige_server.h"
 #include "drivers/aravis/private_network.h"

@@ -23,9 +23,9 @@ TEST(GenicamFormat, EachNameHasTheLayoutItSays) {
   const struct {
     const char* name;
     PixelLayout layout;
-  } cases[] = {{"Mono8", PixelLayout::kMono8},          {"Mono16", PixelLayout::kMono16},
-               {"RGB8", PixelLayout::kRgb8},            {"BayerRG8", PixelLayout::kBayerRggb8},
-               {"BayerGR8", PixelLayout::kBayerGrbg8},  {"BayerGB8", PixelLayout::kBayerGbrg8},
+  } cases[] = {{"Mono8", PixelLayout::kMono8},         {"Mono16", PixelLayout::kMono16},
+               {"RGB8", PixelLayout::kRgb8},           {"BayerRG8", PixelLayout::kBayerRggb8},
+               {"BayerGR8", PixelLayout::kBayerGrbg8}, {"BayerGB8", PixelLayout::kBayerGbrg8},
                {"BayerBG8", PixelLayout::kBayerBggr8}};
   ASSERT_EQ(SupportedWireFormats().size(), std::size(cases));
   for (const auto& c : cases) {

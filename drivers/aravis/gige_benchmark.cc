@@ -10,7 +10,6 @@
 
 #include <ctime>
 #include <iostream>
-
 #include <opencv2/core.hpp>
 
 #include "drivers/aravis/gige_server.h"
@@ -42,10 +41,11 @@ void BM_GigeReplayMono8(benchmark::State& state) {
   std::unique_ptr<GigeServer> server;
   std::unique_ptr<FrameSource> source;
   Status status = GigeServer::Start(frames, options, &server);
-  if (status.ok()) status = OpenFrameSource(
-        packet_size > 0 ? "aravis:127.0.0.1?packet_size=" + std::to_string(packet_size)
-                        : std::string("aravis:127.0.0.1"),
-        &source);
+  if (status.ok())
+    status = OpenFrameSource(packet_size > 0
+                                 ? "aravis:127.0.0.1?packet_size=" + std::to_string(packet_size)
+                                 : std::string("aravis:127.0.0.1"),
+                             &source);
   if (status.ok()) status = source->Configure({});
   if (status.ok()) status = source->Start();
   if (!status.ok()) {
@@ -70,9 +70,10 @@ void BM_GigeReplayMono8(benchmark::State& state) {
     }
   }
   const SourceStats stats = source->Stats();
-  source->Stop();
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(delivered),
-                                                      benchmark::Counter::kIsRate);
+  if (Status stopped = source->Stop(); !stopped.ok())
+    state.SkipWithError(stopped.ToString().c_str());
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(delivered), benchmark::Counter::kIsRate);
   state.counters["MB_per_s"] = benchmark::Counter(
       static_cast<double>(delivered) * width * height / 1e6, benchmark::Counter::kIsRate);
   state.counters["latency_ms"] = delivered > 0 ? latency_ns / 1e6 / delivered : 0.0;

@@ -42,8 +42,7 @@ struct GigeServer::Impl {
     // Aravis exposes it as const, and reports its received size (zero here), not its capacity.
     void* data = const_cast<void*>(arv_buffer_get_data(buffer, nullptr));
     const size_t size = arv_fake_camera_get_payload(impl->camera);
-    const cv::Mat& frame =
-        impl->frames[impl->frames_sent.fetch_add(1) % impl->frames.size()];
+    const cv::Mat& frame = impl->frames[impl->frames_sent.fetch_add(1) % impl->frames.size()];
     const cv::Rect roi(static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_X_OFFSET)),
                        static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_Y_OFFSET)),
                        static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_WIDTH)),
@@ -129,12 +128,11 @@ Status CheckGigeServerOptions(const GigeServerOptions& options) {
   }
   // The bootstrap register holds the serial number in 16 bytes, its terminating NUL included.
   if (options.serial_number.empty() || options.serial_number.size() > kMaxSerialNumberLength) {
-    return Status(StatusCode::kInvalidArgument,
-                  "serial number '" + options.serial_number + "' has " +
-                      std::to_string(options.serial_number.size()) +
-                      " characters; GigE Vision allows 1 to " +
-                      std::to_string(kMaxSerialNumberLength) +
-                      " (a 16-byte field with its terminating NUL)");
+    return Status(
+        StatusCode::kInvalidArgument,
+        "serial number '" + options.serial_number + "' has " +
+            std::to_string(options.serial_number.size()) + " characters; GigE Vision allows 1 to " +
+            std::to_string(kMaxSerialNumberLength) + " (a 16-byte field with its terminating NUL)");
   }
   return CheckGvcpPortFree(options.address);
 }
@@ -149,9 +147,9 @@ Status GigeServer::Start(std::vector<cv::Mat> frames, const GigeServerOptions& o
   }
   for (size_t i = 1; i < frames.size(); ++i) {
     if (frames[i].size() != first.size() || frames[i].type() != first.type()) {
-      return Status(StatusCode::kInvalidArgument,
-                    "frame " + std::to_string(i) + " differs in size or type from frame 0; a "
-                    "camera serves one format");
+      return Status(StatusCode::kInvalidArgument, "frame " + std::to_string(i) +
+                                                      " differs in size or type from frame 0; a "
+                                                      "camera serves one format");
     }
   }
   if (Status status = CheckGigeServerOptions(options); !status.ok()) return status;
@@ -184,8 +182,9 @@ Status GigeServer::Start(std::vector<cv::Mat> frames, const GigeServerOptions& o
   arv_fake_camera_write_register(camera, ARV_FAKE_CAMERA_REGISTER_HEIGHT, frame.rows);
   arv_fake_camera_write_register(camera, ARV_FAKE_CAMERA_REGISTER_PIXEL_FORMAT,
                                  WireFormatCode(format));
-  arv_fake_camera_write_register(camera, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
-                                 static_cast<guint32>(std::lround(1e6 / options.frames_per_second)));
+  arv_fake_camera_write_register(
+      camera, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US,
+      static_cast<guint32>(std::lround(1e6 / options.frames_per_second)));
   arv_fake_camera_set_trigger_frequency(camera, options.trigger_poll_hz);
   arv_fake_camera_set_fill_pattern(camera, &Impl::Fill, impl.get());
   server->reset(new GigeServer(std::move(impl)));

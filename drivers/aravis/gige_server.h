@@ -17,10 +17,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "drivers/status.h"
 

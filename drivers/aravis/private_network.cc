@@ -26,7 +26,8 @@ bool BringLoopbackUp(std::string* error) {
     request.ifr_flags |= IFF_UP;
     ok = ioctl(fd, SIOCSIFFLAGS, &request) == 0;
   }
-  if (!ok) *error = std::string("cannot bring up lo in the private network: ") + std::strerror(errno);
+  if (!ok)
+    *error = std::string("cannot bring up lo in the private network: ") + std::strerror(errno);
   close(fd);
   return ok;
 }

@@ -13,7 +13,7 @@
 
 namespace raycal {
 
-bool EnterPrivateNetwork(std::string* error);
+[[nodiscard]] bool EnterPrivateNetwork(std::string* error);
 
 }  // namespace raycal
 

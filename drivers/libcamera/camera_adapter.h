@@ -26,8 +26,8 @@ enum class CameraRole { kViewfinder, kRaw };
 // A pixel format as libcamera names it: a DRM fourcc ("R8  ", "YUYV", "RG24" for RGB888 ...).
 struct CameraStreamFormat {
   uint32_t drm_fourcc = 0;
-  int width = 0;          // pixels
-  int height = 0;         // pixels
+  int width = 0;            // pixels
+  int height = 0;           // pixels
   unsigned int stride = 0;  // bytes between rows of the first plane
 };
 
@@ -39,24 +39,24 @@ struct CameraStreamRequest {
 
 // Controls applied at start. Unset: left as the camera has them.
 struct CameraControls {
-  std::optional<bool> auto_exposure;      // libcamera AeEnable (exposure and gain together)
-  std::optional<int32_t> exposure_us;     // libcamera ExposureTime, microseconds
-  std::optional<float> analogue_gain;     // libcamera AnalogueGain, linear factor (1.0 = 0 dB)
+  std::optional<bool> auto_exposure;         // libcamera AeEnable (exposure and gain together)
+  std::optional<int32_t> exposure_us;        // libcamera ExposureTime, microseconds
+  std::optional<float> analogue_gain;        // libcamera AnalogueGain, linear factor (1.0 = 0 dB)
   std::optional<int64_t> frame_duration_us;  // FrameDurationLimits, both limits
 };
 
 // One completed request's buffer, valid only during the callback that hands it over.
 struct CompletedBuffer {
-  uint64_t cookie = 0;  // pass to Requeue once the data is copied
+  uint64_t cookie = 0;                           // pass to Requeue once the data is copied
   std::vector<std::span<const uint8_t>> planes;  // bytes used of each plane
-  bool complete = true;  // false: libcamera flagged the frame as failed
+  bool complete = true;                          // false: libcamera flagged the frame as failed
   uint64_t sequence = 0;
   int64_t timestamp_ns = 0;  // CLOCK_MONOTONIC, start of exposure
 };
 
 struct CameraDescription {
-  std::string id;     // what goes after "libcamera:"
-  std::string model;  // "imx219", "" when the camera does not say
+  std::string id;                    // what goes after "libcamera:"
+  std::string model;                 // "imx219", "" when the camera does not say
   std::vector<std::string> formats;  // "YUYV 640x480 1280x720" for the viewfinder role
 };
 

@@ -15,8 +15,10 @@ constexpr uint32_t kNv12 = MakeFourcc('N', 'V', '1', '2');
 // The planes of `bgr` in `fourcc`, rows packed (stride = width * bytes per pixel).
 std::vector<std::vector<uint8_t>> Encode(const cv::Mat& bgr, uint32_t fourcc) {
   cv::Mat converted;
-  if (fourcc == kBgr888) cv::cvtColor(bgr, converted, cv::COLOR_BGR2RGB);
-  else cv::cvtColor(bgr, converted, cv::COLOR_BGR2GRAY);
+  if (fourcc == kBgr888)
+    cv::cvtColor(bgr, converted, cv::COLOR_BGR2RGB);
+  else
+    cv::cvtColor(bgr, converted, cv::COLOR_BGR2GRAY);
   converted = converted.clone();  // continuous
   std::vector<std::vector<uint8_t>> planes{{converted.datastart, converted.dataend}};
   if (fourcc == kNv12) planes.emplace_back(bgr.total() / 2, uint8_t{128});
@@ -52,7 +54,7 @@ class FakeCameraSystem::Device : public CameraDevice {
  public:
   explicit Device(State& state) : state_(state) {}
   ~Device() override {
-    Stop();
+    static_cast<void>(Stop());  // a destructor has no one to report to
     std::lock_guard lock(state_.mutex);
     state_.acquired = false;
   }
@@ -68,7 +70,8 @@ class FakeCameraSystem::Device : public CameraDevice {
     if (!offered || (request.width > 0 && request.width != size.width) ||
         (request.height > 0 && request.height != size.height)) {
       return Status(StatusCode::kUnsupported, "camera " + camera.id + " cannot deliver " +
-                                                  LibcameraFormatName(fourcc) + " at the size asked");
+                                                  LibcameraFormatName(fourcc) +
+                                                  " at the size asked");
     }
     state_.format = {fourcc, size.width, size.height,
                      static_cast<unsigned>(size.width * (fourcc == kBgr888 ? 3 : 1))};
@@ -76,18 +79,23 @@ class FakeCameraSystem::Device : public CameraDevice {
     return Status::Ok();
   }
 
-  Status Start(const CameraControls& controls, std::function<void(const CompletedBuffer&)> on_complete,
+  Status Start(const CameraControls& controls,
+               std::function<void(const CompletedBuffer&)> on_complete,
                std::function<void()> on_disconnect) override {
     std::lock_guard lock(state_.mutex);
-    if (state_.format.drm_fourcc == 0) return Status(StatusCode::kWrongState, "Start before Configure");
-    const bool any_control = controls.auto_exposure || controls.exposure_us || controls.analogue_gain;
+    if (state_.format.drm_fourcc == 0)
+      return Status(StatusCode::kWrongState, "Start before Configure");
+    const bool any_control =
+        controls.auto_exposure || controls.exposure_us || controls.analogue_gain;
     if (any_control && !state_.camera.has_exposure_controls)
-      return Status(StatusCode::kUnsupported, "camera " + state_.camera.id + " has no AeEnable control");
+      return Status(StatusCode::kUnsupported,
+                    "camera " + state_.camera.id + " has no AeEnable control");
     state_.controls = controls;
     state_.on_complete = std::move(on_complete);
     state_.on_disconnect = std::move(on_disconnect);
     state_.queued.clear();
-    for (uint64_t cookie = 0; cookie < state_.camera.buffer_count; ++cookie) state_.queued.push_back(cookie);
+    for (uint64_t cookie = 0; cookie < state_.camera.buffer_count; ++cookie)
+      state_.queued.push_back(cookie);
     state_.running = true;
     state_.thread = std::thread([this] { Run(); });
     return Status::Ok();
@@ -121,7 +129,8 @@ class FakeCameraSystem::Device : public CameraDevice {
     while (true) {
       state_.changed.wait(lock, [this] {
         return !state_.running || state_.disconnect_pending ||
-               (state_.present && (state_.forever || state_.allowance > 0) && !state_.queued.empty());
+               (state_.present && (state_.forever || state_.allowance > 0) &&
+                !state_.queued.empty());
       });
       if (!state_.running) return;
       if (state_.disconnect_pending) {
@@ -134,7 +143,8 @@ class FakeCameraSystem::Device : public CameraDevice {
       }
       const uint64_t cookie = state_.queued.front();
       state_.queued.pop_front();
-      const cv::Mat& scene = state_.camera.frames[state_.frame_number++ % state_.camera.frames.size()];
+      const cv::Mat& scene =
+          state_.camera.frames[state_.frame_number++ % state_.camera.frames.size()];
       const std::vector<std::vector<uint8_t>> planes = Encode(scene, state_.format.drm_fourcc);
       CompletedBuffer completed;
       completed.cookie = cookie;

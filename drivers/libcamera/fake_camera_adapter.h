@@ -11,9 +11,8 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
-#include <thread>
-
 #include <opencv2/core/mat.hpp>
+#include <thread>
 
 #include "drivers/libcamera/camera_adapter.h"
 
@@ -39,9 +38,9 @@ class FakeCameraSystem : public CameraSystem {
   // Metering and faults, for camera `index`.
   void Deliver(uint64_t frames, size_t index = 0);
   void DeliverForever(size_t index = 0);
-  void FailNextFrame(size_t index = 0);           // completes with FrameError
+  void FailNextFrame(size_t index = 0);                 // completes with FrameError
   void SkipSequence(uint32_t count, size_t index = 0);  // the next sequence numbers are lost
-  void Disconnect(size_t index = 0);              // the camera disappears, as when unplugged
+  void Disconnect(size_t index = 0);                    // the camera disappears, as when unplugged
   void Reconnect(size_t index = 0);
   // Blocks until camera `index` has delivered every frame allowed so far, or is stopped.
   void WaitUntilIdle(size_t index = 0);

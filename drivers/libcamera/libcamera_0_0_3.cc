@@ -8,6 +8,14 @@
 //   - Buffers are mapped here with mmap of each plane's dmabuf; there is no public
 //     MappedFrameBuffer helper in 0.0.3.
 #include <fcntl.h>
+#include <libcamera/camera.h>
+#include <libcamera/camera_manager.h>
+#include <libcamera/control_ids.h>
+#include <libcamera/framebuffer.h>
+#include <libcamera/framebuffer_allocator.h>
+#include <libcamera/property_ids.h>
+#include <libcamera/request.h>
+#include <libcamera/stream.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -18,22 +26,14 @@
 #include <map>
 #include <mutex>
 
-#include <libcamera/camera.h>
-#include <libcamera/camera_manager.h>
-#include <libcamera/control_ids.h>
-#include <libcamera/framebuffer.h>
-#include <libcamera/framebuffer_allocator.h>
-#include <libcamera/property_ids.h>
-#include <libcamera/request.h>
-#include <libcamera/stream.h>
-
 #include "drivers/libcamera/camera_adapter.h"
 #include "drivers/libcamera/libcamera_source.h"
 
 namespace raycal {
 namespace {
 
-std::string SizesText(const libcamera::StreamFormats& formats, const libcamera::PixelFormat& format) {
+std::string SizesText(const libcamera::StreamFormats& formats,
+                      const libcamera::PixelFormat& format) {
   std::string text;
   for (const libcamera::Size& size : formats.sizes(format))
     text += (text.empty() ? "" : " ") + size.toString();
@@ -50,12 +50,13 @@ libcamera::StreamRole RoleOf(CameraRole role) {
 
 class RealCameraDevice : public CameraDevice {
  public:
-  explicit RealCameraDevice(std::shared_ptr<libcamera::Camera> camera) : camera_(std::move(camera)) {
+  explicit RealCameraDevice(std::shared_ptr<libcamera::Camera> camera)
+      : camera_(std::move(camera)) {
     camera_->disconnected.connect(this, &RealCameraDevice::OnDisconnected);
   }
 
   ~RealCameraDevice() override {
-    if (running_) Stop();
+    if (running_) static_cast<void>(Stop());  // a destructor has no one to report to
     camera_->disconnected.disconnect(this);
     camera_->release();
   }
@@ -71,7 +72,8 @@ class RealCameraDevice : public CameraDevice {
     const libcamera::StreamFormats offered = stream.formats();
     if (request.drm_fourcc) stream.pixelFormat = libcamera::PixelFormat(*request.drm_fourcc);
     if (request.width > 0 && request.height > 0)
-      stream.size = libcamera::Size(static_cast<unsigned>(request.width), static_cast<unsigned>(request.height));
+      stream.size = libcamera::Size(static_cast<unsigned>(request.width),
+                                    static_cast<unsigned>(request.height));
     const libcamera::PixelFormat wanted_format = stream.pixelFormat;
     const libcamera::Size wanted_size = stream.size;
     const libcamera::CameraConfiguration::Status validation = config->validate();
@@ -80,10 +82,11 @@ class RealCameraDevice : public CameraDevice {
         (request.width > 0 && stream.size != wanted_size)) {
       std::string formats;
       for (const libcamera::PixelFormat& format : offered.pixelformats())
-        formats += (formats.empty() ? "" : "; ") + format.toString() + " " + SizesText(offered, format);
+        formats +=
+            (formats.empty() ? "" : "; ") + format.toString() + " " + SizesText(offered, format);
       return Status(StatusCode::kUnsupported,
-                    "camera " + camera_->id() + " cannot deliver " + wanted_format.toString() + " " +
-                        wanted_size.toString() + "; it offers " + formats);
+                    "camera " + camera_->id() + " cannot deliver " + wanted_format.toString() +
+                        " " + wanted_size.toString() + "; it offers " + formats);
     }
     if (int error = camera_->configure(config.get()); error < 0) {
       return Status(error == -EBUSY ? StatusCode::kBusy : StatusCode::kIoError,
@@ -97,7 +100,8 @@ class RealCameraDevice : public CameraDevice {
     return Status::Ok();
   }
 
-  Status Start(const CameraControls& controls, std::function<void(const CompletedBuffer&)> on_complete,
+  Status Start(const CameraControls& controls,
+               std::function<void(const CompletedBuffer&)> on_complete,
                std::function<void()> on_disconnect) override {
     if (!config_) return Status(StatusCode::kWrongState, "Start before Configure");
     libcamera::ControlList start_controls(camera_->controls());
@@ -112,10 +116,11 @@ class RealCameraDevice : public CameraDevice {
     const auto& buffers = allocator_->buffers(stream);
     for (size_t index = 0; index < buffers.size(); ++index) {
       std::unique_ptr<libcamera::Request> request = camera_->createRequest(index);
-      if (!request || request->addBuffer(stream, buffers[index].get()) < 0 || !MapBuffer(*buffers[index])) {
+      if (!request || request->addBuffer(stream, buffers[index].get()) < 0 ||
+          !MapBuffer(*buffers[index])) {
         FreeBuffers();
-        return Status(StatusCode::kIoError, "preparing request " + std::to_string(index) +
-                                                " of camera " + camera_->id());
+        return Status(StatusCode::kIoError,
+                      "preparing request " + std::to_string(index) + " of camera " + camera_->id());
       }
       requests_.push_back(std::move(request));
     }
@@ -128,7 +133,8 @@ class RealCameraDevice : public CameraDevice {
     if (int error = camera_->start(&start_controls); error < 0) {
       camera_->requestCompleted.disconnect(this);
       FreeBuffers();
-      return Status(StatusCode::kIoError, "starting camera " + camera_->id() + ": " + std::strerror(-error));
+      return Status(StatusCode::kIoError,
+                    "starting camera " + camera_->id() + ": " + std::strerror(-error));
     }
     running_ = true;
     for (auto& request : requests_) camera_->queueRequest(request.get());
@@ -136,12 +142,13 @@ class RealCameraDevice : public CameraDevice {
   }
 
   Status Requeue(uint64_t cookie) override {
-    if (!running_ || cookie >= requests_.size()) return Status(StatusCode::kWrongState, "camera not running");
+    if (!running_ || cookie >= requests_.size())
+      return Status(StatusCode::kWrongState, "camera not running");
     libcamera::Request* request = requests_[cookie].get();
     request->reuse(libcamera::Request::ReuseBuffers);
     if (int error = camera_->queueRequest(request); error < 0) {
-      return Status(StatusCode::kIoError, "re-queueing a request on camera " + camera_->id() + ": " +
-                                              std::strerror(-error));
+      return Status(StatusCode::kIoError, "re-queueing a request on camera " + camera_->id() +
+                                              ": " + std::strerror(-error));
     }
     return Status::Ok();
   }
@@ -157,7 +164,8 @@ class RealCameraDevice : public CameraDevice {
       on_complete_ = nullptr;
     }
     if (error < 0 && error != -ENODEV)
-      return Status(StatusCode::kIoError, "stopping camera " + camera_->id() + ": " + std::strerror(-error));
+      return Status(StatusCode::kIoError,
+                    "stopping camera " + camera_->id() + ": " + std::strerror(-error));
     return Status::Ok();
   }
 
@@ -165,9 +173,10 @@ class RealCameraDevice : public CameraDevice {
   Status SetControls(const CameraControls& controls, libcamera::ControlList* list) const {
     const libcamera::ControlInfoMap& available = camera_->controls();
     auto require = [&](const libcamera::ControlId& id) {
-      return available.count(id.id()) ? Status::Ok()
-                                      : Status(StatusCode::kUnsupported, "camera " + camera_->id() +
-                                                                            " has no " + id.name() + " control");
+      return available.count(id.id())
+                 ? Status::Ok()
+                 : Status(StatusCode::kUnsupported,
+                          "camera " + camera_->id() + " has no " + id.name() + " control");
     };
     if (controls.auto_exposure) {
       if (Status s = require(libcamera::controls::AeEnable); !s.ok()) return s;
@@ -205,7 +214,8 @@ class RealCameraDevice : public CameraDevice {
 
   void FreeBuffers() {
     requests_.clear();
-    for (const auto& [fd, mapping] : mappings_) ::munmap(const_cast<uint8_t*>(mapping.first), mapping.second);
+    for (const auto& [fd, mapping] : mappings_)
+      ::munmap(const_cast<uint8_t*>(mapping.first), mapping.second);
     mappings_.clear();
     if (allocator_ && config_) allocator_->free(config_->at(0).stream());
     allocator_.reset();
@@ -223,8 +233,9 @@ class RealCameraDevice : public CameraDevice {
     for (size_t i = 0; i < buffer->planes().size() && i < metadata.planes().size(); ++i) {
       const libcamera::FrameBuffer::Plane& plane = buffer->planes()[i];
       const auto& mapping = mappings_.at(plane.fd.get());
-      const size_t used = std::min<size_t>(metadata.planes()[i].bytesused,
-                                           mapping.second - std::min<size_t>(plane.offset, mapping.second));
+      const size_t used =
+          std::min<size_t>(metadata.planes()[i].bytesused,
+                           mapping.second - std::min<size_t>(plane.offset, mapping.second));
       completed.planes.emplace_back(mapping.first + plane.offset, used);
     }
     std::lock_guard lock(mutex_);
@@ -257,8 +268,9 @@ class RealCameraSystem : public CameraSystem {
     manager_ = std::make_unique<libcamera::CameraManager>();
     if (int error = manager_->start(); error < 0) {
       manager_.reset();
-      return Status(StatusCode::kIoError,
-                    std::string("the libcamera camera manager does not start: ") + std::strerror(-error));
+      return Status(
+          StatusCode::kIoError,
+          std::string("the libcamera camera manager does not start: ") + std::strerror(-error));
     }
     return Status::Ok();
   }

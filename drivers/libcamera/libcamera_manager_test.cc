@@ -1,8 +1,8 @@
 // The real libcamera 0.0.3 camera manager. This machine has no camera: the manager must start and
 // report none, and capture is skipped; on a machine with a camera the test captures one frame.
-#include <filesystem>
-
 #include <gtest/gtest.h>
+
+#include <filesystem>
 
 #include "drivers/libcamera/camera_adapter.h"
 #include "drivers/libcamera/libcamera_source.h"
@@ -31,7 +31,8 @@ TEST(LibcameraManager, StartsAndCapturesWhenACameraExists) {
   ASSERT_TRUE(ListLibcameraDevices(*system, &devices).ok());
   if (!HasMediaOrVideoNodes()) {
     // libcamera finds cameras through media controller and V4L2 nodes: with none, none.
-    ASSERT_TRUE(devices.empty()) << "libcamera reports " << devices[0].uri << " without device nodes";
+    ASSERT_TRUE(devices.empty()) << "libcamera reports " << devices[0].uri
+                                 << " without device nodes";
   }
   if (devices.empty()) {
     // Also the unknown-camera path through the real manager.

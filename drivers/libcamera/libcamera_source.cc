@@ -42,7 +42,8 @@ const FormatMapping* FindFormat(uint32_t drm_fourcc) {
 
 std::string FormatNames() {
   std::string names;
-  for (const FormatMapping& format : kFormats) names += (names.empty() ? "" : ", ") + std::string(format.name);
+  for (const FormatMapping& format : kFormats)
+    names += (names.empty() ? "" : ", ") + std::string(format.name);
   return names;
 }
 
@@ -51,11 +52,16 @@ class LibcameraSource final : public LifecycleSource {
   LibcameraSource(std::shared_ptr<CameraSystem> system, std::unique_ptr<CameraDevice> device,
                   SourceUri uri, OutputColor output, CameraRole role, size_t queue_depth)
       : LifecycleSource("libcamera:" + uri.path, /*has_software_trigger=*/false),
-        system_(std::move(system)), device_(std::move(device)), uri_(std::move(uri)),
-        output_(output), role_(role), queue_depth_(queue_depth) {}
+        system_(std::move(system)),
+        device_(std::move(device)),
+        uri_(std::move(uri)),
+        output_(output),
+        role_(role),
+        queue_depth_(queue_depth) {}
 
   ~LibcameraSource() override {
-    if (streaming() && device_) device_->Stop();
+    // A destructor has no one to report to: the camera is released either way.
+    if (streaming() && device_) static_cast<void>(device_->Stop());
   }
 
   SourceInfo Info() const override {
@@ -159,8 +165,10 @@ class LibcameraSource final : public LifecycleSource {
     }
     if (exposure_auto || gain_auto) controls->auto_exposure = true;
     if (exposure_fixed || gain_fixed) controls->auto_exposure = false;
-    if (exposure_fixed) controls->exposure_us = static_cast<int32_t>(std::lround(config.exposure_us));
-    if (gain_fixed) controls->analogue_gain = static_cast<float>(std::pow(10.0, config.gain_db / 20.0));
+    if (exposure_fixed)
+      controls->exposure_us = static_cast<int32_t>(std::lround(config.exposure_us));
+    if (gain_fixed)
+      controls->analogue_gain = static_cast<float>(std::pow(10.0, config.gain_db / 20.0));
     if (config.frames_per_second > 0)
       controls->frame_duration_us = std::llround(1e6 / config.frames_per_second);
     return Status::Ok();
@@ -184,30 +192,35 @@ class LibcameraSource final : public LifecycleSource {
         return Status::Ok();
       }
     }
-    return Status(StatusCode::kUnsupported, "libcamera:" + uri_.path +
-                                                " offers no format raycal converts (" +
-                                                FormatNames() + ")");
+    return Status(
+        StatusCode::kUnsupported,
+        "libcamera:" + uri_.path + " offers no format raycal converts (" + FormatNames() + ")");
   }
 
   // On libcamera's thread.
   void OnComplete(const CompletedBuffer& buffer) {
     Completed completed;
     if (!buffer.complete) {
-      completed.status = Status(StatusCode::kIncompleteFrame,
-                                "libcamera flagged frame " + std::to_string(buffer.sequence) + " as failed");
+      completed.status =
+          Status(StatusCode::kIncompleteFrame,
+                 "libcamera flagged frame " + std::to_string(buffer.sequence) + " as failed");
     } else {
       completed.status = Convert(buffer, &completed.frame.image);
       completed.frame.sequence = buffer.sequence;
       completed.frame.timestamp_ns = buffer.timestamp_ns;
     }
-    device_->Requeue(buffer.cookie);  // the pixels are copied: the camera may refill it
+    // The pixels are copied: the camera may refill the buffer. A buffer it refuses back is one
+    // fewer in the queue; once none is left NextFrame reports the timeout.
+    static_cast<void>(device_->Requeue(buffer.cookie));
 
     std::lock_guard lock(mutex_);
     if (last_sequence_ && buffer.sequence > *last_sequence_ + 1)
       stats_.failed += buffer.sequence - *last_sequence_ - 1;
     last_sequence_ = buffer.sequence;
-    if (completed.status.ok()) ++stats_.completed;
-    else ++stats_.failed;
+    if (completed.status.ok())
+      ++stats_.completed;
+    else
+      ++stats_.failed;
     frames_.push_back(std::move(completed));
     if (frames_.size() > queue_depth_) {
       frames_.pop_front();  // the consumer is behind: keep the newest
@@ -228,7 +241,8 @@ class LibcameraSource final : public LifecycleSource {
     std::span<const uint8_t> data = buffer.planes[0];
     std::vector<uint8_t> joined;  // multi-planar formats (NV12) convert from one block
     if (buffer.planes.size() > 1) {
-      for (std::span<const uint8_t> plane : buffer.planes) joined.insert(joined.end(), plane.begin(), plane.end());
+      for (std::span<const uint8_t> plane : buffer.planes)
+        joined.insert(joined.end(), plane.begin(), plane.end());
       data = joined;
     }
     return ConvertToImage(FindFormat(format_.drm_fourcc)->layout, data.data(), data.size(),

@@ -2,6 +2,7 @@
 #include "drivers/libcamera/libcamera_source.h"
 
 #include <gtest/gtest.h>
+
 #include <opencv2/imgproc.hpp>
 
 #include "drivers/libcamera/fake_camera_adapter.h"
@@ -22,7 +23,8 @@ cv::Mat Scene(int seed) {
   cv::Mat image(24, 32, CV_8UC3);
   for (int y = 0; y < image.rows; ++y)
     for (int x = 0; x < image.cols; ++x)
-      image.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(x * 5 + seed), uint8_t(y * 9), uint8_t(x * y + 3 * seed));
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b(uint8_t(x * 5 + seed), uint8_t(y * 9), uint8_t(x * y + 3 * seed));
   return image;
 }
 

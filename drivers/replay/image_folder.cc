@@ -4,11 +4,10 @@
 #include <cctype>
 #include <exception>
 #include <filesystem>
-#include <system_error>
-
 #include <opencv2/core/check.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <system_error>
 
 namespace raycal {
 namespace {
@@ -24,13 +23,20 @@ size_t DigitRunEnd(const std::string& s, size_t begin) {
 std::string NonRegularKind(std::filesystem::file_type type) {
   switch (type) {
     case std::filesystem::file_type::regular:
-    case std::filesystem::file_type::directory: return "";
-    case std::filesystem::file_type::fifo: return "a FIFO";
-    case std::filesystem::file_type::socket: return "a socket";
-    case std::filesystem::file_type::character: return "a character device";
-    case std::filesystem::file_type::block: return "a block device";
-    case std::filesystem::file_type::not_found: return "a symbolic link to nothing";
-    default: return "not a regular file";
+    case std::filesystem::file_type::directory:
+      return "";
+    case std::filesystem::file_type::fifo:
+      return "a FIFO";
+    case std::filesystem::file_type::socket:
+      return "a socket";
+    case std::filesystem::file_type::character:
+      return "a character device";
+    case std::filesystem::file_type::block:
+      return "a block device";
+    case std::filesystem::file_type::not_found:
+      return "a symbolic link to nothing";
+    default:
+      return "not a regular file";
   }
 }
 
@@ -46,8 +52,7 @@ bool IsImageFileName(const std::string& name) {
   std::string extension = std::filesystem::path(name).extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return extension == ".png" || extension == ".jpg" || extension == ".jpeg" ||
-         extension == ".pgm";
+  return extension == ".png" || extension == ".jpg" || extension == ".jpeg" || extension == ".pgm";
 }
 
 bool FileNameLess(const std::string& a, const std::string& b) {

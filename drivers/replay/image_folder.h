@@ -4,10 +4,9 @@
 #ifndef RAYCAL_DRIVERS_REPLAY_IMAGE_FOLDER_H_
 #define RAYCAL_DRIVERS_REPLAY_IMAGE_FOLDER_H_
 
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "drivers/status.h"
 

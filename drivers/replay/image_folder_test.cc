@@ -1,7 +1,7 @@
 #include "drivers/replay/image_folder.h"
 
-#include <gtest/gtest.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <stdlib.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -11,7 +11,6 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
-
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -50,8 +49,8 @@ TEST(ImageFileName, OrdersDigitRunsAsNumbers) {
                                     "b.png",     "img02.png", "a10b.png", "a9b.png",
                                     "0001.png",  "0000.png",  "a.png"};
   std::sort(names.begin(), names.end(), FileNameLess);
-  const std::vector<std::string> expected = {"0000.png", "0001.png", "9999.png", "10000.png",
-                                             "a.png",    "a9b.png",  "a10b.png", "b.png",
+  const std::vector<std::string> expected = {"0000.png",  "0001.png", "9999.png", "10000.png",
+                                             "a.png",     "a9b.png",  "a10b.png", "b.png",
                                              "img02.png", "img2.png", "img10.png"};
   EXPECT_EQ(names, expected);
   EXPECT_FALSE(FileNameLess("x.png", "x.png"));

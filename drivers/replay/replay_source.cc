@@ -21,9 +21,12 @@ constexpr double kUnpacedTimestampRate = 30.0;
 
 const char* PixelFormatName(int type) {
   switch (type) {
-    case CV_8UC1: return "Mono8";
-    case CV_16UC1: return "Mono16";
-    default: return "BGR8";  // ReadFrameImage delivers no other type
+    case CV_8UC1:
+      return "Mono8";
+    case CV_16UC1:
+      return "Mono16";
+    default:
+      return "BGR8";  // ReadFrameImage delivers no other type
   }
 }
 
@@ -35,7 +38,11 @@ class ReplaySource final : public LifecycleSource {
  public:
   ReplaySource(std::vector<std::string> files, double fps, bool loop, SourceInfo info, int type)
       : LifecycleSource("the replay of '" + info.device_id + "'", /*has_software_trigger=*/false),
-        files_(std::move(files)), fps_(fps), loop_(loop), info_(std::move(info)), type_(type) {}
+        files_(std::move(files)),
+        fps_(fps),
+        loop_(loop),
+        info_(std::move(info)),
+        type_(type) {}
 
   SourceInfo Info() const override { return info_; }
   SourceStats Stats() const override { return stats_; }
@@ -148,8 +155,8 @@ Status ParseParams(const SourceUri& uri, double* fps, bool* loop) {
       }
       *loop = value == "1";
     } else {
-      return Status(StatusCode::kInvalidArgument, "source '" + text + "': unknown option '" +
-                                                      key + "'; replay takes fps=N and loop=1");
+      return Status(StatusCode::kInvalidArgument, "source '" + text + "': unknown option '" + key +
+                                                      "'; replay takes fps=N and loop=1");
     }
   }
   return Status::Ok();
@@ -177,9 +184,9 @@ Status OpenReplaySource(const SourceUri& uri, std::unique_ptr<FrameSource>* sour
     if (first_status.ok()) break;
   }
   if (!first_status.ok()) {
-    return Status(first_status.code(), "cannot replay '" + uri.path +
-                                           "': no image can be read; the last: " +
-                                           first_status.message());
+    return Status(first_status.code(),
+                  "cannot replay '" + uri.path +
+                      "': no image can be read; the last: " + first_status.message());
   }
   SourceInfo info;
   info.driver = "replay";
@@ -188,8 +195,8 @@ Status OpenReplaySource(const SourceUri& uri, std::unique_ptr<FrameSource>* sour
   info.width = first.cols;
   info.height = first.rows;
   info.pixel_format = PixelFormatName(first.type());
-  *source = std::make_unique<ReplaySource>(std::move(files), fps, loop, std::move(info),
-                                           first.type());
+  *source =
+      std::make_unique<ReplaySource>(std::move(files), fps, loop, std::move(info), first.type());
   return Status::Ok();
 }
 

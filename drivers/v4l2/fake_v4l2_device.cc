@@ -9,10 +9,9 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <thread>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 namespace raycal {
 namespace {
@@ -27,14 +26,19 @@ int ErrnoFail(int error) {
 
 int BytesPerPixel(uint32_t fourcc) {
   switch (fourcc) {
-    case V4L2_PIX_FMT_YUYV: return 2;
-    case V4L2_PIX_FMT_RGB24: return 3;
-    default: return 1;  // GREY; MJPEG reports no pitch
+    case V4L2_PIX_FMT_YUYV:
+      return 2;
+    case V4L2_PIX_FMT_RGB24:
+      return 3;
+    default:
+      return 1;  // GREY; MJPEG reports no pitch
   }
 }
 
 // BT.601 limited range, as UVC cameras send YUYV.
-uint8_t Clamp(double value) { return static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L)); }
+uint8_t Clamp(double value) {
+  return static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
+}
 
 void EncodeYuyvRow(const cv::Vec3b* bgr, int width, uint8_t* out) {
   for (int x = 0; x + 1 < width; x += 2) {
@@ -92,7 +96,8 @@ std::vector<cv::Mat> LoadFakeFrames(const std::string& folder) {
   std::error_code error;
   for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
     const std::string ext = entry.path().extension().string();
-    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".pgm") files.push_back(entry.path());
+    if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".pgm")
+      files.push_back(entry.path());
   }
   std::sort(files.begin(), files.end());
   std::vector<cv::Mat> frames;
@@ -152,7 +157,9 @@ void FakeV4l2Device::Unplug(size_t index, bool poll_still_readable) {
   nodes_[index]->poll_readable_when_gone = poll_still_readable;
 }
 void FakeV4l2Device::Stall(bool stalled, size_t index) { nodes_.at(index)->stalled = stalled; }
-void FakeV4l2Device::DropFrames(uint32_t count, size_t index) { nodes_.at(index)->drop_next += count; }
+void FakeV4l2Device::DropFrames(uint32_t count, size_t index) {
+  nodes_.at(index)->drop_next += count;
+}
 void FakeV4l2Device::FlagNextFrameError(size_t index) { nodes_.at(index)->error_next = true; }
 void FakeV4l2Device::TruncateNextFrame(size_t index) { nodes_.at(index)->truncate_next = true; }
 
@@ -162,7 +169,9 @@ int32_t FakeV4l2Device::ControlValue(uint32_t id, size_t index) const {
 const std::vector<uint8_t>& FakeV4l2Device::LastFrameBytes(size_t index) const {
   return nodes_.at(index)->last_frame;
 }
-uint32_t FakeV4l2Device::ConfiguredFramesPerSecond(size_t index) const { return nodes_.at(index)->fps; }
+uint32_t FakeV4l2Device::ConfiguredFramesPerSecond(size_t index) const {
+  return nodes_.at(index)->fps;
+}
 
 std::vector<std::string> FakeV4l2Device::DeviceNodes() {
   std::vector<std::string> paths;
@@ -217,7 +226,8 @@ int FakeV4l2Device::DoIoctl(Node& node, int fd, unsigned long request, void* arg
       auto* cap = static_cast<v4l2_capability*>(arg);
       *cap = {};
       std::snprintf(reinterpret_cast<char*>(cap->driver), sizeof(cap->driver), "fakevideo");
-      std::snprintf(reinterpret_cast<char*>(cap->card), sizeof(cap->card), "%s", node.camera.card.c_str());
+      std::snprintf(reinterpret_cast<char*>(cap->card), sizeof(cap->card), "%s",
+                    node.camera.card.c_str());
       std::snprintf(reinterpret_cast<char*>(cap->bus_info), sizeof(cap->bus_info), "fake:%s",
                     node.camera.path.c_str());
       cap->device_caps = node.camera.capture_node ? V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING
@@ -268,7 +278,8 @@ int FakeV4l2Device::DoIoctl(Node& node, int fd, unsigned long request, void* arg
         const v4l2_fract interval = parm->parm.capture.timeperframe;
         if (interval.numerator != 0 && interval.denominator != 0)
           node.fps = std::clamp<uint32_t>(
-              static_cast<uint32_t>(std::lround(double(interval.denominator) / interval.numerator)), 1, 120);
+              static_cast<uint32_t>(std::lround(double(interval.denominator) / interval.numerator)),
+              1, 120);
       }
       parm->parm.capture = {};
       parm->parm.capture.capability = V4L2_CAP_TIMEPERFRAME;
@@ -307,7 +318,8 @@ int FakeV4l2Device::DoIoctl(Node& node, int fd, unsigned long request, void* arg
         control->value = node.controls[control->id];
         return 0;
       }
-      if (control->value < query.minimum || control->value > query.maximum) return ErrnoFail(ERANGE);
+      if (control->value < query.minimum || control->value > query.maximum)
+        return ErrnoFail(ERANGE);
       // UVC menus skip the modes the camera lacks: only manual and aperture priority here.
       if (control->id == V4L2_CID_EXPOSURE_AUTO && control->value != V4L2_EXPOSURE_MANUAL &&
           control->value != V4L2_EXPOSURE_APERTURE_PRIORITY)
@@ -475,14 +487,17 @@ const std::vector<uint8_t>& FakeV4l2Device::EncodedFrame(Node& node, uint64_t fr
     scene.create(size, CV_8UC3);
     for (int y = 0; y < size.height; ++y)
       for (int x = 0; x < size.width; ++x)
-        scene.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(x + key), uint8_t(y + 2 * key), uint8_t((x ^ y) + key));
+        scene.at<cv::Vec3b>(y, x) =
+            cv::Vec3b(uint8_t(x + key), uint8_t(y + 2 * key), uint8_t((x ^ y) + key));
   } else {
     scene = node.camera.frames[key];
     if (scene.size() != size) cv::resize(scene, scene, size, 0, 0, cv::INTER_AREA);
   }
   cv::Mat bgr = scene, grey = scene;
-  if (scene.channels() == 1) cv::cvtColor(scene, bgr, cv::COLOR_GRAY2BGR);
-  else cv::cvtColor(scene, grey, cv::COLOR_BGR2GRAY);
+  if (scene.channels() == 1)
+    cv::cvtColor(scene, bgr, cv::COLOR_GRAY2BGR);
+  else
+    cv::cvtColor(scene, grey, cv::COLOR_BGR2GRAY);
 
   std::vector<uint8_t> bytes;
   if (pix.pixelformat == V4L2_PIX_FMT_MJPEG) {
@@ -493,8 +508,12 @@ const std::vector<uint8_t>& FakeV4l2Device::EncodedFrame(Node& node, uint64_t fr
       uint8_t* row = bytes.data() + static_cast<size_t>(y) * pix.bytesperline;
       const cv::Vec3b* bgr_row = bgr.ptr<cv::Vec3b>(y);
       switch (pix.pixelformat) {
-        case V4L2_PIX_FMT_GREY: std::memcpy(row, grey.ptr(y), size.width); break;
-        case V4L2_PIX_FMT_YUYV: EncodeYuyvRow(bgr_row, size.width, row); break;
+        case V4L2_PIX_FMT_GREY:
+          std::memcpy(row, grey.ptr(y), size.width);
+          break;
+        case V4L2_PIX_FMT_YUYV:
+          EncodeYuyvRow(bgr_row, size.width, row);
+          break;
         default:  // RGB24
           for (int x = 0; x < size.width; ++x)
             for (int c = 0; c < 3; ++c) row[3 * x + c] = bgr_row[x][2 - c];
@@ -568,7 +587,8 @@ int FakeV4l2Device::Munmap(void* address, size_t length) {
   auto mapping = mappings_.find(address);
   if (mapping != mappings_.end()) {
     Node& node = *nodes_[mapping->second.first];
-    if (mapping->second.second < node.buffers.size()) --node.buffers[mapping->second.second].mappings;
+    if (mapping->second.second < node.buffers.size())
+      --node.buffers[mapping->second.second].mappings;
     mappings_.erase(mapping);
   }
   return ::munmap(address, length);
@@ -591,7 +611,8 @@ int FakeV4l2Device::Poll(pollfd* fds, nfds_t count, int timeout_ms) {
     if (fds[i].revents) ++ready;
   }
   if (ready == 0 && timeout_ms != 0) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(timeout_ms < 0 ? 1000 : std::min(timeout_ms, 1000)));
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(timeout_ms < 0 ? 1000 : std::min(timeout_ms, 1000)));
   }
   return ready;
 }

@@ -29,18 +29,17 @@
 #include <deque>
 #include <map>
 #include <memory>
+#include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core/mat.hpp>
 
 #include "drivers/v4l2/v4l2_io.h"
 
 namespace raycal {
 
 struct FakeV4l2Format {
-  uint32_t fourcc;                          // V4L2_PIX_FMT_GREY, _YUYV, _RGB24 or _MJPEG
-  std::vector<std::pair<int, int>> sizes;   // discrete width x height, pixels
+  uint32_t fourcc;                         // V4L2_PIX_FMT_GREY, _YUYV, _RGB24 or _MJPEG
+  std::vector<std::pair<int, int>> sizes;  // discrete width x height, pixels
 };
 
 struct FakeV4l2Camera {
@@ -56,7 +55,7 @@ struct FakeV4l2Camera {
   uint32_t min_buffers = 2;     // vb2 min_buffers_needed
   uint32_t row_padding = 0;     // bytes added to every row's pitch beyond the pixels
   int jpeg_quality = 95;
-  bool capture_node = true;     // false: a metadata node (QUERYCAP without VIDEO_CAPTURE)
+  bool capture_node = true;  // false: a metadata node (QUERYCAP without VIDEO_CAPTURE)
 };
 
 // Loads every PNG/JPEG/PGM image of `folder` in name order; empty when there are none.
@@ -81,8 +80,8 @@ class FakeV4l2Device : public V4l2Io {
   // The camera disappears now. With `poll_still_readable`, poll keeps reporting a frame so that
   // the removal shows at DQBUF (ENODEV), the race a real removal can take.
   void Unplug(size_t index = 0, bool poll_still_readable = false);
-  void Replug(size_t index = 0);       // back, with fresh state, as a reconnected camera
-  void Stall(bool stalled, size_t index = 0);   // no frames while stalled
+  void Replug(size_t index = 0);               // back, with fresh state, as a reconnected camera
+  void Stall(bool stalled, size_t index = 0);  // no frames while stalled
   void DropFrames(uint32_t count, size_t index = 0);  // the next `count` sequence numbers are lost
   void FlagNextFrameError(size_t index = 0);          // the next buffer has V4L2_BUF_FLAG_ERROR
   void TruncateNextFrame(size_t index = 0);           // the next buffer holds half its bytes
@@ -110,7 +109,7 @@ class FakeV4l2Device : public V4l2Io {
   void FreeBuffers(Node& node);
 
   std::vector<std::unique_ptr<Node>> nodes_;
-  std::map<int, size_t> files_;  // fd -> node index
+  std::map<int, size_t> files_;                            // fd -> node index
   std::map<void*, std::pair<size_t, uint32_t>> mappings_;  // address -> node, buffer
   int next_fd_ = 1000;
 };

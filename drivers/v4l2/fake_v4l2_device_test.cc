@@ -2,12 +2,11 @@
 #include "drivers/v4l2/fake_v4l2_device.h"
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <sys/mman.h>
 
 #include <cerrno>
 #include <cstring>
-
-#include <gtest/gtest.h>
 
 namespace raycal {
 namespace {
@@ -94,7 +93,8 @@ TEST_F(FakeV4l2DeviceTest, MappedBuffersCannotBeFreedAndHoldTheFrame) {
   v4l2_buffer buffer = Buffer(0);
   ASSERT_EQ(ErrnoOf(VIDIOC_QUERYBUF, &buffer), 0);
   EXPECT_EQ(device_.Mmap(buffer.length, PROT_READ, MAP_PRIVATE, fd_, buffer.m.offset), MAP_FAILED);
-  EXPECT_EQ(device_.Mmap(buffer.length, PROT_READ, MAP_SHARED, fd_, buffer.m.offset + 1), MAP_FAILED);
+  EXPECT_EQ(device_.Mmap(buffer.length, PROT_READ, MAP_SHARED, fd_, buffer.m.offset + 1),
+            MAP_FAILED);
   void* address = device_.Mmap(buffer.length, PROT_READ, MAP_SHARED, fd_, buffer.m.offset);
   ASSERT_NE(address, MAP_FAILED);
   v4l2_requestbuffers request{0, V4L2_BUF_TYPE_VIDEO_CAPTURE, V4L2_MEMORY_MMAP, 0, 0, {}};

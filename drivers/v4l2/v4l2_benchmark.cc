@@ -3,9 +3,8 @@
 // (poll, DQBUF, conversion, QBUF) plus the fake's copy into the mapped buffer, with no camera
 // pacing. Latency is from the frame's capture timestamp to NextFrame returning it.
 //   build-v4l2/bin/bench_v4l2
-#include <time.h>
-
 #include <benchmark/benchmark.h>
+#include <time.h>
 
 #include "drivers/v4l2/fake_v4l2_device.h"
 #include "drivers/v4l2/v4l2_source.h"
@@ -45,15 +44,19 @@ void BM_V4l2FakeYuyv640x480(benchmark::State& state, const char* uri_text) {
   }
   const SourceStats stats = source->Stats();
   state.SetItemsProcessed(static_cast<int64_t>(stats.completed));
-  state.counters["fps"] = benchmark::Counter(static_cast<double>(stats.completed), benchmark::Counter::kIsRate);
+  state.counters["fps"] =
+      benchmark::Counter(static_cast<double>(stats.completed), benchmark::Counter::kIsRate);
   state.counters["latency_mean_us"] = stats.completed ? latency_sum_us / stats.completed : 0.0;
   state.counters["latency_max_us"] = latency_max_us;
   state.counters["lost"] = static_cast<double>(stats.failed + errors);
 }
 
-BENCHMARK_CAPTURE(BM_V4l2FakeYuyv640x480, mono, "v4l2:/dev/video0")->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_V4l2FakeYuyv640x480, mono, "v4l2:/dev/video0")
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_V4l2FakeYuyv640x480, bgr, "v4l2:/dev/video0?output=bgr")
-    ->Unit(benchmark::kMicrosecond)->UseRealTime();
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace raycal

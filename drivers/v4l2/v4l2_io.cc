@@ -38,7 +38,8 @@ class SystemIo : public V4l2Io {
     DIR* dev = ::opendir("/dev");
     if (dev == nullptr) return nodes;
     while (const dirent* entry = ::readdir(dev)) {
-      if (std::strncmp(entry->d_name, "video", 5) == 0) nodes.push_back(std::string("/dev/") + entry->d_name);
+      if (std::strncmp(entry->d_name, "video", 5) == 0)
+        nodes.push_back(std::string("/dev/") + entry->d_name);
     }
     ::closedir(dev);
     // /dev/video2 before /dev/video10.

@@ -62,8 +62,8 @@ Status OpenNode(V4l2Io& io, const std::string& path, int* fd) {
                                                "; 'raycal devices' lists the cameras present");
     case EACCES:
     case EPERM:
-      return Status(StatusCode::kIoError, "permission denied opening " + path +
-                                              "; add the user to the 'video' group");
+      return Status(StatusCode::kIoError,
+                    "permission denied opening " + path + "; add the user to the 'video' group");
     case EBUSY:
       return Status(StatusCode::kBusy, path + " is used by another process; close it first");
     default:
@@ -83,10 +83,10 @@ Status QueryCaptureCapabilities(V4l2Io& io, int fd, const std::string& path, v4l
   const uint32_t caps =
       (cap->capabilities & V4L2_CAP_DEVICE_CAPS) ? cap->device_caps : cap->capabilities;
   if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) {
-    return Status(StatusCode::kUnsupported,
-                  path + " is not a single-planar video capture node" +
-                      ((caps & V4L2_CAP_VIDEO_CAPTURE_MPLANE) ? " (multi-planar devices are not supported)"
-                                                              : " (a metadata or output node?)"));
+    return Status(StatusCode::kUnsupported, path + " is not a single-planar video capture node" +
+                                                ((caps & V4L2_CAP_VIDEO_CAPTURE_MPLANE)
+                                                     ? " (multi-planar devices are not supported)"
+                                                     : " (a metadata or output node?)"));
   }
   if (!(caps & V4L2_CAP_STREAMING)) {
     return Status(StatusCode::kUnsupported, path + " cannot stream through memory-mapped buffers");
@@ -136,8 +136,12 @@ class V4l2Source final : public LifecycleSource {
  public:
   V4l2Source(V4l2Io& io, SourceUri uri, OutputColor output, uint32_t buffer_count,
              std::optional<int32_t> raw_gain)
-      : LifecycleSource(uri.path, /*has_software_trigger=*/false), io_(io), uri_(std::move(uri)),
-        output_(output), buffer_count_(buffer_count), raw_gain_(raw_gain) {}
+      : LifecycleSource(uri.path, /*has_software_trigger=*/false),
+        io_(io),
+        uri_(std::move(uri)),
+        output_(output),
+        buffer_count_(buffer_count),
+        raw_gain_(raw_gain) {}
 
   ~V4l2Source() override {
     ReleaseBuffers();
@@ -217,7 +221,8 @@ class V4l2Source final : public LifecycleSource {
       const auto remaining =
           std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
       pollfd poll_fd{fd_, POLLIN, 0};
-      const int ready = io_.Poll(&poll_fd, 1, static_cast<int>(std::max<int64_t>(0, remaining.count())));
+      const int ready =
+          io_.Poll(&poll_fd, 1, static_cast<int>(std::max<int64_t>(0, remaining.count())));
       if (ready < 0) {
         if (errno == EINTR) continue;
         return ErrnoStatus("poll", errno);
@@ -264,12 +269,14 @@ class V4l2Source final : public LifecycleSource {
       return Status(StatusCode::kBusy, std::string(call) + " on " + uri_.path +
                                            ": the device is in use by another process");
     }
-    return Status(StatusCode::kIoError, std::string(call) + " on " + uri_.path + ": " + ErrnoText(error));
+    return Status(StatusCode::kIoError,
+                  std::string(call) + " on " + uri_.path + ": " + ErrnoText(error));
   }
 
   Status LostStatus() const {
-    return Status(StatusCode::kDeviceLost, "the camera " + uri_.path +
-                                               " went away (unplugged?); plug it in and Start again");
+    return Status(
+        StatusCode::kDeviceLost,
+        "the camera " + uri_.path + " went away (unplugged?); plug it in and Start again");
   }
 
   Status Reopen() {
@@ -292,9 +299,9 @@ class V4l2Source final : public LifecycleSource {
                              "' is not one raycal converts; use GREY, YUYV, RGB24, BGR24, NV12, "
                              "MJPG or an 8-bit Bayer format");
       } else if (!is_offered(fourcc)) {
-        *status = Status(StatusCode::kUnsupported, uri_.path + " does not offer " +
-                                                       config.pixel_format + "; it offers " +
-                                                       FourccListText(offered));
+        *status =
+            Status(StatusCode::kUnsupported, uri_.path + " does not offer " + config.pixel_format +
+                                                 "; it offers " + FourccListText(offered));
       }
       return status->ok() ? fourcc : 0;
     }
@@ -353,8 +360,8 @@ class V4l2Source final : public LifecycleSource {
                     uri_.path + " cannot deliver " + FourccName(fourcc) + " at " +
                         SizeText(format.fmt.pix.width, format.fmt.pix.height) + "; nearest is " +
                         FourccName(tried.fmt.pix.pixelformat) + " at " +
-                        SizeText(tried.fmt.pix.width, tried.fmt.pix.height) + " (sizes: " +
-                        FrameSizesText(io_, fd_, fourcc) + ")");
+                        SizeText(tried.fmt.pix.width, tried.fmt.pix.height) +
+                        " (sizes: " + FrameSizesText(io_, fd_, fourcc) + ")");
     }
     if (io_.Ioctl(fd_, VIDIOC_S_FMT, &format) < 0) return ErrnoStatus("VIDIOC_S_FMT", errno);
     format_ = format.fmt.pix;
@@ -387,7 +394,8 @@ class V4l2Source final : public LifecycleSource {
       return SetControl(V4L2_CID_EXPOSURE_AUTO, "auto exposure", V4L2_EXPOSURE_APERTURE_PRIORITY);
     }
     if (has_auto) {
-      if (Status s = SetControl(V4L2_CID_EXPOSURE_AUTO, "auto exposure", V4L2_EXPOSURE_MANUAL); !s.ok())
+      if (Status s = SetControl(V4L2_CID_EXPOSURE_AUTO, "auto exposure", V4L2_EXPOSURE_MANUAL);
+          !s.ok())
         return s;
     }
     const int64_t units = std::llround(exposure_us / 100.0);  // V4L2 counts 100 us steps
@@ -410,7 +418,8 @@ class V4l2Source final : public LifecycleSource {
   bool QueryControl(uint32_t id, v4l2_queryctrl* query) {
     *query = {};
     query->id = id;
-    return io_.Ioctl(fd_, VIDIOC_QUERYCTRL, query) == 0 && !(query->flags & V4L2_CTRL_FLAG_DISABLED);
+    return io_.Ioctl(fd_, VIDIOC_QUERYCTRL, query) == 0 &&
+           !(query->flags & V4L2_CTRL_FLAG_DISABLED);
   }
 
   Status SetControl(uint32_t id, const std::string& name, int32_t value) {
@@ -418,17 +427,18 @@ class V4l2Source final : public LifecycleSource {
     if (!QueryControl(id, &query))
       return Status(StatusCode::kUnsupported, uri_.path + " has no " + name + " control");
     if (value < query.minimum || value > query.maximum) {
-      return Status(StatusCode::kUnsupported, name + " " + std::to_string(value) +
-                                                  " is outside the range " +
-                                                  std::to_string(query.minimum) + ".." +
-                                                  std::to_string(query.maximum) + " of " + uri_.path);
+      return Status(StatusCode::kUnsupported,
+                    name + " " + std::to_string(value) + " is outside the range " +
+                        std::to_string(query.minimum) + ".." + std::to_string(query.maximum) +
+                        " of " + uri_.path);
     }
     v4l2_control control{id, value};
     if (io_.Ioctl(fd_, VIDIOC_S_CTRL, &control) < 0) {
       const int error = errno;
       if (error == ERANGE || error == EINVAL || error == EACCES) {
-        return Status(StatusCode::kUnsupported, uri_.path + " refuses " + name + " " +
-                                                    std::to_string(value) + ": " + ErrnoText(error));
+        return Status(
+            StatusCode::kUnsupported,
+            uri_.path + " refuses " + name + " " + std::to_string(value) + ": " + ErrnoText(error));
       }
       return ErrnoStatus("VIDIOC_S_CTRL", error);
     }
@@ -451,7 +461,8 @@ class V4l2Source final : public LifecycleSource {
       buffer.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
       buffer.memory = V4L2_MEMORY_MMAP;
       buffer.index = index;
-      if (io_.Ioctl(fd_, VIDIOC_QUERYBUF, &buffer) < 0) return ErrnoStatus("VIDIOC_QUERYBUF", errno);
+      if (io_.Ioctl(fd_, VIDIOC_QUERYBUF, &buffer) < 0)
+        return ErrnoStatus("VIDIOC_QUERYBUF", errno);
       MappedBuffer mapped;
       mapped.length = buffer.length;
       mapped.address = io_.Mmap(buffer.length, PROT_READ | PROT_WRITE, MAP_SHARED, fd_,
@@ -487,20 +498,21 @@ class V4l2Source final : public LifecycleSource {
   // Converts the dequeued buffer into *frame and hands the buffer back to the driver.
   Status Deliver(const v4l2_buffer& buffer, Frame* frame) {
     if (buffer.index >= buffers_.size()) {
-      return Status(StatusCode::kIoError, uri_.path + " returned unknown buffer " +
-                                              std::to_string(buffer.index));
+      return Status(StatusCode::kIoError,
+                    uri_.path + " returned unknown buffer " + std::to_string(buffer.index));
     }
     if (last_sequence_ && buffer.sequence > *last_sequence_ + 1)
       stats_.failed += buffer.sequence - *last_sequence_ - 1;
     last_sequence_ = buffer.sequence;
     Status status;
     if (buffer.flags & V4L2_BUF_FLAG_ERROR) {
-      status = Status(StatusCode::kIncompleteFrame,
-                      uri_.path + " flagged frame " + std::to_string(buffer.sequence) + " as damaged");
+      status =
+          Status(StatusCode::kIncompleteFrame,
+                 uri_.path + " flagged frame " + std::to_string(buffer.sequence) + " as damaged");
     } else {
       const MappedBuffer& mapped = buffers_[buffer.index];
-      const size_t bytes_used = std::min<size_t>(
-          buffer.bytesused ? buffer.bytesused : format_.sizeimage, mapped.length);
+      const size_t bytes_used =
+          std::min<size_t>(buffer.bytesused ? buffer.bytesused : format_.sizeimage, mapped.length);
       PixelLayout layout = PixelLayout::kMono8;
       V4l2FourccLayout(format_.pixelformat, &layout);  // ChooseFourcc took a convertible one
       status = ConvertToImage(layout, static_cast<const uint8_t*>(mapped.address), bytes_used,
@@ -595,7 +607,8 @@ Status OpenV4l2Source(const SourceUri& uri, V4l2Io& io, std::unique_ptr<FrameSou
                         "' is not a V4L2 parameter; use output=mono|bgr, buffers=2..32, gain=N");
     }
   }
-  auto v4l2 = std::make_unique<V4l2Source>(io, uri, output, static_cast<uint32_t>(buffers), raw_gain);
+  auto v4l2 =
+      std::make_unique<V4l2Source>(io, uri, output, static_cast<uint32_t>(buffers), raw_gain);
   if (Status status = v4l2->OpenDevice(); !status.ok()) return status;
   *source = std::move(v4l2);
   return Status::Ok();

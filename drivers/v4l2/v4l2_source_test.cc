@@ -1,11 +1,10 @@
 // The V4L2 backend against the fake kernel device: formats, controls, faults and call orders.
 #include "drivers/v4l2/v4l2_source.h"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -22,7 +21,8 @@ constexpr milliseconds kWait{1000};
 cv::Mat GreyFrame(int width, int height, int seed) {
   cv::Mat image(height, width, CV_8UC1);
   for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) image.at<uint8_t>(y, x) = static_cast<uint8_t>(x * 7 + y * 13 + seed * 29);
+    for (int x = 0; x < width; ++x)
+      image.at<uint8_t>(y, x) = static_cast<uint8_t>(x * 7 + y * 13 + seed * 29);
   return image;
 }
 
@@ -32,9 +32,9 @@ cv::Mat ColourFrame(int width, int height, int seed) {
   for (int y = 0; y < height; ++y)
     for (int x = 0; x < width; ++x) {
       const int block = x / 2;
-      image.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(40 + (block * 11 + seed) % 170),
-                                            uint8_t(40 + (y * 5 + seed) % 170),
-                                            uint8_t(40 + (block * 3 + y * 7) % 170));
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b(uint8_t(40 + (block * 11 + seed) % 170), uint8_t(40 + (y * 5 + seed) % 170),
+                    uint8_t(40 + (block * 3 + y * 7) % 170));
     }
   return image;
 }
@@ -112,7 +112,8 @@ TEST(V4l2Source, ReplaysAFolderOfImages) {
   std::vector<cv::Mat> frames;
   for (int i = 0; i < 3; ++i) {
     frames.push_back(GreyFrame(80, 60, 10 + i));
-    ASSERT_TRUE(cv::imwrite((folder / ("000" + std::to_string(i) + ".png")).string(), frames.back()));
+    ASSERT_TRUE(
+        cv::imwrite((folder / ("000" + std::to_string(i) + ".png")).string(), frames.back()));
   }
   const std::vector<cv::Mat> loaded = LoadFakeFrames(folder.string());
   std::filesystem::remove_all(folder);
@@ -138,7 +139,8 @@ TEST(V4l2Source, YuyvMonoIsTheLumaTheCameraSent) {
   ASSERT_EQ(frame.image.type(), CV_8UC1);
   const std::vector<uint8_t>& yuyv = device.LastFrameBytes();
   for (int y = 0; y < 48; ++y)
-    for (int x = 0; x < 64; ++x) ASSERT_EQ(frame.image.at<uint8_t>(y, x), yuyv[y * 128 + 2 * x]) << x << "," << y;
+    for (int x = 0; x < 64; ++x)
+      ASSERT_EQ(frame.image.at<uint8_t>(y, x), yuyv[y * 128 + 2 * x]) << x << "," << y;
 }
 
 TEST(V4l2Source, YuyvBgrRecoversTheSceneColours) {
@@ -276,7 +278,8 @@ TEST(V4l2Source, ChoosesALosslessFormatAndRefusesWhatTheDeviceLacks) {
   config.height = 600;
   status = source->Configure(config);
   EXPECT_EQ(status.code(), StatusCode::kUnsupported);
-  EXPECT_NE(status.message().find("nearest is YUYV at 640x480"), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("nearest is YUYV at 640x480"), std::string::npos)
+      << status.message();
 
   config.width = 320;
   config.height = 240;
@@ -365,9 +368,12 @@ TEST(V4l2Formats, NamesAndLayouts) {
   const struct {
     uint32_t fourcc;
     PixelLayout layout;
-  } cases[] = {{V4L2_PIX_FMT_GREY, PixelLayout::kMono8},   {V4L2_PIX_FMT_YUYV, PixelLayout::kYuyv},
-               {V4L2_PIX_FMT_RGB24, PixelLayout::kRgb8},   {V4L2_PIX_FMT_BGR24, PixelLayout::kBgr8},
-               {V4L2_PIX_FMT_NV12, PixelLayout::kNv12},    {V4L2_PIX_FMT_MJPEG, PixelLayout::kJpeg},
+  } cases[] = {{V4L2_PIX_FMT_GREY, PixelLayout::kMono8},
+               {V4L2_PIX_FMT_YUYV, PixelLayout::kYuyv},
+               {V4L2_PIX_FMT_RGB24, PixelLayout::kRgb8},
+               {V4L2_PIX_FMT_BGR24, PixelLayout::kBgr8},
+               {V4L2_PIX_FMT_NV12, PixelLayout::kNv12},
+               {V4L2_PIX_FMT_MJPEG, PixelLayout::kJpeg},
                {V4L2_PIX_FMT_SRGGB8, PixelLayout::kBayerRggb8},
                {V4L2_PIX_FMT_SGRBG8, PixelLayout::kBayerGrbg8},
                {V4L2_PIX_FMT_SGBRG8, PixelLayout::kBayerGbrg8},
