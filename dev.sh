@@ -75,13 +75,20 @@ run_suite() {
 # check_format: every tracked C++ file as the project's .clang-format lays it out (`./dev.sh format`
 # rewrites them so).
 check_format() {
-  local bad
-  bad=$(git ls-files -z '*.cc' '*.h' | xargs -0 -n 20 clang-format --dry-run 2>&1 | grep -o '^[^:]*:[0-9]*:' | cut -d: -f1 | sort -u)
-  if [ -n "$bad" ]; then
-    echo "dev.sh: these files are not formatted as .clang-format says (run ./dev.sh format):" >&2
-    echo "$bad" | sed 's/^/  /' >&2
+  if ! command -v clang-format >/dev/null; then
+    echo "dev.sh: clang-format is missing: ./dev.sh deps installs it" >&2
     return 1
   fi
+  local bad=() file
+  while IFS= read -r -d '' file; do
+    clang-format --dry-run --Werror "$file" >/dev/null 2>&1 || bad+=("$file")
+  done < <(git ls-files -z '*.cc' '*.h')
+  if [ ${#bad[@]} -gt 0 ]; then
+    echo "dev.sh: these files are not formatted as .clang-format says (run ./dev.sh format):" >&2
+    printf '  %s\n' "${bad[@]}" >&2
+    return 1
+  fi
+  echo "dev.sh: every C++ file is formatted as .clang-format says" >&2
 }
 
 run_tests() {

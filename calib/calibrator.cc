@@ -251,11 +251,22 @@ class IncrementalCalibrator::Impl {
     std::vector<uint8_t> in_reference(state_.lattice.size(), 0);
     for (const auto& entry : grids[reference].coverage) in_reference[entry.first] = 1;
     std::vector<int> overlapping;
+    std::vector<std::pair<size_t, int>> by_shared;  // (nodes shared with the reference, grid)
     for (int g : candidates) {
       if (g == reference) continue;
       size_t shared = 0;
       for (const auto& entry : grids[g].coverage) shared += in_reference[entry.first];
       if (4 * shared >= grids[reference].coverage.size()) overlapping.push_back(g);
+      by_shared.emplace_back(shared, g);
+    }
+    // Too few grids cover a quarter of the reference (scattered, weakly overlapping boards): the
+    // initialisation needs three, so the grids sharing the most nodes with it are taken instead.
+    if (overlapping.size() < 2) {
+      std::sort(by_shared.begin(), by_shared.end(), std::greater<>());
+      overlapping.clear();
+      for (size_t k = 0; k < by_shared.size() && by_shared[k].first > 0; ++k) {
+        overlapping.push_back(by_shared[k].second);
+      }
     }
     std::vector<int> chosen = {reference};
     const size_t others =

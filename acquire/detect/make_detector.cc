@@ -229,13 +229,37 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
   for (size_t i = 0; i < curved.size(); ++i) detection->points[i].pixel = curved[i];
 }
 
+namespace {
+
+// Every detector's points lie on the image (PixelOnImage), as the captured set, corners.vnl and
+// the corrections require: a corner refined a fraction of a pixel past the border is dropped
+// here, once for every board kind and mode, instead of failing the frame downstream.
+class OnImageDetector : public Detector {
+ public:
+  explicit OnImageDetector(std::unique_ptr<Detector> detector) : detector_(std::move(detector)) {}
+  bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
+    if (!detector_->Detect(image, detection, error)) return false;
+    std::erase_if(detection->points, [&](const DetectedPoint& point) {
+      return !PixelOnImage(point.pixel, image.cols, image.rows);
+    });
+    return true;
+  }
+
+ private:
+  std::unique_ptr<Detector> detector_;
+};
+
+}  // namespace
+
 std::unique_ptr<Detector> MakeDetector(const Board& board, const DetectorOptions& options,
                                        std::string* error) {
   if (board.cols < board.Spec().min_size || board.rows < board.Spec().min_size) {
     *error = "the board " + board.ToSpec() + " is smaller than ParseBoardSpec accepts";
     return nullptr;
   }
-  return KindSupport(board.kind).make_detector(board, options, error);
+  std::unique_ptr<Detector> detector = KindSupport(board.kind).make_detector(board, options, error);
+  if (!detector) return nullptr;
+  return std::make_unique<OnImageDetector>(std::move(detector));
 }
 
 }  // namespace raycal
