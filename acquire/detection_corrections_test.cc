@@ -5,10 +5,14 @@
 namespace raycal {
 namespace {
 
+// A checkerboard of 3x2 points (6 rows a detection). ParseBoardSpec refuses it, since OpenCV's
+// detectors need 3x3, but these files carry detections made by any tool, on any board.
 Board SmallBoard() {
   Board board;
-  std::string error;
-  EXPECT_TRUE(ParseBoardSpec("checkerboard:3x2:0.02", &board, &error)) << error;
+  board.kind = BoardKind::kCheckerboard;
+  board.cols = 3;
+  board.rows = 2;
+  board.square_m = 0.02;
   return board;
 }
 
