@@ -8,9 +8,13 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const raycal::Board board = [] {
+    // 3x2 points, built directly: ParseBoardSpec refuses boards the detectors cannot find (3x3
+    // at least), but these files may carry any tool's detections of any board.
     raycal::Board b;
-    std::string error;
-    if (!raycal::ParseBoardSpec("checkerboard:3x2:0.02", &b, &error)) std::abort();
+    b.kind = raycal::BoardKind::kCheckerboard;
+    b.cols = 3;
+    b.rows = 2;
+    b.square_m = 0.02;
     return b;
   }();
   const std::string text(reinterpret_cast<const char*>(data), size);
