@@ -2,19 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include "calib/testing/small_board.h"
+
 namespace raycal {
 namespace {
-
-// A checkerboard of 3x2 points (6 rows a detection). ParseBoardSpec refuses it, since OpenCV's
-// detectors need 3x3, but these files carry detections made by any tool, on any board.
-Board SmallBoard() {
-  Board board;
-  board.kind = BoardKind::kCheckerboard;
-  board.cols = 3;
-  board.rows = 2;
-  board.square_m = 0.02;
-  return board;
-}
 
 TEST(CornersVnl, FormatsOneRowPerPointAndOneRowForAMissedBoard) {
   const Board board = SmallBoard();

@@ -5,18 +5,10 @@
 #include <string>
 
 #include "acquire/detection_corrections.h"
+#include "calib/testing/small_board.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  static const raycal::Board board = [] {
-    // 3x2 points, built directly: ParseBoardSpec refuses boards the detectors cannot find (3x3
-    // at least), but these files may carry any tool's detections of any board.
-    raycal::Board b;
-    b.kind = raycal::BoardKind::kCheckerboard;
-    b.cols = 3;
-    b.rows = 2;
-    b.square_m = 0.02;
-    return b;
-  }();
+  static const raycal::Board board = raycal::SmallBoard();
   const std::string text(reinterpret_cast<const char*>(data), size);
   raycal::DetectionCorrections corrections;
   std::string error;
