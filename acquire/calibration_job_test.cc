@@ -11,6 +11,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "acquire/testing/synthetic_corners.h"
 #include "calib/synthetic/analytic_camera.h"
 #include "calib/synthetic/synthetic_rig.h"
 
@@ -160,32 +161,6 @@ TEST(CalibrationJob, RefusesMixedSizesAndUnreadableImagesNamingThem) {
   fs::remove_all(dir);
 }
 
-// corners.vnl of synthetic pinhole views; views in `without_board` are written as not found.
-std::string WriteSyntheticCorners(const std::string& dir, const Board& board, int num_views,
-                                  const std::vector<int>& without_board) {
-  std::string error;
-  auto camera = MakeAnalyticCamera("pinhole", 0, 0, &error);
-  EXPECT_TRUE(camera) << error;
-  SyntheticRigOptions rig;
-  rig.num_images = num_views;
-  std::vector<SyntheticView> views;
-  EXPECT_TRUE(MakeSyntheticViews(*camera, board, rig, &views, &error)) << error;
-  std::vector<ImageDetection> images;
-  for (size_t i = 0; i < views.size(); ++i) {
-    ImageDetection image;
-    image.filename = cv::format("%04zu.png", i);
-    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) ==
-        without_board.end()) {
-      for (const Match& m : views[i].matches.matches)
-        image.detection.points.push_back({m.point_id, m.pixel});
-    }
-    images.push_back(image);
-  }
-  const std::string path = dir + "/corners.vnl";
-  EXPECT_TRUE(WriteCornersVnl(path, board, images, &error)) << error;
-  return path;
-}
-
 TEST(CalibrationJob, SaysWhatIsMissing) {
   const std::string dir = Folder("missing");
   Board board;
@@ -206,7 +181,7 @@ TEST(CalibrationJob, SaysWhatIsMissing) {
   EXPECT_NE(error.find("lists no image"), std::string::npos) << error;
   EXPECT_EQ(error.find("--holdout"), std::string::npos) << error;
   // Two images with the board, one without.
-  WriteSyntheticCorners(dir, board, 3, {1});
+  WriteSyntheticCornersVnl(dir, board, 3, {1});
   ASSERT_TRUE(job.Open(input, &error)) << error;
   ASSERT_TRUE(job.Detect(nullptr, &error)) << error;
   EXPECT_FALSE(job.Calibrate({}, &outcome, &error));
@@ -228,7 +203,7 @@ TEST(CalibrationJob, HoldsOutUsableImagesOnly) {
   // Views 4 and 7 show no board: four picks spread over all 12 views (1, 4, 7, 10) would hold
   // out both; the job spreads them over the 10 usable ones.
   CalibrationInput input;
-  input.corners_path = WriteSyntheticCorners(dir, board, 12, {4, 7});
+  input.corners_path = WriteSyntheticCornersVnl(dir, board, 12, {4, 7});
   input.board_spec = board.ToSpec();
   input.width = 640;
   input.height = 480;

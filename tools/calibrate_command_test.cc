@@ -13,6 +13,7 @@
 #include "acquire/captured_set.h"
 #include "acquire/corners_vnl.h"
 #include "acquire/render/ground_truth.h"
+#include "acquire/testing/synthetic_corners.h"
 #include "calib/synthetic/analytic_camera.h"
 #include "calib/synthetic/synthetic_rig.h"
 #include "tools/command.h"
@@ -168,30 +169,14 @@ TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
   fs::remove_all(dir);
 }
 
-// corners.vnl of synthetic pinhole views (exact pixels); views in `without_board` not found.
+// corners.vnl of synthetic pinhole views of checkerboard:9x6:0.03 (exact pixels); views in
+// `without_board` not found.
 std::string WriteSyntheticCorners(const std::string& dir, int num_views,
                                   const std::vector<int>& without_board) {
-  std::string error;
   Board board;
-  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error));
-  auto camera = MakeAnalyticCamera("pinhole", 0, 0, &error);
-  SyntheticRigOptions rig;
-  rig.num_images = num_views;
-  std::vector<SyntheticView> views;
-  EXPECT_TRUE(MakeSyntheticViews(*camera, board, rig, &views, &error)) << error;
-  std::vector<ImageDetection> images;
-  for (size_t i = 0; i < views.size(); ++i) {
-    ImageDetection image;
-    image.filename = cv::format("%04zu.png", i);
-    if (std::find(without_board.begin(), without_board.end(), static_cast<int>(i)) ==
-        without_board.end())
-      for (const Match& m : views[i].matches.matches)
-        image.detection.points.push_back({m.point_id, m.pixel});
-    images.push_back(image);
-  }
-  const std::string path = dir + "/corners.vnl";
-  EXPECT_TRUE(WriteCornersVnl(path, board, images, &error)) << error;
-  return path;
+  std::string error;
+  EXPECT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error)) << error;
+  return WriteSyntheticCornersVnl(dir, board, num_views, without_board);
 }
 
 // The row of image `name` in the statistics table.
