@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <functional>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -301,61 +302,29 @@ bool InImage(const cv::Mat& gray, const Eigen::Vector2d& p, double margin) {
          p.y() <= gray.rows - 1 - margin;
 }
 
-// LatticeEvidence::board_edge[side] for a lattice of the given complete cells and extent.
-bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
-                     int side, const std::array<int, 4>& extent, int black_parity) {
-  // Sides 0 and 1 bound i, and their cells run along j; `edge` is the side's lattice line, and t
-  // counts cells outwards from it.
+// One cell of a lattice side, as SideIsBoardEdge and SideContinues test it: the cell `a` along
+// the side, the pixels of the two lattice points one cell beyond the side, the lattice spacing
+// there, and the cell's shade at t cells outwards from the side's line.
+struct SideCell {
+  const CellMap& cell;
+  int a;
+  Eigen::Vector2d next0, next1;
+  double spacing;
+  std::function<std::optional<float>(double t)> shade;
+};
+
+// Calls visit(SideCell) for each complete cell along `side` (sides 0 and 1 bound i, and their
+// cells run along j) whose two points beyond the side are on the image, at least `spacing` from
+// its border, with a spacing above 4 px. Stops when visit returns false, and returns false then.
+template <typename Visit>
+bool VisitSideCells(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
+                    int side, const std::array<int, 4>& extent, Visit visit) {
   const bool runs_along_j = side < 2;
   const int outwards = side % 2 == 0 ? -1 : 1;
-  const int edge = extent[side];
+  const int edge = extent[side];  // the side's lattice line; t counts cells outwards from it
   const int first = extent[runs_along_j ? 2 : 0], last = extent[runs_along_j ? 3 : 1];
   const int cell_normal =
       outwards > 0 ? edge - 1 : edge;  // the side's cells' lower corner across it
-  int cells_on_side = 0, tested = 0;
-  for (int a = first; a < last; ++a, ++cells_on_side) {
-    const auto it =
-        cells.find(runs_along_j ? std::pair{cell_normal, a} : std::pair{a, cell_normal});
-    if (it == cells.end()) continue;
-    const CellMap& cell = it->second;
-    auto pixel = [&](double t, double along) {
-      const double normal = edge + outwards * t;
-      return runs_along_j ? cell.Pixel(normal, along) : cell.Pixel(along, normal);
-    };
-    auto shade = [&](double t) {
-      const double normal = edge + outwards * t;
-      return runs_along_j ? cell.Shade(gray, normal, a + 0.5) : cell.Shade(gray, a + 0.5, normal);
-    };
-    const auto side0 = pixel(0, a), side1 = pixel(0, a + 1), next0 = pixel(1, a),
-               next1 = pixel(1, a + 1);
-    if (!side0 || !side1 || !next0 || !next1) continue;
-    const double spacing =
-        std::min({(*side1 - *side0).norm(), (*next0 - *side0).norm(), (*next1 - *side1).norm()});
-    if (!(spacing > 4.0) || !InImage(gray, *next0, spacing) || !InImage(gray, *next1, spacing))
-      continue;
-    const auto inside = shade(-0.5), beyond = shade(0.5), margin = shade(1.5);
-    if (!inside || !beyond || !margin) continue;
-    ++tested;
-    const bool inside_is_black = ((cell.i + cell.j) & 1) == black_parity;
-    const float black = inside_is_black ? *inside : *beyond,
-                white = inside_is_black ? *beyond : *inside;
-    const double radius = std::max(2.5, 0.25 * spacing);
-    if (white - black < kMinContrast || *margin < white - 0.25f * (white - black) ||
-        IsCheckerboardCorner(gray, *next0, radius) || IsCheckerboardCorner(gray, *next1, radius))
-      return false;
-  }
-  return tested >= 2 && 2 * tested >= cells_on_side;
-}
-
-// LatticeEvidence::continues[side], tested like SideIsBoardEdge.
-bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
-                   int side, const std::array<int, 4>& extent) {
-  const bool runs_along_j = side < 2;
-  const int outwards = side % 2 == 0 ? -1 : 1;
-  const int edge = extent[side];
-  const int first = extent[runs_along_j ? 2 : 0], last = extent[runs_along_j ? 3 : 1];
-  const int cell_normal = outwards > 0 ? edge - 1 : edge;
-  int tested = 0, continued = 0;
   for (int a = first; a < last; ++a) {
     const auto it =
         cells.find(runs_along_j ? std::pair{cell_normal, a} : std::pair{a, cell_normal});
@@ -372,11 +341,50 @@ bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, Cell
         std::min({(*side1 - *side0).norm(), (*next0 - *side0).norm(), (*next1 - *side1).norm()});
     if (!(spacing > 4.0) || !InImage(gray, *next0, spacing) || !InImage(gray, *next1, spacing))
       continue;
-    ++tested;
-    const double radius = std::max(2.5, 0.25 * spacing);
-    continued +=
-        IsCheckerboardCorner(gray, *next0, radius) && IsCheckerboardCorner(gray, *next1, radius);
+    auto shade = [&](double t) {
+      const double normal = edge + outwards * t;
+      return runs_along_j ? cell.Shade(gray, normal, a + 0.5) : cell.Shade(gray, a + 0.5, normal);
+    };
+    if (!visit(SideCell{cell, a, *next0, *next1, spacing, shade})) return false;
   }
+  return true;
+}
+
+// The number of cells along `side` of a lattice of the given extent.
+int CellsOnSide(int side, const std::array<int, 4>& extent) {
+  return side < 2 ? extent[3] - extent[2] : extent[1] - extent[0];
+}
+
+// LatticeEvidence::board_edge[side] for a lattice of the given complete cells and extent.
+bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
+                     int side, const std::array<int, 4>& extent, int black_parity) {
+  int tested = 0;
+  const bool edge = VisitSideCells(gray, cells, side, extent, [&](const SideCell& c) {
+    const auto inside = c.shade(-0.5), beyond = c.shade(0.5), margin = c.shade(1.5);
+    if (!inside || !beyond || !margin) return true;
+    ++tested;
+    const bool inside_is_black = ((c.cell.i + c.cell.j) & 1) == black_parity;
+    const float black = inside_is_black ? *inside : *beyond,
+                white = inside_is_black ? *beyond : *inside;
+    const double radius = std::max(2.5, 0.25 * c.spacing);
+    return !(white - black < kMinContrast || *margin < white - 0.25f * (white - black) ||
+             IsCheckerboardCorner(gray, c.next0, radius) ||
+             IsCheckerboardCorner(gray, c.next1, radius));
+  });
+  return edge && tested >= 2 && 2 * tested >= CellsOnSide(side, extent);
+}
+
+// LatticeEvidence::continues[side], tested like SideIsBoardEdge.
+bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
+                   int side, const std::array<int, 4>& extent) {
+  int tested = 0, continued = 0;
+  VisitSideCells(gray, cells, side, extent, [&](const SideCell& c) {
+    ++tested;
+    const double radius = std::max(2.5, 0.25 * c.spacing);
+    continued +=
+        IsCheckerboardCorner(gray, c.next0, radius) && IsCheckerboardCorner(gray, c.next1, radius);
+    return true;
+  });
   return tested >= 2 && 2 * continued > tested;
 }
 
