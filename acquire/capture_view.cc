@@ -105,7 +105,8 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
     poses += Fixed(" %.0f", boards[i].pose.tilt_rad * 180.0 / kPi) + "deg/" +
              Fixed("%.2f", boards[i].pose.pixels_per_metre / first_scale);
   const std::string lines[] = {
-      progress.OneLine() + (session.auto_accept() ? " | auto ON" : " | auto OFF"),
+      // The acceptance mode first: the progress can run past the frame's width.
+      std::string(session.auto_accept() ? "auto ON | " : "auto OFF | ") + progress.OneLine(),
       std::string(FrameVerdictName(decision.verdict)) + ": " + decision.reason, poses,
       "SPACE accept   A auto on/off   U undo   Q finish"};
   const int band_px = line_px * 4 + line_px / 2;

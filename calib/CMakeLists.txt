@@ -12,6 +12,7 @@ raycal_add_library(raycal_calib
     bundle_adjustment.cc
     statistics.cc
     anchor_camera.cc
+    anchor_bootstrap.cc
     calibrator.cc
     central_kind.cc
     model_io.cc

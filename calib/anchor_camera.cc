@@ -15,6 +15,16 @@ std::string AnchorFamilyName(AnchorFamily family) {
   return family == AnchorFamily::kUnified ? "unified" : "kannala-brandt";
 }
 
+bool ParseAnchorFamily(const std::string& name, AnchorFamily* family) {
+  for (AnchorFamily f : {AnchorFamily::kUnified, AnchorFamily::kKannalaBrandt}) {
+    if (name == AnchorFamilyName(f)) {
+      *family = f;
+      return true;
+    }
+  }
+  return false;
+}
+
 namespace {
 
 constexpr int kNumParams = 9;

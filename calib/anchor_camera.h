@@ -11,14 +11,7 @@
 // the points nearly as well as the generic model does on the same poses (calib/calibrator.h), so
 // a camera outside the families keeps the generic poses.
 //
-// Families (pixels for the focal lengths and principal point, the rest dimensionless):
-//  * kUnified: Mei's unified model with radial and tangential distortion (OpenCV's omnidir):
-//    m = (x, y) / (z + xi |x|), m_d = m (1 + k1 r^2 + k2 r^4) + tangential (p1, p2),
-//    pixel = (fx m_d.x + cx, fy m_d.y + cy). Exact for pinholes (xi = 0) and central
-//    catadioptric cameras; close for fisheyes.
-//  * kKannalaBrandt: theta = angle off the z axis, theta_d = theta (1 + k1 theta^2 + ... +
-//    k4 theta^8), pixel = (fx, fy) * theta_d * (x, y) / |(x, y)| + (cx, cy) (OpenCV's fisheye,
-//    beyond 90 degrees too). Exact for equidistant and polynomial fisheyes.
+// Families: calib/parametric_camera.h.
 // Frames: the anchor's camera frame has z along its optical axis; poses map board to that frame.
 #ifndef RAYCAL_CALIB_ANCHOR_CAMERA_H_
 #define RAYCAL_CALIB_ANCHOR_CAMERA_H_
@@ -30,26 +23,9 @@
 #include <vector>
 
 #include "calib/bundle_adjustment.h"
+#include "calib/parametric_camera.h"
 
 namespace raycal {
-
-enum class AnchorFamily { kUnified, kKannalaBrandt };
-
-// "unified", "kannala-brandt".
-std::string AnchorFamilyName(AnchorFamily family);
-
-struct AnchorCamera {
-  AnchorFamily family = AnchorFamily::kUnified;
-  // fx, fy, cx, cy, then kUnified: xi, k1, k2, p1, p2; kKannalaBrandt: k1, k2, k3, k4, (unused).
-  std::array<double, 9> params{};
-
-  // The pixel of x_in_cam (metres). False where the family has no projection (behind the unified
-  // model's mirror, on the axis behind the camera).
-  bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const;
-  // The unit direction of `pixel`: the distortion inverted by Newton's method, checked by
-  // projecting back to within 1e-6 px. False where the family has no ray there.
-  bool Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* direction) const;
-};
 
 struct AnchorFit {
   AnchorCamera camera;
@@ -64,6 +40,16 @@ struct AnchorFit {
 [[nodiscard]] bool FitAnchorCamera(const std::vector<PixelObservation>& observations,
                                    const std::vector<Eigen::Isometry3d>& cam_from_board,
                                    AnchorFit* fit, std::string* error);
+
+// FitAnchorCamera without earlier poses, so without any overlap between the grids: every grid posed
+// by the linear method of a radially symmetric central camera (Scaramuzza et al. 2006; the
+// distortion centre searched within 8% of the image size around its centre), then both families
+// fitted from those poses. `observations` name grids 0 .. num_grids - 1; *posed says which grids
+// got a pose (fewer than 6 points or a degenerate grid get none; their fit->cam_from_board is the
+// identity). width x height: the image size, pixels. False with a sentence when no family fits.
+[[nodiscard]] bool BootstrapAnchorCamera(const std::vector<PixelObservation>& observations,
+                                         int num_grids, int width, int height, AnchorFit* fit,
+                                         std::vector<bool>* posed, std::string* error);
 
 // Levenberg-Marquardt on fit's intrinsics and the poses of every grid in `observations` (family
 // kept; the poses of grids new to it must be set in fit->cam_from_board first). False when the

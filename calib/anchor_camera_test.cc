@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "calib/ground_truth_error.h"
@@ -53,9 +54,10 @@ TEST(AnchorCameraTest, UnprojectInvertsProjectBeyondNinetyDegrees) {
 
 // From poses a few degrees and centimetres off, the fit puts the boards of the synthetic rig where
 // they are, with a residual at the noise. (A small board's own tilt stays uncertain by tenths of a
-// degree, as in any calibration; its points' positions do not.)
+// degree, as in any calibration; its points' positions do not.) With `bootstrap`, from no poses
+// at all (BootstrapAnchorCamera).
 void ExpectPosesRecovered(const std::string& camera_name, AnchorFamily expected_family,
-                          double max_angle_rad) {
+                          double max_angle_rad, bool bootstrap = false) {
   SyntheticScene scene;
   std::string error;
   SyntheticRigOptions rig;
@@ -75,7 +77,16 @@ void ExpectPosesRecovered(const std::string& camera_name, AnchorFamily expected_
     start.push_back(off);
   }
   AnchorFit fit;
-  ASSERT_TRUE(FitAnchorCamera(observations, start, &fit, &error)) << error;
+  if (bootstrap) {
+    std::vector<bool> posed;
+    ASSERT_TRUE(BootstrapAnchorCamera(observations, static_cast<int>(scene.views.size()),
+                                      scene.camera->Width(), scene.camera->Height(), &fit, &posed,
+                                      &error))
+        << error;
+    EXPECT_EQ(std::count(posed.begin(), posed.end(), true), static_cast<long>(posed.size()));
+  } else {
+    ASSERT_TRUE(FitAnchorCamera(observations, start, &fit, &error)) << error;
+  }
   EXPECT_EQ(AnchorFamilyName(fit.camera.family), AnchorFamilyName(expected_family));
   EXPECT_LT(fit.rms_px, 0.3 * std::sqrt(2.0) * 1.05);
   // Each board point where the truth puts it, up to the frames' turn: the directions agree to
@@ -103,6 +114,50 @@ TEST(AnchorCameraTest, RecoversTheFisheyePoses) {
 
 TEST(AnchorCameraTest, RecoversThePinholePoses) {
   ExpectPosesRecovered("pinhole", AnchorFamily::kUnified, 0.8 * 0.3 / 500.0);
+}
+
+// Without any pose to start from, nor any overlap used: the linear radial model poses every grid
+// and the fit ends where it ends from nearly true poses.
+TEST(AnchorCameraTest, BootstrapPosesThePinholeFromNothing) {
+  ExpectPosesRecovered("pinhole", AnchorFamily::kUnified, 0.8 * 0.3 / 500.0, true);
+}
+
+TEST(AnchorCameraTest, BootstrapPosesTheFisheyeFromNothing) {
+  ExpectPosesRecovered("fisheye", AnchorFamily::kKannalaBrandt, 0.8 * 0.3 / 140.0, true);
+}
+
+// The hyperbolic mirror: from no poses the fit ends where it ends from nearly true poses (both
+// families fit it to 0.41 px at 0.3 px noise, the Kannala-Brandt one kept by its fewer parameters).
+TEST(AnchorCameraTest, BootstrapPosesTheCatadioptricAsNearlyTruePosesDo) {
+  SyntheticScene scene;
+  std::string error;
+  SyntheticRigOptions rig;
+  rig.num_images = 16;
+  ASSERT_TRUE(MakeSyntheticScene("hypercata", kTestBoardSpec, rig, 0.3, 1, &scene, &error))
+      << error;
+  std::vector<PixelObservation> observations;
+  std::vector<Eigen::Isometry3d> start;
+  for (size_t g = 0; g < scene.views.size(); ++g) {
+    for (const Match& m : scene.noisy[g].matches) {
+      observations.push_back(
+          {m.pixel, static_cast<int>(g), Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
+    }
+    Eigen::Isometry3d off = scene.views[g].cam_from_board;
+    off.prerotate(Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d(1.0, 2.0, 0.5).normalized()));
+    start.push_back(off);
+  }
+  AnchorFit from_truth, from_nothing;
+  ASSERT_TRUE(FitAnchorCamera(observations, start, &from_truth, &error)) << error;
+  std::vector<bool> posed;
+  ASSERT_TRUE(BootstrapAnchorCamera(observations, static_cast<int>(scene.views.size()),
+                                    scene.camera->Width(), scene.camera->Height(), &from_nothing,
+                                    &posed, &error))
+      << error;
+  EXPECT_EQ(std::count(posed.begin(), posed.end(), true), static_cast<long>(posed.size()));
+  EXPECT_EQ(AnchorFamilyName(from_nothing.camera.family),
+            AnchorFamilyName(from_truth.camera.family));
+  EXPECT_NEAR(from_nothing.rms_px, from_truth.rms_px, 1e-3 * from_truth.rms_px);
+  EXPECT_LT(from_nothing.rms_px, 0.3 * std::sqrt(2.0) * 1.05);
 }
 
 TEST(AnchorCameraTest, ObservationOfAMissingGridIsAnError) {

@@ -71,8 +71,10 @@ struct CentralRayCost {
 // goes through automatic differentiation; the control points' Jacobians follow by the chain rule.
 class SplineReprojectionCost final : public ceres::CostFunction {
  public:
-  SplineReprojectionCost(const PixelSpline::Support& support, const Eigen::Vector3d& x_in_board)
-      : support_(support), x_in_board_(x_in_board) {
+  // base, base_u, base_v: the spline's base and its derivatives at the pixel (zero without one).
+  SplineReprojectionCost(const PixelSpline::Support& support, const Eigen::Vector3d& x_in_board,
+                         const Eigen::Matrix3d& base)
+      : support_(support), x_in_board_(x_in_board), base_(base) {
     set_num_residuals(2);
     mutable_parameter_block_sizes()->push_back(4);  // rotation (Eigen quaternion coefficients)
     mutable_parameter_block_sizes()->push_back(3);  // translation
@@ -80,15 +82,16 @@ class SplineReprojectionCost final : public ceres::CostFunction {
   }
 
   static ceres::CostFunction* Create(const PixelSpline::Support& support,
-                                     const Eigen::Vector3d& x_in_board) {
-    return new SplineReprojectionCost(support, x_in_board);
+                                     const Eigen::Vector3d& x_in_board,
+                                     const Eigen::Matrix3d& base) {
+    return new SplineReprojectionCost(support, x_in_board, base);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     // Jet variables: pose (7), s (3), s_u (3), s_v (3).
     using Jet = ceres::Jet<double, 16>;
-    Eigen::Vector3d s = Eigen::Vector3d::Zero(), su = s, sv = s;
+    Eigen::Vector3d s = base_.col(0), su = base_.col(1), sv = base_.col(2);
     for (int i = 0; i < 16; ++i) {
       const Eigen::Map<const Eigen::Vector3d> c(parameters[2 + i]);
       s += support_.weight[i] * c;
@@ -155,6 +158,7 @@ class SplineReprojectionCost final : public ceres::CostFunction {
 
   PixelSpline::Support support_;
   Eigen::Vector3d x_in_board_;
+  Eigen::Matrix3d base_;  // columns: base, d base / du, d base / dv
 };
 
 // One curvature penalty residual of ForEachCurvatureTerm over N control points.
@@ -188,15 +192,16 @@ struct CurvatureCost {
 // (s_z + xi |s| - 1) at one observation's pixel.
 class SplineLiftingCost final : public ceres::CostFunction {
  public:
-  SplineLiftingCost(const PixelSpline::Support& support, double xi, double weight)
-      : support_(support), xi_(xi), weight_(weight) {
+  SplineLiftingCost(const PixelSpline::Support& support, const Eigen::Vector3d& base, double xi,
+                    double weight)
+      : support_(support), base_(base), xi_(xi), weight_(weight) {
     set_num_residuals(1);
     for (int i = 0; i < 16; ++i) mutable_parameter_block_sizes()->push_back(3);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    Eigen::Vector3d s = Eigen::Vector3d::Zero();
+    Eigen::Vector3d s = base_;
     for (int i = 0; i < 16; ++i) {
       s += support_.weight[i] * Eigen::Map<const Eigen::Vector3d>(parameters[i]);
     }
@@ -215,6 +220,7 @@ class SplineLiftingCost final : public ceres::CostFunction {
 
  private:
   PixelSpline::Support support_;
+  Eigen::Vector3d base_;
   double xi_;
   double weight_;
 };
@@ -403,6 +409,13 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
       return false;
     }
     const PixelSpline::Support support = spline.SupportAt(obs.pixel);
+    Eigen::Matrix3d base = Eigen::Matrix3d::Zero();
+    if (spline.base) {
+      Eigen::Vector3d base_u, base_v;
+      base.col(0) = spline.base->Value(obs.pixel, &base_u, &base_v);
+      base.col(1) = base_u;
+      base.col(2) = base_v;
+    }
     std::vector<double*> blocks{poses[obs.grid].data(), poses[obs.grid].data() + 4};
     for (int j = 0; j < 4; ++j) {
       for (int i = 0; i < 4; ++i) {
@@ -412,12 +425,13 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
       }
     }
     data.push_back(ceres_problem.AddResidualBlock(
-        SplineReprojectionCost::Create(support, obs.x_in_board),
+        SplineReprojectionCost::Create(support, obs.x_in_board, base),
         options.huber_scale > 0.0 ? new ceres::HuberLoss(options.huber_scale) : nullptr, blocks));
     if (rad_per_px > 0.0) {
       ceres_problem.AddResidualBlock(
-          new SplineLiftingCost(support, problem->lifting_xi, kLiftingWeight / rad_per_px), nullptr,
-          std::vector<double*>(blocks.begin() + 2, blocks.end()));
+          new SplineLiftingCost(support, base.col(0), problem->lifting_xi,
+                                kLiftingWeight / rad_per_px),
+          nullptr, std::vector<double*>(blocks.begin() + 2, blocks.end()));
     }
     if (!grid_seen[obs.grid]) {
       grid_seen[obs.grid] = true;

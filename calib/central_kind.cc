@@ -1,9 +1,12 @@
 #include "calib/central_kind.h"
 
 #include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <memory>
 #include <utility>
 
 #include "calib/anchor_camera.h"
@@ -31,18 +34,23 @@ class CentralKindSolver : public CameraKindSolver {
     std::vector<ImageMatches> inputs;
     for (int g : candidates) inputs.push_back(s_.grids[g].matches);
     CentralInit init;
-    if (!InitializeCentral(s_.board, inputs, s_.options.init, &init, error)) return false;
-    reference_ = candidates[init.reference];
-    centre_ = init.centre_in_ref;
+    std::string central_error;
     used->clear();
     unused_reason->assign(candidates.size(), std::string());
-    for (size_t k = 0; k < candidates.size(); ++k) {
-      if (init.ref_from_board[k].has_value()) {
-        ref_from_board_[candidates[k]] = *init.ref_from_board[k];
-        used->push_back(candidates[k]);
-      } else {
-        (*unused_reason)[k] = init.unused_reason[k];
+    if (InitializeCentral(s_.board, inputs, s_.options.init, &init, &central_error)) {
+      reference_ = candidates[init.reference];
+      centre_ = init.centre_in_ref;
+      for (size_t k = 0; k < candidates.size(); ++k) {
+        if (init.ref_from_board[k].has_value()) {
+          ref_from_board_[candidates[k]] = *init.ref_from_board[k];
+          used->push_back(candidates[k]);
+        } else {
+          (*unused_reason)[k] = init.unused_reason[k];
+        }
       }
+    } else if (!InitializeParametric(candidates, used, unused_reason, &central_error)) {
+      *error = central_error;
+      return false;
     }
     // Rays through the centre and the mean direction of the grid points each node sees.
     std::vector<Eigen::Vector3d> sum(s_.lattice.size(), Eigen::Vector3d::Zero());
@@ -151,31 +159,51 @@ class CentralKindSolver : public CameraKindSolver {
       }
     }
     // The poses: the anchor's (calib/anchor_camera.h) when that parametric camera fits the points
-    // about as well as the interpolant does on its poses; otherwise the ray adjustment's, refined
-    // jointly with the interpolant. With the anchor, pending grids that share too few calibrated
-    // rays to be posed by them are posed by the anchor's rays and join the interpolant.
+    // as well as the interpolant predicts held-out images on its poses (k-fold, in pixels: the
+    // interpolant's training residual falls below the noise on few images, so it is never the
+    // yardstick); otherwise the ray adjustment's, refined jointly with the interpolant. Pending
+    // grids that share too few calibrated rays to be posed by them are posed by the anchor's rays
+    // and join the interpolant either way (without the anchor, from the anchor's pose carried into
+    // the ray adjustment's frame).
     Candidate chosen;
     DirectionSplineProblem problem;
     AnchorFit anchor;
     std::string anchor_error;
     std::vector<int> anchored_used = used;
     std::vector<PixelObservation> anchored_observations = observations;
-    const bool anchored =
+    const bool have_anchor =
         s_.options.anchor_tolerance > 0.0 &&
-        FitAnchorCamera(observations, cam_from_board, &anchor, &anchor_error) &&
-        PoseWithAnchor(&anchor, &anchored_used, &anchored_observations) &&
+        FitBestAnchor(observations, cam_from_board, used, &anchor, &anchor_error) &&
+        PoseWithAnchor(&anchor, &anchored_used, &anchored_observations);
+    const std::vector<double> rad_per_px =
+        have_anchor ? AngularResolution(anchor.camera, anchored_observations)
+                    : std::vector<double>();
+    const bool anchored =
+        have_anchor &&
         FitInterpolant(anchored_observations, anchor.cam_from_board, anchored_used,
-                       /*poses_constant=*/true, &chosen, &problem, &report->spline_adjustment,
-                       error) &&
-        anchor.rms_px <= (1.0 + s_.options.anchor_tolerance) * report->spline_adjustment.final_rms;
+                       /*poses_constant=*/true, &anchor.camera, &rad_per_px, &chosen, &problem,
+                       &report->spline_adjustment, error) &&
+        anchor.rms_px <= (1.0 + s_.options.anchor_tolerance) * chosen.validation_rms_px;
     if (anchored) {
       report->statistics.pose_anchor = AnchorFamilyName(anchor.camera.family);
       report->statistics.anchor_rms_px = anchor.rms_px;
       used = std::move(anchored_used);
       observations = std::move(anchored_observations);
-    } else if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false,
-                               &chosen, &problem, &report->spline_adjustment, error)) {
-      return false;
+    } else {
+      if (have_anchor && anchored_used.size() > used.size()) {
+        const Eigen::Isometry3d cam_from_anchor =
+            AlignFrames(used, cam_from_board, anchor.cam_from_board);
+        for (size_t k = used.size(); k < anchored_used.size(); ++k) {
+          cam_from_board[anchored_used[k]] =
+              cam_from_anchor * anchor.cam_from_board[anchored_used[k]];
+        }
+        used = std::move(anchored_used);
+        observations = std::move(anchored_observations);
+      }
+      if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false, nullptr,
+                          nullptr, &chosen, &problem, &report->spline_adjustment, error)) {
+        return false;
+      }
     }
     cam_from_board = problem.cam_from_board;
 
@@ -215,7 +243,7 @@ class CentralKindSolver : public CameraKindSolver {
                   .toRotationMatrix()
             : Eigen::Matrix3d::Identity();
     turn = AlongImageU(camera->directions, turn) * turn;
-    for (Eigen::Vector3d& c : camera->directions.control) c = turn * c;
+    camera->directions.Rotate(turn);
     for (Eigen::Isometry3d& pose : cam_from_board) pose.prerotate(turn);
     for (int node = 0; node < s_.lattice.size(); ++node) {
       if (count[node] == 0) continue;
@@ -315,6 +343,67 @@ class CentralKindSolver : public CameraKindSolver {
     return n > 0 ? sum / n / s_.lattice.spacing : 0.0;
   }
 
+  // The initial calibration when the grids overlap too little for InitializeCentral: every
+  // candidate posed by a parametric camera fitted from nothing (BootstrapAnchorCamera, no overlap
+  // needed); a grid whose RMS reprojection error is more than three times the fit's (and above
+  // 1 px) is left out as not fitting one camera with the others. The working frame `ref` is the
+  // parametric camera's, the centre its origin, the first used grid the gauge. False (with the
+  // reason in *error appended) when fewer than three grids are posed.
+  bool InitializeParametric(const std::vector<int>& candidates, std::vector<int>* used,
+                            std::vector<std::string>* unused_reason, std::string* error) {
+    std::vector<PixelObservation> observations;
+    for (size_t k = 0; k < candidates.size(); ++k) {
+      for (const Match& m : s_.grids[candidates[k]].matches.matches) {
+        observations.push_back({m.pixel, static_cast<int>(k), OnBoard(m.x_in_board)});
+      }
+    }
+    AnchorFit fit;
+    std::vector<bool> posed;
+    std::string fit_error;
+    if (!BootstrapAnchorCamera(observations, static_cast<int>(candidates.size()), s_.width,
+                               s_.height, &fit, &posed, &fit_error)) {
+      *error += "; nor could a parametric camera be fitted without overlap: " + fit_error;
+      return false;
+    }
+    std::vector<double> sum(candidates.size(), 0.0);
+    std::vector<int> count(candidates.size(), 0);
+    for (const PixelObservation& o : observations) {
+      Eigen::Vector2d pixel;
+      const double r = fit.camera.Project(fit.cam_from_board[o.grid] * o.x_in_board, &pixel)
+                           ? (pixel - o.pixel).squaredNorm()
+                           : 1e6;
+      sum[o.grid] += r;
+      ++count[o.grid];
+    }
+    const double limit = std::max(1.0, 3.0 * fit.rms_px);
+    std::vector<int> chosen;
+    for (size_t k = 0; k < candidates.size(); ++k) {
+      const double rms = count[k] > 0 ? std::sqrt(sum[k] / count[k]) : 0.0;
+      if (posed[k] && rms <= limit) {
+        chosen.push_back(static_cast<int>(k));
+      } else {
+        char text[160];
+        std::snprintf(text, sizeof text,
+                      "does not fit one camera with the other images (RMS %.2f px against the "
+                      "parametric camera's %.2f px)",
+                      rms, fit.rms_px);
+        (*unused_reason)[k] = posed[k] ? text : "no pose from the parametric camera";
+      }
+    }
+    if (chosen.size() < 3) {
+      *error += "; a parametric camera fitted without overlap poses only " +
+                std::to_string(chosen.size()) + " of them";
+      return false;
+    }
+    centre_.setZero();
+    reference_ = candidates[chosen.front()];
+    for (int k : chosen) {
+      ref_from_board_[candidates[k]] = fit.cam_from_board[k];
+      used->push_back(candidates[k]);
+    }
+    return true;
+  }
+
   // ---- The model -------------------------------------------------------------------------------
 
   struct Candidate {
@@ -322,6 +411,8 @@ class CentralKindSolver : public CameraKindSolver {
     double curvature_penalty = 0.0;
     double lifting_xi = 0.0;
     double validation_rms_rad = std::numeric_limits<double>::infinity();
+    // The same held-out error in pixels, where the observations' angular resolution is known.
+    double validation_rms_px = std::numeric_limits<double>::infinity();
   };
 
   static std::vector<DirectionObservation> Directions(const std::vector<PixelObservation>& obs,
@@ -335,24 +426,26 @@ class CentralKindSolver : public CameraKindSolver {
 
   // k-fold validation over used images: the interpolant fitted (poses fixed) without one fold's
   // images, evaluated on them; the candidate with the smallest held-out RMS angle wins.
-  // all[i] is the direction of observations[i] (Directions).
+  // all[i] is the direction of observations[i] (Directions); rad_per_px (optional) the angular
+  // resolution at observations[i], radians per pixel, for the held-out error in pixels.
   Candidate SelectStiffness(const std::vector<PixelObservation>& observations,
                             const std::vector<DirectionObservation>& all,
-                            const std::vector<int>& used) const {
+                            const std::vector<int>& used, double xi,
+                            const std::vector<double>* rad_per_px) const {
     const int folds = std::min<int>(s_.options.validation_folds, used.size());
     std::vector<int> fold(s_.grids.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
     const double extent = std::max(s_.width, s_.height);
     // The observations of each fold, made once.
     std::vector<std::vector<DirectionObservation>> in_fold(folds);
+    std::vector<std::vector<double>> px_per_rad(folds);
     for (size_t i = 0; i < observations.size(); ++i) {
-      if (fold[observations[i].grid] >= 0) in_fold[fold[observations[i].grid]].push_back(all[i]);
+      const int f = fold[observations[i].grid];
+      if (f < 0) continue;
+      in_fold[f].push_back(all[i]);
+      px_per_rad[f].push_back(rad_per_px ? 1.0 / (*rad_per_px)[i] : 0.0);
     }
     Candidate best;
-    const auto lifting = std::find_if(s_.options.lifting_xis.begin(), s_.options.lifting_xis.end(),
-                                      [&](double xi) { return LiftingAdmissible(all, xi); });
-    if (lifting == s_.options.lifting_xis.end()) return best;
-    const double xi = *lifting;
     for (double fraction : s_.options.knot_spacing_fractions) {
       const double spacing = fraction * extent;
       const PixelSpline layout = PixelSpline::Layout(s_.width, s_.height, spacing);
@@ -363,7 +456,7 @@ class CentralKindSolver : public CameraKindSolver {
       }
       // One training system per fold, the sum of the other folds' parts, solved for every penalty.
       const size_t num_penalties = s_.options.curvature_penalties.size();
-      std::vector<double> sum(num_penalties, 0.0);
+      std::vector<double> sum(num_penalties, 0.0), sum_px(num_penalties, 0.0);
       std::vector<size_t> count(num_penalties, 0);
       std::vector<DirectionSplineSystem> parts;
       parts.reserve(folds);
@@ -378,8 +471,13 @@ class CentralKindSolver : public CameraKindSolver {
             sum[k] = std::numeric_limits<double>::infinity();
             continue;
           }
-          for (const DirectionObservation& o : in_fold[f]) {
-            sum[k] += (spline.Evaluate(o.pixel).normalized() - o.direction).squaredNorm();
+          for (size_t i = 0; i < in_fold[f].size(); ++i) {
+            const DirectionObservation& o = in_fold[f][i];
+            const double e =
+                ((spline.EvaluateControls(o.pixel) + o.base).normalized() - o.direction)
+                    .squaredNorm();
+            sum[k] += e;
+            sum_px[k] += e * px_per_rad[f][i] * px_per_rad[f][i];
             ++count[k];
           }
         }
@@ -389,7 +487,9 @@ class CentralKindSolver : public CameraKindSolver {
         const double rms =
             count[k] > 0 ? std::sqrt(sum[k] / count[k]) : std::numeric_limits<double>::infinity();
         if (rms < best.validation_rms_rad) {
-          best = {spacing, s_.options.curvature_penalties[k], xi, rms};
+          best = {spacing, s_.options.curvature_penalties[k], xi, rms,
+                  rad_per_px ? std::sqrt(sum_px[k] / count[k])
+                             : std::numeric_limits<double>::infinity()};
           improved = true;
         }
       }
@@ -402,14 +502,28 @@ class CentralKindSolver : public CameraKindSolver {
 
   // The interpolant on `cam_from_board`: stiffness by validation, the linear fit, then the joint
   // refinement (poses held constant when poses_constant). *problem holds the result and the
-  // refined poses; *summary the refinement's.
+  // refined poses; *summary the refinement's. rad_per_px: as SelectStiffness. With base_camera
+  // (in the frame of cam_from_board), the spline is a correction to it (DirectionBase).
   bool FitInterpolant(const std::vector<PixelObservation>& observations,
                       const std::vector<Eigen::Isometry3d>& cam_from_board,
-                      const std::vector<int>& used, bool poses_constant, Candidate* chosen,
-                      DirectionSplineProblem* problem, BundleAdjustmentSummary* summary,
-                      std::string* error) const {
-    const std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
-    *chosen = SelectStiffness(observations, directions, used);
+                      const std::vector<int>& used, bool poses_constant,
+                      const AnchorCamera* base_camera, const std::vector<double>* rad_per_px,
+                      Candidate* chosen, DirectionSplineProblem* problem,
+                      BundleAdjustmentSummary* summary, std::string* error) const {
+    std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
+    // The lifting: the first of lifting_xis the directions admit (not validated).
+    const auto lifting = std::find_if(s_.options.lifting_xis.begin(), s_.options.lifting_xis.end(),
+                                      [&](double xi) { return LiftingAdmissible(directions, xi); });
+    std::shared_ptr<DirectionBase> base;
+    if (lifting != s_.options.lifting_xis.end() && base_camera != nullptr) {
+      base = std::make_shared<DirectionBase>();
+      base->camera = *base_camera;
+      base->lifting_xi = *lifting;
+      for (DirectionObservation& o : directions) o.base = base->Value(o.pixel);
+    }
+    *chosen = lifting == s_.options.lifting_xis.end()
+                  ? Candidate{}
+                  : SelectStiffness(observations, directions, used, *lifting, rad_per_px);
     if (!std::isfinite(chosen->validation_rms_rad)) {
       *error =
           "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
@@ -418,6 +532,7 @@ class CentralKindSolver : public CameraKindSolver {
     }
     *problem = DirectionSplineProblem{};
     problem->directions = PixelSpline::Layout(s_.width, s_.height, chosen->knot_spacing_px);
+    problem->directions.base = base;
     problem->curvature_penalty = chosen->curvature_penalty;
     problem->lifting_xi = chosen->lifting_xi;
     problem->cam_from_board = cam_from_board;
@@ -431,6 +546,75 @@ class CentralKindSolver : public CameraKindSolver {
     problem->reference_grid = poses_constant ? -1 : reference_;
     problem->observations = observations;
     return AdjustDirectionSpline(s_.options.spline_adjustment, problem, summary, error);
+  }
+
+  // The anchor (calib/anchor_camera.h) with the smaller RMS of two fits: from the ray adjustment's
+  // poses, and from nothing (BootstrapAnchorCamera), which sparse overlap needs: there the ray
+  // adjustment's poses can be far off (ocam_vmrimage, 7 images: 2.98 px from them, 0.32 px from
+  // nothing), and the anchor's fit is only local.
+  bool FitBestAnchor(const std::vector<PixelObservation>& observations,
+                     const std::vector<Eigen::Isometry3d>& cam_from_board,
+                     const std::vector<int>& used, AnchorFit* anchor, std::string* error) const {
+    const bool from_poses = FitAnchorCamera(observations, cam_from_board, anchor, error);
+    AnchorFit bootstrap;
+    std::vector<bool> posed;
+    std::string bootstrap_error;
+    if (!BootstrapAnchorCamera(observations, static_cast<int>(s_.grids.size()), s_.width, s_.height,
+                               &bootstrap, &posed, &bootstrap_error) ||
+        std::any_of(used.begin(), used.end(), [&](int g) { return !posed[g]; })) {
+      return from_poses;
+    }
+    if (!from_poses || bootstrap.rms_px < anchor->rms_px) *anchor = std::move(bootstrap);
+    return true;
+  }
+
+  // The angular resolution of `camera` at each observation's pixel, radians per pixel: the
+  // geometric mean of the angles between the rays half a pixel either side along u and along v
+  // (the median of the others where the camera has no ray there).
+  static std::vector<double> AngularResolution(const AnchorCamera& camera,
+                                               const std::vector<PixelObservation>& observations) {
+    std::vector<double> out(observations.size(), 0.0);
+    std::vector<double> known;
+    for (size_t i = 0; i < observations.size(); ++i) {
+      double product = 1.0;
+      for (const Eigen::Vector2d& step : {Eigen::Vector2d(0.5, 0.0), Eigen::Vector2d(0.0, 0.5)}) {
+        Eigen::Vector3d a, b;
+        if (!camera.Unproject(observations[i].pixel - step, &a) ||
+            !camera.Unproject(observations[i].pixel + step, &b)) {
+          product = 0.0;
+          break;
+        }
+        product *= std::acos(std::clamp(a.dot(b), -1.0, 1.0));
+      }
+      out[i] = std::sqrt(product);
+      if (out[i] > 0.0) known.push_back(out[i]);
+    }
+    if (known.empty()) known.push_back(1e-3);
+    std::nth_element(known.begin(), known.begin() + known.size() / 2, known.end());
+    for (double& r : out) {
+      if (!(r > 0.0)) r = known[known.size() / 2];
+    }
+    return out;
+  }
+
+  // The rigid transform a_from_b that best maps the board points of `grids` posed by b_from_board
+  // onto their positions by a_from_board (least squares, Umeyama without scale).
+  Eigen::Isometry3d AlignFrames(const std::vector<int>& grids,
+                                const std::vector<Eigen::Isometry3d>& a_from_board,
+                                const std::vector<Eigen::Isometry3d>& b_from_board) const {
+    const std::vector<Eigen::Vector2d> points = s_.board.PointsInBoard();
+    Eigen::Matrix3Xd in_a(3, grids.size() * points.size()), in_b(3, grids.size() * points.size());
+    int column = 0;
+    for (int g : grids) {
+      for (const Eigen::Vector2d& p : points) {
+        in_a.col(column) = a_from_board[g] * OnBoard(p);
+        in_b.col(column) = b_from_board[g] * OnBoard(p);
+        ++column;
+      }
+    }
+    Eigen::Isometry3d a_from_b = Eigen::Isometry3d::Identity();
+    a_from_b.matrix() = Eigen::umeyama(in_b, in_a, false);
+    return a_from_b;
   }
 
   // Poses the pending grids with the anchor's rays (RANSAC as for calibrated rays, at most 20 mrad

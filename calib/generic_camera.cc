@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace raycal {
 
@@ -85,7 +86,37 @@ PixelSpline::Support PixelSpline::SupportAt(const Eigen::Vector2d& pixel) const 
   return support;
 }
 
+Eigen::Vector3d DirectionBase::Value(const Eigen::Vector2d& pixel) const {
+  Eigen::Vector3d d;
+  if (!camera.Unproject(pixel, &d)) return Eigen::Vector3d::Zero();
+  const double scale = d.z() + lifting_xi;
+  if (!(scale > 1e-6)) return Eigen::Vector3d::Zero();
+  return spline_from_camera * (d / scale);
+}
+
+Eigen::Vector3d DirectionBase::Value(const Eigen::Vector2d& pixel, Eigen::Vector3d* d_b_d_u,
+                                     Eigen::Vector3d* d_b_d_v) const {
+  constexpr double kStep = 1e-3;  // pixels
+  const Eigen::Vector2d du(kStep, 0.0), dv(0.0, kStep);
+  *d_b_d_u = (Value(pixel + du) - Value(pixel - du)) / (2.0 * kStep);
+  *d_b_d_v = (Value(pixel + dv) - Value(pixel - dv)) / (2.0 * kStep);
+  return Value(pixel);
+}
+
+void PixelSpline::Rotate(const Eigen::Matrix3d& rotation) {
+  for (Eigen::Vector3d& c : control) c = rotation * c;
+  if (base) {
+    auto turned = std::make_shared<DirectionBase>(*base);
+    turned->spline_from_camera = rotation * base->spline_from_camera;
+    base = std::move(turned);
+  }
+}
+
 Eigen::Vector3d PixelSpline::Evaluate(const Eigen::Vector2d& pixel) const {
+  return EvaluateControls(pixel) + BaseAt(pixel);
+}
+
+Eigen::Vector3d PixelSpline::EvaluateControls(const Eigen::Vector2d& pixel) const {
   const Support support = SupportAt(pixel);
   Eigen::Vector3d value = Eigen::Vector3d::Zero();
   for (int j = 0; j < 4; ++j) {
@@ -102,6 +133,7 @@ Eigen::Vector3d PixelSpline::Evaluate(const Eigen::Vector2d& pixel, Eigen::Vecto
   Eigen::Vector3d value = Eigen::Vector3d::Zero();
   d_s_d_u->setZero();
   d_s_d_v->setZero();
+  if (base) value = base->Value(pixel, d_s_d_u, d_s_d_v);
   for (int j = 0; j < 4; ++j) {
     for (int i = 0; i < 4; ++i) {
       const Eigen::Vector3d& c = control[Index(support.col0 + i, support.row0 + j)];
@@ -126,13 +158,45 @@ double ValidityMask::CalibratedFraction() const {
   return static_cast<double>(std::count(cells.begin(), cells.end(), uint8_t{1})) / cells.size();
 }
 
-bool GenericCamera::Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const {
+bool GenericCamera::Answers(const Eigen::Vector2d& pixel, Reach reach) const {
   if (!(pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() <= width - 0.5 &&
         pixel.y() <= height - 0.5) ||
-      !mask.Contains(pixel) || directions.empty()) {
+      directions.empty()) {
     return false;
   }
-  const Eigen::Vector3d s = directions.Evaluate(pixel);
+  return mask.Contains(pixel) || (reach == Reach::kExtended && Extends());
+}
+
+Eigen::Vector3d GenericCamera::FieldAt(const Eigen::Vector2d& pixel, Reach reach) const {
+  if (reach == Reach::kCalibrated || !Extends() || mask.Contains(pixel)) {
+    return directions.Evaluate(pixel);
+  }
+  // Outside the mask: the base plus the correction, faded out over one knot spacing from the
+  // nearest calibrated cell (its distance from the pixel, cells of mask.cell_px pixels).
+  const double fade = directions.knot_spacing_px;
+  const int reach_cells = static_cast<int>(std::ceil(fade / mask.cell_px)) + 1;
+  const int cx = static_cast<int>(std::floor((pixel.x() + 0.5) / mask.cell_px));
+  const int cy = static_cast<int>(std::floor((pixel.y() + 0.5) / mask.cell_px));
+  double nearest = std::numeric_limits<double>::infinity();
+  for (int j = std::max(0, cy - reach_cells); j <= std::min(mask.rows - 1, cy + reach_cells); ++j) {
+    for (int i = std::max(0, cx - reach_cells); i <= std::min(mask.cols - 1, cx + reach_cells);
+         ++i) {
+      if (!mask.cells[static_cast<size_t>(j) * mask.cols + i]) continue;
+      // Distance from the pixel to the cell's square.
+      const double lo_u = i * mask.cell_px - 0.5, lo_v = j * mask.cell_px - 0.5;
+      const double du = std::max({lo_u - pixel.x(), 0.0, pixel.x() - lo_u - mask.cell_px});
+      const double dv = std::max({lo_v - pixel.y(), 0.0, pixel.y() - lo_v - mask.cell_px});
+      nearest = std::min(nearest, std::hypot(du, dv));
+    }
+  }
+  const double weight = std::max(0.0, 1.0 - nearest / fade);
+  const Eigen::Vector3d base = directions.BaseAt(pixel);
+  return weight > 0.0 ? Eigen::Vector3d(base + weight * directions.EvaluateControls(pixel)) : base;
+}
+
+bool GenericCamera::Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam, Reach reach) const {
+  if (!Answers(pixel, reach)) return false;
+  const Eigen::Vector3d s = FieldAt(pixel, reach);
   const double norm = s.norm();
   if (!(norm > 1e-12)) return false;
   ray_in_cam->direction = s / norm;
@@ -147,12 +211,9 @@ bool GenericCamera::Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) con
 namespace {
 
 // Direction residual of the inverse search: the pixel's ray direction minus the unit direction
-// from the pixel's ray origin to the point. False where the spline value vanishes.
-bool SearchResidual(const GenericCamera& camera, const Eigen::Vector3d& x_in_cam,
-                    const Eigen::Vector2d& pixel, Eigen::Vector3d* residual) {
-  const Eigen::Vector3d s = camera.directions.Evaluate(pixel);
-  const Eigen::Vector3d o =
-      camera.origins.empty() ? Eigen::Vector3d::Zero() : camera.origins.Evaluate(pixel);
+// from the pixel's ray origin to the point. False where the field value vanishes.
+bool SearchResidual(const Eigen::Vector3d& s, const Eigen::Vector3d& o,
+                    const Eigen::Vector3d& x_in_cam, Eigen::Vector3d* residual) {
   const Eigen::Vector3d to_point = x_in_cam - o;
   if (!(s.norm() > 1e-12) || !(to_point.norm() > 1e-12)) return false;
   *residual = s.normalized() - to_point.normalized();
@@ -176,6 +237,11 @@ bool GenericCamera::Project(const Eigen::Vector3d& x_in_cam, const ProjectOption
 
 bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
                                  Eigen::Vector2d* pixel) const {
+  auto residual_at = [&](const Eigen::Vector2d& p, Eigen::Vector3d* r) {
+    return SearchResidual(FieldAt(p, options.reach),
+                          origins.empty() ? Eigen::Vector3d::Zero() : origins.Evaluate(p), x_in_cam,
+                          r);
+  };
   // The starting sample: the one whose ray points closest to x_in_cam.
   double best_cos = -2.0;
   Eigen::Vector2d p = samples.front().pixel;
@@ -192,7 +258,7 @@ bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectO
   if (best_cos <= 0.0) return false;
 
   Eigen::Vector3d r;
-  if (!SearchResidual(*this, x_in_cam, p, &r)) return false;
+  if (!residual_at(p, &r)) return false;
   double cost = r.squaredNorm();
   constexpr double kStep = 1e-3;  // pixels, for the numeric Jacobian (the spline is a polynomial)
   bool converged = std::sqrt(cost) < options.tolerance_rad;
@@ -202,8 +268,7 @@ bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectO
       Eigen::Vector2d delta = Eigen::Vector2d::Zero();
       delta[axis] = kStep;
       Eigen::Vector3d r_plus, r_minus;
-      if (!SearchResidual(*this, x_in_cam, p + delta, &r_plus) ||
-          !SearchResidual(*this, x_in_cam, p - delta, &r_minus)) {
+      if (!residual_at(p + delta, &r_plus) || !residual_at(p - delta, &r_minus)) {
         return false;
       }
       jacobian.col(axis) = (r_plus - r_minus) / (2.0 * kStep);
@@ -219,7 +284,7 @@ bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectO
       const double margin = directions.knot_spacing_px;  // no wandering into the extrapolation
       const bool inside = next.x() > -0.5 - margin && next.y() > -0.5 - margin &&
                           next.x() < width - 0.5 + margin && next.y() < height - 0.5 + margin;
-      if (inside && SearchResidual(*this, x_in_cam, next, &r_new) && r_new.squaredNorm() < cost) {
+      if (inside && residual_at(next, &r_new) && r_new.squaredNorm() < cost) {
         p += step;
         r = r_new;
         cost = r.squaredNorm();
@@ -232,10 +297,7 @@ bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectO
   // Half-angle chord below tolerance: converged; a flat minimum away from zero is a point the
   // calibrated rays do not reach.
   if (!(std::sqrt(cost) < std::max(options.tolerance_rad, 1e-7))) return false;
-  if (!(p.x() >= -0.5 && p.y() >= -0.5 && p.x() <= width - 0.5 && p.y() <= height - 0.5) ||
-      !mask.Contains(p)) {
-    return false;
-  }
+  if (!Answers(p, options.reach)) return false;
   *pixel = p;
   return true;
 }
@@ -302,7 +364,11 @@ DirectionSplineSystem::DirectionSplineSystem(const std::vector<DirectionObservat
     const Eigen::Vector3d t1 = d.unitOrthogonal();
     const Eigen::Vector3d rows[3] = {t1, d.cross(t1),
                                      kLiftingWeight * (Eigen::Vector3d::UnitZ() + lifting_xi * d)};
-    target[3 * o + 2] = kLiftingWeight;
+    // The control points correct the base b: rows . (b + c) = (0, 0, w) for c.
+    const Eigen::Vector3d& b = observations[o].base;
+    target[3 * o] = -rows[0].dot(b);
+    target[3 * o + 1] = -rows[1].dot(b);
+    target[3 * o + 2] = kLiftingWeight - rows[2].dot(b);
     const PixelSpline::Support support = layout.SupportAt(observations[o].pixel);
     for (int j = 0; j < 4; ++j) {
       for (int i = 0; i < 4; ++i) {

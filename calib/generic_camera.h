@@ -16,6 +16,7 @@
 #define RAYCAL_CALIB_GENERIC_CAMERA_H_
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -23,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "calib/parametric_camera.h"
 #include "calib/ray.h"
 
 namespace raycal {
@@ -33,7 +35,25 @@ enum class CameraKind { kCentral, kAxial, kNonCentral };
 std::string CameraKindName(CameraKind kind);
 bool ParseCameraKind(const std::string& name, CameraKind* kind);
 
-// A uniform bicubic B-spline s(u, v) in R^3 over the pixel plane. Span i along u covers
+// The parametric base of a direction interpolant: b(pixel) = spline_from_camera * d / (d_z + xi),
+// d = camera.Unproject(pixel), the base camera's direction lifted as the spline's scale is
+// (LiftingAdmissible below, lifting_xi) in the base camera's frame, turned into the spline's
+// frame. Zero where the camera has no ray. The spline's control points are then a correction to
+// it, so its curvature penalty pulls the field towards the parametric camera, not towards a
+// pinhole, and far from the data the field is the parametric camera's.
+struct DirectionBase {
+  AnchorCamera camera;
+  Eigen::Matrix3d spline_from_camera = Eigen::Matrix3d::Identity();
+  double lifting_xi = 0.0;
+
+  Eigen::Vector3d Value(const Eigen::Vector2d& pixel) const;
+  // The value and its derivatives along u and v (per pixel; central differences).
+  Eigen::Vector3d Value(const Eigen::Vector2d& pixel, Eigen::Vector3d* d_b_d_u,
+                        Eigen::Vector3d* d_b_d_v) const;
+};
+
+// A uniform bicubic B-spline s(u, v) in R^3 over the pixel plane, plus an optional parametric
+// base (DirectionBase) added to it. Span i along u covers
 // u in [-0.5 + i * knot_spacing_px, -0.5 + (i + 1) * knot_spacing_px) and is weighted by control
 // columns i .. i + 3 (likewise rows along v). The spans cover the image: cols = ceil(W / spacing)
 // + 3, rows = ceil(H / spacing) + 3. Outside the image the boundary spans' polynomials are
@@ -42,7 +62,8 @@ struct PixelSpline {
   double knot_spacing_px = 0.0;
   int cols = 0;
   int rows = 0;
-  std::vector<Eigen::Vector3d> control;  // row-major, rows * cols
+  std::vector<Eigen::Vector3d> control;       // row-major, rows * cols
+  std::shared_ptr<const DirectionBase> base;  // null: none
 
   // A spline laid out over a width x height image, control points zero.
   static PixelSpline Layout(int width, int height, double knot_spacing_px);
@@ -60,10 +81,19 @@ struct PixelSpline {
   Support SupportAt(const Eigen::Vector2d& pixel) const;
   int Index(int col, int row) const { return row * cols + col; }
 
+  // The base (if any) plus the control points' part.
   Eigen::Vector3d Evaluate(const Eigen::Vector2d& pixel) const;
   // The value and its derivatives along u and v (per pixel).
   Eigen::Vector3d Evaluate(const Eigen::Vector2d& pixel, Eigen::Vector3d* d_s_d_u,
                            Eigen::Vector3d* d_s_d_v) const;
+  // The control points' part alone.
+  Eigen::Vector3d EvaluateControls(const Eigen::Vector2d& pixel) const;
+  // The base's value at `pixel`, zero without a base.
+  Eigen::Vector3d BaseAt(const Eigen::Vector2d& pixel) const {
+    return base ? base->Value(pixel) : Eigen::Vector3d::Zero();
+  }
+  // Turns the whole field by `rotation` (control points and base).
+  void Rotate(const Eigen::Matrix3d& rotation);
 };
 
 // One calibrated ray: the ray computed from the grid points seen at `pixel` (the paper's rays),
@@ -86,6 +116,13 @@ struct ValidityMask {
   double CalibratedFraction() const;
 };
 
+// How far a model answers: only inside its validity mask (the calibrated region), or on the whole
+// image, extended beyond the mask by its parametric base (DirectionBase): there the ray is the
+// base's plus the interpolant's correction faded out linearly over one knot spacing from the
+// calibrated region (so the field is continuous at its border and the base's further out). A
+// model without a base is not extended.
+enum class Reach { kCalibrated, kExtended };
+
 struct GenericCamera {
   int width = 0;   // pixels
   int height = 0;  // pixels
@@ -99,9 +136,12 @@ struct GenericCamera {
   // The curvature penalty the interpolant was fitted with (docs/calibration.md); kept for reports.
   double curvature_penalty = 0.0;
 
-  // The ray of `pixel` from the interpolant. False where the pixel is outside the image or the
-  // validity mask (the ray would be extrapolated) or the spline value vanishes.
-  bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const;
+  // The ray of `pixel` from the interpolant. False where the pixel is outside the image or outside
+  // what `reach` allows (Reach) or the spline value vanishes.
+  bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam,
+                 Reach reach = Reach::kCalibrated) const;
+  // Whether the model extends beyond its calibrated region (it has a parametric base).
+  bool Extends() const { return directions.base != nullptr; }
 
   // The pixel whose ray passes through x_in_cam (metres): Gauss-Newton on the interpolant from the
   // sample whose ray is closest in angle. For a central camera only the direction of x_in_cam
@@ -112,6 +152,7 @@ struct GenericCamera {
     int max_iterations = 30;
     // Converged when the angle between the pixel's ray and the point is below this, radians.
     double tolerance_rad = 1e-9;
+    Reach reach = Reach::kCalibrated;
   };
   bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const {
     return Project(x_in_cam, ProjectOptions{}, pixel);
@@ -126,6 +167,11 @@ struct GenericCamera {
   // Project for a point whose norm can be taken without overflow or underflow.
   bool ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
                     Eigen::Vector2d* pixel) const;
+  // The direction field's value at `pixel` for `reach` (zero where it has none).
+  Eigen::Vector3d FieldAt(const Eigen::Vector2d& pixel, Reach reach) const;
+  // Whether the pixel is answered for `reach`: inside the image and the mask, or (extended, with a
+  // base) inside the image.
+  bool Answers(const Eigen::Vector2d& pixel, Reach reach) const;
 };
 
 // ---- Fitting the interpolant ------------------------------------------------------------------
@@ -134,6 +180,9 @@ struct GenericCamera {
 struct DirectionObservation {
   Eigen::Vector2d pixel;
   Eigen::Vector3d direction;
+  // The spline's base at `pixel` (PixelSpline::BaseAt), which the fit's control points correct;
+  // zero without a base.
+  Eigen::Vector3d base = Eigen::Vector3d::Zero();
 };
 
 // The curvature penalty of a spline laid out with `knot_spacing_px`: for every control point, its
@@ -163,11 +212,11 @@ bool LiftingAdmissible(const std::vector<DirectionObservation>& observations, do
 // relative to the angle residuals.
 inline constexpr double kLiftingWeight = 1.0;
 
-// Linear least-squares fit of the control points to `observations`: minimises
-// sum |(I - d d^T) s(pixel)|^2 (the sine of the angle between s and d, times |s|) +
-// kLiftingWeight^2 ((e_z + xi d) . s - 1)^2 (the lifting residual, |s| replaced by d . s) +
-// curvature_penalty * curvature (above), one sparse solve. A tiny ridge keeps control points far
-// from the data defined. Returns false if the system is singular.
+// Linear least-squares fit of the control points to `observations` (s = the observation's base +
+// the control points' part): minimises sum |(I - d d^T) s(pixel)|^2 (the sine of the angle between
+// s and d, times |s|) + kLiftingWeight^2 ((e_z + xi d) . s - 1)^2 (the lifting residual, |s|
+// replaced by d . s) + curvature_penalty * curvature (above), one sparse solve. A tiny ridge keeps
+// control points far from the data defined. Returns false if the system is singular.
 [[nodiscard]] bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
                                       double curvature_penalty, double lifting_xi,
                                       PixelSpline* spline, std::string* error);

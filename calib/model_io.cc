@@ -1,8 +1,10 @@
 #include "calib/model_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 
 #include "calib/atomic_file.h"
@@ -132,6 +134,47 @@ bool ReadSpline(JsonInput& in, const json& interpolant, const char* key, int con
   return true;
 }
 
+// interpolant.base (docs/model-file.md): the parametric base of the direction spline.
+bool ReadBase(JsonInput& in, const json& interpolant, PixelSpline* spline) {
+  const json* node;
+  std::string family;
+  auto base = std::make_shared<DirectionBase>();
+  if (!in.Member(interpolant, "interpolant", "base", &node) ||
+      !in.String(*node, "interpolant.base", "family", &family) ||
+      !in.Number(*node, "interpolant.base", "lifting_xi", &base->lifting_xi)) {
+    return false;
+  }
+  if (!ParseAnchorFamily(family, &base->camera.family)) {
+    return in.Fail("interpolant.base.family",
+                   "is '" + family + "', expected 'unified' or 'kannala-brandt'");
+  }
+  if (!(base->lifting_xi >= 0.0 && base->lifting_xi <= 10.0)) {
+    return in.Fail("interpolant.base.lifting_xi", "is out of range, expected 0 to 10");
+  }
+  std::vector<double> data;
+  int rows = 0;
+  if (!ReadMatrix(in, *node, "interpolant.base", "params", 9, &data, &rows)) return false;
+  if (rows != 1) return in.Fail("interpolant.base.params.rows", "is not 1");
+  std::copy(data.begin(), data.end(), base->camera.params.begin());
+  if (!(base->camera.params[0] > 0.0 && base->camera.params[1] > 0.0)) {
+    return in.Fail("interpolant.base.params", "has a focal length that is not positive");
+  }
+  if (!ReadMatrix(in, *node, "interpolant.base", "spline_from_camera", 3, &data, &rows)) {
+    return false;
+  }
+  if (rows != 3) return in.Fail("interpolant.base.spline_from_camera.rows", "is not 3");
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) base->spline_from_camera(r, c) = data[3 * r + c];
+  }
+  const Eigen::Matrix3d& rotation = base->spline_from_camera;
+  if (!(rotation.transpose() * rotation).isApprox(Eigen::Matrix3d::Identity(), 1e-6) ||
+      !(rotation.determinant() > 0.0)) {
+    return in.Fail("interpolant.base.spline_from_camera", "is not a rotation");
+  }
+  spline->base = std::move(base);
+  return true;
+}
+
 }  // namespace
 
 std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics& statistics,
@@ -153,6 +196,17 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
                    {"control_rows", camera.directions.rows},
                    {"directions", SplineControl(camera.directions)}};
   if (!camera.origins.empty()) interpolant["origins"] = SplineControl(camera.origins);
+  if (const DirectionBase* base = camera.directions.base.get()) {
+    json params = json::array(), rotation = json::array();
+    for (double v : base->camera.params) params.push_back(v);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) rotation.push_back(base->spline_from_camera(r, c));
+    }
+    interpolant["base"] = {{"family", AnchorFamilyName(base->camera.family)},
+                           {"params", Matrix(1, 9, "d", std::move(params))},
+                           {"spline_from_camera", Matrix(3, 3, "d", std::move(rotation))},
+                           {"lifting_xi", base->lifting_xi}};
+  }
   json root{{"format", "raycal-model"},
             {"version", kModelFileVersion},
             {"image_width", camera.width},
@@ -287,6 +341,7 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
       !ReadSpline(in, *interpolant, "origins", control_cols, control_rows, spacing, &out.origins)) {
     return false;
   }
+  if (interpolant->contains("base") && !ReadBase(in, *interpolant, &out.directions)) return false;
   if (!out.IsValid(error)) return false;
   if (provenance != nullptr) {
     const json* from;

@@ -20,7 +20,7 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
     const Eigen::Vector3d x_in_cam =
         cam_from_board * Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0.0);
     Ray ray;
-    if (camera.Unproject(match.pixel, &ray)) {
+    if (camera.Unproject(match.pixel, &ray, Reach::kExtended)) {
       const double distance = ray.DistanceTo(x_in_cam);
       const Eigen::Vector3d to_point = (x_in_cam - ray.origin).normalized();
       const double angle =
@@ -30,7 +30,9 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
       ++num_rays;
     }
     Eigen::Vector2d pixel;
-    if (camera.Project(x_in_cam, &pixel)) {
+    GenericCamera::ProjectOptions extended;
+    extended.reach = Reach::kExtended;
+    if (camera.Project(x_in_cam, extended, &pixel)) {
       sum_px += (pixel - match.pixel).squaredNorm();
       ++num_projected;
     } else {
@@ -52,13 +54,13 @@ bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image
   std::vector<Eigen::Vector3d> x_in_board;
   for (const Match& match : image.matches) {
     Ray ray;
-    if (!camera.Unproject(match.pixel, &ray)) continue;
+    if (!camera.Unproject(match.pixel, &ray, Reach::kExtended)) continue;
     rays.push_back(ray);
     x_in_board.emplace_back(match.x_in_board.x(), match.x_in_board.y(), 0.0);
   }
   if (rays.size() < 6) {
     *error = "held-out image " + image.name + " has only " + std::to_string(rays.size()) +
-             " points inside the calibrated region (need 6)";
+             " points with a ray of the model (need 6)";
     return false;
   }
   std::vector<int> inliers;
@@ -80,8 +82,10 @@ bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image
         {match.pixel, 0, Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0.0)});
   }
   BundleAdjustmentSummary summary;
-  if (!AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, error)) return false;
-  *cam_from_board = problem.cam_from_board[0];
+  if (problem.observations.size() >= 6) {
+    if (!AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, error)) return false;
+    *cam_from_board = problem.cam_from_board[0];
+  }
   *statistics = EvaluateImage(camera, image, *cam_from_board);
   statistics->role = "held out";
   return true;

@@ -60,14 +60,16 @@ struct CalibrationStatistics {
 };
 
 // Statistics of one image whose pose is known: each detected point's distance and angle to the
-// ray of its pixel, and its reprojection. Points whose pixel is not calibrated count as not
-// projected and are left out of the distances.
+// ray of its pixel, and its reprojection, as far as the model answers (Reach::kExtended: beyond
+// the calibrated region where the model has a parametric base, calib/generic_camera.h). Points
+// it does not answer count as not projected and are left out of the distances.
 ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& image,
                               const Eigen::Isometry3d& cam_from_board);
 
 // Held-out evaluation: estimates the pose of `image` from the model's rays (RANSAC,
-// calib/ray_pose.h), refines it with the model fixed (angular residual), then evaluates it.
-// Returns false with a sentence when fewer than 6 of its points are calibrated or no pose is found.
+// calib/ray_pose.h, with the extended reach as EvaluateImage), refines it with the model fixed on
+// the points inside the calibrated region (when at least 6 are), then evaluates it. Returns false
+// with a sentence when fewer than 6 of its points have a ray or no pose is found.
 [[nodiscard]] bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
                                         ImageStatistics* statistics,
                                         Eigen::Isometry3d* cam_from_board, std::string* error);

@@ -12,21 +12,29 @@ int RunProject(int argc, char** argv) {
   auto app =
       MakeApp("project",
               "Reads lines 'x y z' (metres, camera frame) on stdin and writes one line per "
-              "input: 'u v' (pixels, integer values at pixel centres), or 'nan nan' where the "
-              "point is outside the calibrated field of view or the line cannot be read.");
+              "input: 'u v' (pixels, integer values at pixel centres), or 'nan nan' where no "
+              "pixel of the model sees the point or the line cannot be read. Beyond the "
+              "calibrated region a model with a parametric base answers with it "
+              "(docs/model-file.md, \"Reach\"); --calibrated-only answers only inside the "
+              "calibrated region.");
   std::string model_path;
+  bool calibrated_only = false;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
+  app->add_flag("--calibrated-only", calibrated_only,
+                "nan where the pixel would be outside the calibrated region");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   GenericCamera camera;
   std::string error;
   if (!ReadModel(model_path, &camera, nullptr, &error)) return Fail("project", error);
+  GenericCamera::ProjectOptions options;
+  options.reach = calibrated_only ? Reach::kCalibrated : Reach::kExtended;
   std::string line;
   while (std::getline(std::cin, line)) {
     std::istringstream in(line);
     Eigen::Vector3d x_in_cam;
     Eigen::Vector2d pixel;
     if (!(in >> x_in_cam.x() >> x_in_cam.y() >> x_in_cam.z()) ||
-        !camera.Project(x_in_cam, &pixel)) {
+        !camera.Project(x_in_cam, options, &pixel)) {
       std::printf("nan nan\n");
       continue;
     }

@@ -13,10 +13,15 @@ int RunUnproject(int argc, char** argv) {
       MakeApp("unproject",
               "Reads lines 'u v' (pixels, integer values at pixel centres) on stdin and "
               "writes one line per input: 'ox oy oz dx dy dz' (ray origin in metres and unit "
-              "direction, camera frame), or a line starting with 'nan' where the pixel is not "
-              "calibrated or the line cannot be read.");
+              "direction, camera frame), or a line starting with 'nan' where the model has no "
+              "ray or the line cannot be read. Beyond the calibrated region a model with a "
+              "parametric base answers with it (docs/model-file.md, \"Reach\"); "
+              "--calibrated-only answers only inside the calibrated region.");
   std::string model_path;
+  bool calibrated_only = false;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
+  app->add_flag("--calibrated-only", calibrated_only,
+                "nan outside the calibrated region (only measured rays)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   GenericCamera camera;
   std::string error;
@@ -26,7 +31,8 @@ int RunUnproject(int argc, char** argv) {
     std::istringstream in(line);
     Eigen::Vector2d pixel;
     Ray ray;
-    if (!(in >> pixel.x() >> pixel.y()) || !camera.Unproject(pixel, &ray)) {
+    if (!(in >> pixel.x() >> pixel.y()) ||
+        !camera.Unproject(pixel, &ray, calibrated_only ? Reach::kCalibrated : Reach::kExtended)) {
       std::printf("nan nan nan nan nan nan\n");
       continue;
     }
