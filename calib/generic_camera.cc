@@ -167,36 +167,9 @@ bool GenericCamera::Answers(const Eigen::Vector2d& pixel, Reach reach) const {
   return mask.Contains(pixel) || (reach == Reach::kExtended && Extends());
 }
 
-Eigen::Vector3d GenericCamera::FieldAt(const Eigen::Vector2d& pixel, Reach reach) const {
-  if (reach == Reach::kCalibrated || !Extends() || mask.Contains(pixel)) {
-    return directions.Evaluate(pixel);
-  }
-  // Outside the mask: the base plus the correction, faded out over one knot spacing from the
-  // nearest calibrated cell (its distance from the pixel, cells of mask.cell_px pixels).
-  const double fade = directions.knot_spacing_px;
-  const int reach_cells = static_cast<int>(std::ceil(fade / mask.cell_px)) + 1;
-  const int cx = static_cast<int>(std::floor((pixel.x() + 0.5) / mask.cell_px));
-  const int cy = static_cast<int>(std::floor((pixel.y() + 0.5) / mask.cell_px));
-  double nearest = std::numeric_limits<double>::infinity();
-  for (int j = std::max(0, cy - reach_cells); j <= std::min(mask.rows - 1, cy + reach_cells); ++j) {
-    for (int i = std::max(0, cx - reach_cells); i <= std::min(mask.cols - 1, cx + reach_cells);
-         ++i) {
-      if (!mask.cells[static_cast<size_t>(j) * mask.cols + i]) continue;
-      // Distance from the pixel to the cell's square.
-      const double lo_u = i * mask.cell_px - 0.5, lo_v = j * mask.cell_px - 0.5;
-      const double du = std::max({lo_u - pixel.x(), 0.0, pixel.x() - lo_u - mask.cell_px});
-      const double dv = std::max({lo_v - pixel.y(), 0.0, pixel.y() - lo_v - mask.cell_px});
-      nearest = std::min(nearest, std::hypot(du, dv));
-    }
-  }
-  const double weight = std::max(0.0, 1.0 - nearest / fade);
-  const Eigen::Vector3d base = directions.BaseAt(pixel);
-  return weight > 0.0 ? Eigen::Vector3d(base + weight * directions.EvaluateControls(pixel)) : base;
-}
-
 bool GenericCamera::Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam, Reach reach) const {
   if (!Answers(pixel, reach)) return false;
-  const Eigen::Vector3d s = FieldAt(pixel, reach);
+  const Eigen::Vector3d s = directions.Evaluate(pixel);
   const double norm = s.norm();
   if (!(norm > 1e-12)) return false;
   ray_in_cam->direction = s / norm;
@@ -238,7 +211,7 @@ bool GenericCamera::Project(const Eigen::Vector3d& x_in_cam, const ProjectOption
 bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
                                  Eigen::Vector2d* pixel) const {
   auto residual_at = [&](const Eigen::Vector2d& p, Eigen::Vector3d* r) {
-    return SearchResidual(FieldAt(p, options.reach),
+    return SearchResidual(directions.Evaluate(p),
                           origins.empty() ? Eigen::Vector3d::Zero() : origins.Evaluate(p), x_in_cam,
                           r);
   };

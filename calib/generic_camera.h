@@ -117,10 +117,12 @@ struct ValidityMask {
 };
 
 // How far a model answers: only inside its validity mask (the calibrated region), or on the whole
-// image, extended beyond the mask by its parametric base (DirectionBase): there the ray is the
-// base's plus the interpolant's correction faded out linearly over one knot spacing from the
-// calibrated region (so the field is continuous at its border and the base's further out). A
-// model without a base is not extended.
+// image where the model has a parametric base (DirectionBase): there the field is the same
+// function as inside, the base plus the interpolant's correction, whose curvature penalty carries
+// it on smoothly (and nearly linearly) beyond the boards, so the base gives the shape. A model
+// without a base is not extended (a spline alone extrapolates its boundary polynomials). On
+// ocam_vmrimage (4 folds) the extension answers every held-out point, at 0.354 px where OpenCV's
+// omnidir gives 0.347; the correction faded out over one knot spacing gave 0.353 px.
 enum class Reach { kCalibrated, kExtended };
 
 struct GenericCamera {
@@ -167,8 +169,6 @@ struct GenericCamera {
   // Project for a point whose norm can be taken without overflow or underflow.
   bool ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
                     Eigen::Vector2d* pixel) const;
-  // The direction field's value at `pixel` for `reach` (zero where it has none).
-  Eigen::Vector3d FieldAt(const Eigen::Vector2d& pixel, Reach reach) const;
   // Whether the pixel is answered for `reach`: inside the image and the mask, or (extended, with a
   // base) inside the image.
   bool Answers(const Eigen::Vector2d& pixel, Reach reach) const;

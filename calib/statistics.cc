@@ -70,22 +70,21 @@ bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image
     *error = "no pose found for held-out image " + image.name + ": " + pose_error;
     return false;
   }
-  // Refine on every calibrated point with the interpolant held fixed.
+  // Refine on every point the model answers (Reach::kExtended) with the interpolant held fixed.
   DirectionSplineProblem problem;
   problem.directions = camera.directions;
   problem.cam_from_board = {*cam_from_board};
   problem.grid_constant = {false};
   problem.spline_constant = true;
   for (const Match& match : image.matches) {
-    if (!camera.mask.Contains(match.pixel)) continue;
+    Ray ray;
+    if (!camera.Unproject(match.pixel, &ray, Reach::kExtended)) continue;
     problem.observations.push_back(
         {match.pixel, 0, Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0.0)});
   }
   BundleAdjustmentSummary summary;
-  if (problem.observations.size() >= 6) {
-    if (!AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, error)) return false;
-    *cam_from_board = problem.cam_from_board[0];
-  }
+  if (!AdjustDirectionSpline(BundleAdjustmentOptions{}, &problem, &summary, error)) return false;
+  *cam_from_board = problem.cam_from_board[0];
   *statistics = EvaluateImage(camera, image, *cam_from_board);
   statistics->role = "held out";
   return true;

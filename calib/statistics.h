@@ -67,8 +67,8 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
                               const Eigen::Isometry3d& cam_from_board);
 
 // Held-out evaluation: estimates the pose of `image` from the model's rays (RANSAC,
-// calib/ray_pose.h, with the extended reach as EvaluateImage), refines it with the model fixed on
-// the points inside the calibrated region (when at least 6 are), then evaluates it. Returns false
+// calib/ray_pose.h), refines it with the model fixed, then evaluates it; all three on the points
+// the model answers with its extended reach, as EvaluateImage. Returns false
 // with a sentence when fewer than 6 of its points have a ray or no pose is found.
 [[nodiscard]] bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
                                         ImageStatistics* statistics,

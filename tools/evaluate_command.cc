@@ -269,14 +269,17 @@ struct MethodRow {
 };
 
 // The reprojection error in pixels of each of image's points with the model fixed and the pose
-// cam_from_board; NaN where the model does not project the point.
+// cam_from_board; NaN where the model does not project the point (with the model's extended reach,
+// as `raycal project` answers by default: calib/generic_camera.h).
 std::vector<double> ReprojectionErrors(const GenericCamera& model, const ImageMatches& image,
                                        const Eigen::Isometry3d& cam_from_board) {
   std::vector<double> errors;
+  GenericCamera::ProjectOptions extended;
+  extended.reach = Reach::kExtended;
   for (const Match& m : image.matches) {
     Eigen::Vector2d pixel;
     const Eigen::Vector3d x(m.x_in_board.x(), m.x_in_board.y(), 0.0);
-    errors.push_back(model.Project(cam_from_board * x, &pixel)
+    errors.push_back(model.Project(cam_from_board * x, extended, &pixel)
                          ? (pixel - m.pixel).norm()
                          : std::numeric_limits<double>::quiet_NaN());
   }
