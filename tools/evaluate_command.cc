@@ -3,6 +3,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,9 @@
 
 #include "acquire/calibration_job.h"
 #include "acquire/detection.h"
+#include "acquire/detector.h"
+#include "acquire/render/ground_truth.h"
+#include "acquire/render/renderer.h"
 #include "calib/board.h"
 #include "calib/board_interpolation.h"
 #include "calib/calibrator.h"
@@ -29,6 +33,27 @@ namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 constexpr char kName[] = "evaluate";
 
+// Accumulates per-point errors into one RMS over points.
+struct RmsSum {
+  double sum_sq = 0.0;
+  int count = 0;
+  // The finite errors, those with keep[i] only when keep is given.
+  void Add(const std::vector<double>& errors, const std::vector<bool>* keep = nullptr) {
+    for (size_t i = 0; i < errors.size(); ++i) {
+      if (!std::isfinite(errors[i]) || (keep != nullptr && !(*keep)[i])) continue;
+      sum_sq += errors[i] * errors[i];
+      ++count;
+    }
+  }
+  void Add(const RmsSum& other) {
+    sum_sq += other.sum_sq;
+    count += other.count;
+  }
+  double Rms() const {
+    return count > 0 ? std::sqrt(sum_sq / count) : std::numeric_limits<double>::quiet_NaN();
+  }
+};
+
 // ---- synthetic ---------------------------------------------------------------------------------
 
 struct RayError {
@@ -39,174 +64,396 @@ struct RayError {
 
 // RMS angle between `model` rays and the truth's after the best rotation truth_from_model (Kabsch
 // over directions); pairs are (model, truth) unit directions, rad_per_px the truth's mean angle
-// between neighbouring pixels over the same pixels.
+// between neighbouring pixels over the union of the boards.
 RayError RayErrorOf(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& pairs,
                     double rad_per_px) {
   RayError result;
   result.num_pixels = static_cast<int>(pairs.size());
+  if (pairs.empty()) return result;
   result.rms_angle_rad = AlignedAngularError(pairs).rms_rad;
   result.rms_px = result.rms_angle_rad / rad_per_px;
   return result;
 }
 
-struct SyntheticResult {
-  std::string camera;
-  std::string opencv_model;
-  double union_fraction = 0.0;  // of the union of board regions, calibrated by raycal
-  RayError raycal, opencv;
-  int opencv_failed_pixels = 0;  // pixels of the set where OpenCV's model has no ray
-  std::string opencv_error;
-  double knot_spacing_px = 0.0, curvature_penalty = 0.0, lifting_xi = 0.0;  // raycal's interpolant
-  std::string poses;                       // how raycal fixed the grid poses
-  std::vector<std::string> unused_images;  // "name: reason" of the images raycal did not use
+// Where the board points of the synthetic evaluation come from.
+enum class SyntheticInput {
+  kRender,  // images rendered by acquire/render, detected by raycal's detector (MakeDetector)
+  kPoints,  // the exact projections plus Gaussian noise of noise_px
 };
 
-OpenCvModel TrueFamily(const std::string& camera) {
-  if (camera == "fisheye") return OpenCvModel::kFisheye;
-  if (camera == "hypercata") return OpenCvModel::kOmnidir;
-  return OpenCvModel::kRational;
+struct SyntheticOptions {
+  std::string board_spec = "checkerboard:9x6:0.03";
+  int num_images = 0;  // 0: DefaultViews
+  PosePlan plan = PosePlan::kSparseChains;
+  double max_triple_fraction = 0.12;  // kSparseChains
+  SyntheticInput input = SyntheticInput::kRender;
+  double noise_px = 0.3;  // kPoints: pixels
+  RenderOptions render;   // kRender (its seed is unused: see RenderedIndex)
+  double step_px = 4.0;   // lattice of the error, pixels
+};
+
+// Views per seed when --images is 0: as many as the sparse plan fits with 12% of the pixels in
+// three boards on the narrow cameras (a board covers a larger part of their image); the wide
+// cameras' 20 cover a third to a half of their image.
+int DefaultViews(const std::string& camera) {
+  return camera == "fisheye" || camera == "hypercata" ? 20 : 12;
 }
 
-bool EvaluateSynthetic(const CalibratorOptions& calibrator, const std::string& camera_name,
-                       int num_images, double noise_px, uint64_t seed, double step_px,
-                       SyntheticResult* result, std::string* error) {
-  std::unique_ptr<AnalyticCamera> truth = MakeAnalyticCamera(camera_name, 0, 0, error);
-  if (!truth) return false;
-  Board board;
-  if (!ParseBoardSpec("checkerboard:9x6:0.03", &board, error)) return false;
+// The noise of image i of seed S is seeded by S * 10000 + i, so one renderer (whose setup, the rays
+// of every supersample, costs about a second) serves every seed.
+int RenderedIndex(uint64_t seed, size_t image) {
+  return static_cast<int>((seed % 200000) * 10000 + image % 10000);
+}
+
+// The board points of one seed's views as the calibrators get them.
+struct SyntheticImages {
+  std::vector<ImageMatches> images;  // views with 6 points or more, named as the plan's views
+  int num_views = 0;
+  std::vector<std::string> missed;  // "name: N points found" of the other views
+  RmsSum detection_px;              // kRender: detected points against their exact projections
+};
+
+bool MakeSyntheticImages(const AnalyticCamera& truth, const Board& board,
+                         const SyntheticOptions& options, uint64_t seed,
+                         const BoardRenderer* renderer, SyntheticImages* out, std::string* error) {
   SyntheticRigOptions rig;
-  rig.num_images = num_images;
+  rig.num_images = options.num_images > 0 ? options.num_images : DefaultViews(truth.Name());
   rig.seed = seed;
+  rig.plan = options.plan;
+  rig.max_triple_fraction = options.max_triple_fraction;
   std::vector<SyntheticView> views;
-  if (!MakeSyntheticViews(*truth, board, rig, &views, error)) return false;
-  std::mt19937_64 random(seed);
-  std::normal_distribution<double> noise(0.0, noise_px);
-  std::vector<ImageMatches> images;
-  for (SyntheticView& view : views) {
-    for (Match& m : view.matches.matches) m.pixel += Eigen::Vector2d(noise(random), noise(random));
-    images.push_back(view.matches);
+  if (!MakeSyntheticViews(truth, board, rig, &views, error)) return false;
+  out->num_views = static_cast<int>(views.size());
+  if (options.input == SyntheticInput::kPoints) {
+    std::mt19937_64 random(seed);
+    std::normal_distribution<double> noise(0.0, options.noise_px);
+    for (SyntheticView& view : views) {
+      for (Match& m : view.matches.matches) {
+        m.pixel += Eigen::Vector2d(noise(random), noise(random));
+      }
+      out->images.push_back(view.matches);
+    }
+    return true;
   }
-  const int width = truth->Width(), height = truth->Height();
+  // One detector per seed, as one run of `raycal calibrate` on one set.
+  std::unique_ptr<Detector> detector = MakeDetector(board, {}, error);
+  if (!detector) return false;
+  for (size_t i = 0; i < views.size(); ++i) {
+    const cv::Mat image = renderer->Render(views[i].cam_from_board, RenderedIndex(seed, i));
+    Detection detection;
+    if (!detector->Detect(image, &detection, error)) return false;
+    const DetectionScore score =
+        ScoreDetection(board, MakeGroundTruthFrame(truth, board, views[i]), detection);
+    out->detection_px.Add(score.errors_px);
+    ImageMatches matches = ToImageMatches(board, detection, views[i].matches.name);
+    if (matches.matches.size() < 6) {
+      out->missed.push_back(matches.name + ": " + std::to_string(matches.matches.size()) +
+                            " points found");
+      continue;
+    }
+    out->images.push_back(std::move(matches));
+  }
+  return true;
+}
+
+// The OpenCV models raycal is measured against: the camera's true family, or for a camera outside
+// every family (wavy) all of them, the best counting.
+std::vector<OpenCvModel> ReferenceModels(const std::string& camera) {
+  if (camera == "pinhole") return {OpenCvModel::kPinhole};
+  if (camera == "fisheye") return {OpenCvModel::kFisheye};
+  if (camera == "hypercata") return {OpenCvModel::kOmnidir};
+  return {OpenCvModel::kPinhole, OpenCvModel::kRational, OpenCvModel::kFisheye,
+          OpenCvModel::kOmnidir};
+}
+
+bool InsideEveryFamily(const std::string& camera) { return ReferenceModels(camera).size() == 1; }
+
+struct OpenCvResult {
+  std::string model;
+  RayError error;
+  int images_used = 0;
+  std::vector<std::string> left_out;
+};
+
+struct SyntheticRun {
+  uint64_t seed = 0;
+  SyntheticImages input;
+  double union_fraction = 0.0;   // of the pixels the camera sees, inside some board
+  double triple_fraction = 0.0;  // of the pixels the camera sees, inside three boards or more
+  double calibrated_fraction = 0.0;  // of the union, calibrated by raycal
+  RayError raycal;
+  int raycal_used = 0;
+  std::vector<std::string> raycal_unused;  // "name: reason"
+  double knot_spacing_px = 0.0, curvature_penalty = 0.0, lifting_xi = 0.0;
+  std::string poses;  // how raycal fixed the grid poses
+  bool has_opencv = false;
+  OpenCvResult opencv;                   // the reference: the best of the fitted models
+  std::vector<OpenCvResult> all_opencv;  // every model fitted
+  std::vector<std::string> opencv_notes;
+  double seconds = 0.0;  // wall time of the run
+};
+
+bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCamera& truth,
+                          const Board& board, const SyntheticOptions& options, uint64_t seed,
+                          const BoardRenderer* renderer, SyntheticRun* run, std::string* error) {
+  const auto start = std::chrono::steady_clock::now();
+  run->seed = seed;
+  if (!MakeSyntheticImages(truth, board, options, seed, renderer, &run->input, error)) return false;
+  const std::vector<ImageMatches>& images = run->input.images;
+  const std::string camera = truth.Name();
+  const int width = truth.Width(), height = truth.Height();
 
   GenericCamera model;
   CalibrationReport report;
   if (!CalibrateMatches(board, width, height, images, calibrator, &model, &report, error)) {
-    *error = "raycal failed on the synthetic " + camera_name + " camera: " + *error;
+    *error = "raycal failed on the synthetic " + camera + " camera, seed " +
+             std::to_string(seed) + ": " + *error;
     return false;
   }
-  result->camera = camera_name;
-  result->knot_spacing_px = report.statistics.knot_spacing_px;
-  result->curvature_penalty = report.statistics.curvature_penalty;
-  result->lifting_xi = report.statistics.lifting_xi;
-  result->poses = report.statistics.pose_anchor.empty()
-                      ? "refined with the interpolant"
-                      : "fixed by the " + report.statistics.pose_anchor + " model";
+  run->knot_spacing_px = report.statistics.knot_spacing_px;
+  run->curvature_penalty = report.statistics.curvature_penalty;
+  run->lifting_xi = report.statistics.lifting_xi;
+  run->poses = report.statistics.pose_anchor.empty()
+                   ? "refined with the interpolant"
+                   : "fixed by the " + report.statistics.pose_anchor + " model";
   for (const ImageStatistics& image : report.statistics.images) {
-    if (image.role != "used") result->unused_images.push_back(image.name + ": " + image.reason);
-  }
-  const OpenCvModel family = TrueFamily(camera_name);
-  result->opencv_model = OpenCvModelName(family);
-  OpenCvCamera opencv;
-  bool opencv_ok =
-      FitOpenCvCamera(family, images, width, height, {}, &opencv, &result->opencv_error);
-  // cv::fisheye cannot represent the 190-degree fisheye's boards beyond 90 degrees; OpenCV's
-  // omnidirectional (Mei) model can, so it stands in as OpenCV's best model there.
-  if (!opencv_ok && family != OpenCvModel::kOmnidir) {
-    while (!result->opencv_error.empty() &&
-           std::isspace(static_cast<unsigned char>(result->opencv_error.back()))) {
-      result->opencv_error.pop_back();  // OpenCV's exception texts end with a newline
+    if (image.role == "used") {
+      ++run->raycal_used;
+    } else {
+      run->raycal_unused.push_back(image.name + ": " + image.reason);
     }
-    std::string omnidir_error;
-    opencv_ok =
-        FitOpenCvCamera(OpenCvModel::kOmnidir, images, width, height, {}, &opencv, &omnidir_error);
-    result->opencv_error += opencv_ok ? "; omnidir fitted instead" : "; omnidir: " + omnidir_error;
-    if (opencv_ok) result->opencv_model = OpenCvModelName(OpenCvModel::kOmnidir);
   }
 
-  // The pixel set: lattice pixels inside the union of board regions that raycal calibrated and
-  // the truth sees. Both models are measured on exactly these pixels.
+  std::vector<OpenCvCamera> fitted;
+  std::vector<OpenCvModel> models = ReferenceModels(camera);
+  for (OpenCvModel m : models) {
+    OpenCvCamera opencv;
+    std::string opencv_error;
+    if (FitOpenCvCamera(m, images, width, height, {}, &opencv, &opencv_error)) {
+      fitted.push_back(std::move(opencv));
+    } else {
+      run->opencv_notes.push_back(opencv_error);
+    }
+  }
+  // cv::fisheye may fit too few of the 190-degree fisheye's boards, which reach beyond 90
+  // degrees; OpenCV's omnidirectional (Mei) model then stands in as its best model there.
+  if (fitted.empty() && models.size() == 1 && models[0] != OpenCvModel::kOmnidir) {
+    OpenCvCamera opencv;
+    std::string opencv_error;
+    if (FitOpenCvCamera(OpenCvModel::kOmnidir, images, width, height, {}, &opencv,
+                        &opencv_error)) {
+      run->opencv_notes.push_back("omnidir fitted instead");
+      fitted.push_back(std::move(opencv));
+    } else {
+      run->opencv_notes.push_back(opencv_error);
+    }
+  }
+
+  // The lattice pixels the truth sees, each in how many boards; the errors over the union.
   std::vector<BoardInterpolator> boards;
   for (const ImageMatches& image : images) boards.emplace_back(board, image);
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> raycal_pairs, opencv_pairs;
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> raycal_pairs;
+  std::vector<std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>> opencv_pairs(
+      fitted.size());
   double sum_rad_per_px = 0.0;
-  for (double v = 0.0; v < height; v += step_px) {
-    for (double u = 0.0; u < width; u += step_px) {
+  int seen = 0, in_union = 0, in_three = 0;
+  for (double v = 0.0; v < height; v += options.step_px) {
+    for (double u = 0.0; u < width; u += options.step_px) {
       const Eigen::Vector2d pixel(u, v);
+      Ray true_ray, true_next;
+      if (!truth.Unproject(pixel, &true_ray)) continue;
+      ++seen;
+      int count = 0;
       Eigen::Vector2d x;
-      if (std::none_of(boards.begin(), boards.end(),
-                       [&](const BoardInterpolator& b) { return b.Interpolate(pixel, &x); })) {
-        continue;
+      for (const BoardInterpolator& b : boards) count += b.Interpolate(pixel, &x);
+      if (count == 0) continue;
+      ++in_union;
+      in_three += count >= 3;
+      if (truth.Unproject(pixel + Eigen::Vector2d(0.5, 0.0), &true_next)) {
+        sum_rad_per_px +=
+            2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction), -1.0, 1.0));
       }
-      Ray ray, true_ray, true_next;
-      if (!model.Unproject(pixel, &ray) || !truth->Unproject(pixel, &true_ray) ||
-          !truth->Unproject(pixel + Eigen::Vector2d(0.5, 0.0), &true_next)) {
-        continue;
-      }
-      raycal_pairs.emplace_back(ray.direction, true_ray.direction);
-      sum_rad_per_px +=
-          2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction), -1.0, 1.0));
-      Eigen::Vector3d direction;
-      if (!opencv_ok) continue;
-      if (opencv.Unproject(pixel, &direction)) {
-        opencv_pairs.emplace_back(direction, true_ray.direction);
-      } else {
-        ++result->opencv_failed_pixels;
+      Ray ray;
+      if (model.Unproject(pixel, &ray)) raycal_pairs.emplace_back(ray.direction, true_ray.direction);
+      for (size_t k = 0; k < fitted.size(); ++k) {
+        Eigen::Vector3d direction;
+        if (fitted[k].Unproject(pixel, &direction)) {
+          opencv_pairs[k].emplace_back(direction, true_ray.direction);
+        }
       }
     }
   }
   if (raycal_pairs.empty()) {
-    *error =
-        "raycal calibrated no pixel inside the boards of the synthetic " + camera_name + " camera.";
+    *error = "raycal calibrated no pixel inside the boards of the synthetic " + camera +
+             " camera, seed " + std::to_string(seed) + ".";
     return false;
   }
-  const double rad_per_px = sum_rad_per_px / raycal_pairs.size();
-  result->raycal = RayErrorOf(raycal_pairs, rad_per_px);
-  result->opencv = RayErrorOf(opencv_pairs, rad_per_px);
-  result->union_fraction =
-      CompareWithTruth(model, *truth, board, images, step_px).union_calibrated_fraction;
+  const double rad_per_px = sum_rad_per_px / in_union;
+  run->union_fraction = static_cast<double>(in_union) / seen;
+  run->triple_fraction = static_cast<double>(in_three) / seen;
+  run->calibrated_fraction = static_cast<double>(raycal_pairs.size()) / in_union;
+  run->raycal = RayErrorOf(raycal_pairs, rad_per_px);
+  for (size_t k = 0; k < fitted.size(); ++k) {
+    OpenCvResult result{OpenCvModelName(fitted[k].model), RayErrorOf(opencv_pairs[k], rad_per_px),
+                        fitted[k].num_train_images, fitted[k].left_out};
+    if (result.error.num_pixels < in_union) {
+      run->opencv_notes.push_back(result.model + " has no ray at " +
+                                  std::to_string(in_union - result.error.num_pixels) + " of " +
+                                  std::to_string(in_union) + " union pixels");
+    }
+    run->all_opencv.push_back(result);
+    if (result.error.num_pixels > 0 &&
+        (!run->has_opencv || result.error.rms_angle_rad < run->opencv.error.rms_angle_rad)) {
+      run->opencv = result;
+      run->has_opencv = true;
+    }
+  }
+  run->seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return true;
 }
 
-int RunSynthetic(const CalibratorOptions& calibrator, const std::string& camera, int num_images,
-                 double noise_px, uint64_t seed, double step_px) {
-  std::vector<std::string> cameras = {camera};
-  if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata"};
-  std::printf("synthetic rig, %d images, noise %.3g px, seed %llu, lattice %.3g px\n", num_images,
-              noise_px, static_cast<unsigned long long>(seed), step_px);
-  std::printf("%-10s %-9s %9s %12s %10s %12s %10s %7s %8s\n", "camera", "opencv", "calibr.",
-              "raycal deg", "raycal px", "opencv deg", "opencv px", "ratio", "target");
-  bool all_met = true;
-  for (const std::string& name : cameras) {
-    SyntheticResult r;
-    std::string error;
-    if (!EvaluateSynthetic(calibrator, name, num_images, noise_px, seed, step_px, &r, &error)) {
-      return Fail(kName, error);
-    }
-    // No OpenCV model fitted: not comparable, and not counted against the target.
-    const bool comparable = r.opencv.num_pixels > 0;
-    const double ratio = r.raycal.rms_angle_rad / r.opencv.rms_angle_rad;
-    const bool met = ratio <= 1.5;
-    all_met = all_met && (met || !comparable);
-    std::printf("%-10s %-9s %8.1f%% %12.5f %10.4f %12.5f %10.4f %7.2f %8s\n", name.c_str(),
-                r.opencv_model.c_str(), 100.0 * r.union_fraction, r.raycal.rms_angle_rad * kDeg,
-                r.raycal.rms_px, r.opencv.rms_angle_rad * kDeg, r.opencv.rms_px, ratio,
-                !comparable ? "n/a"
-                : met       ? "met"
-                            : "MISSED");
+std::string Percent(double fraction) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.1f%%", 100.0 * fraction);
+  return text;
+}
+
+std::string Used(int used, int of) { return std::to_string(used) + "/" + std::to_string(of); }
+
+// Whether the run meets issue 11's target: inside the families, raycal's error at most 1.5 times
+// OpenCV's true family with the whole union calibrated (99% of its lattice pixels: cells at the
+// union's border may fall either side); outside them, OpenCV's best model at least 4 times
+// raycal's error.
+constexpr double kFamilyRatio = 1.5, kOutsideFactor = 4.0, kWholeUnion = 0.99;
+
+int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::string>& cameras,
+                 const std::vector<uint64_t>& seeds, const SyntheticOptions& options) {
+  std::string error;
+  Board board;
+  if (!ParseBoardSpec(options.board_spec, &board, &error)) return Fail(kName, error);
+  std::string seeds_text;
+  for (uint64_t seed : seeds) seeds_text += (seeds_text.empty() ? "" : ",") + std::to_string(seed);
+  if (options.input == SyntheticInput::kRender) {
     std::printf(
-        "  raycal interpolant: knot spacing %.0f px, curvature penalty %g, lifting xi %g; "
-        "grid poses %s\n",
-        r.knot_spacing_px, r.curvature_penalty, r.lifting_xi, r.poses.c_str());
-    for (const std::string& unused : r.unused_images) {
-      std::printf("  raycal did not use %s\n", unused.c_str());
-    }
-    if (!r.opencv_error.empty()) std::printf("  opencv: %s\n", r.opencv_error.c_str());
-    if (r.opencv_failed_pixels > 0) {
-      std::printf("  opencv has no ray at %d of %d pixels\n", r.opencv_failed_pixels,
-                  r.raycal.num_pixels);
-    }
+        "synthetic rig: images rendered (supersample %d, blur %.3g px, noise %.3g grey levels, "
+        "vignetting %.3g) and detected by raycal's detector\n",
+        options.render.supersample, options.render.blur_sigma_px, options.render.noise_sigma,
+        options.render.vignetting);
+  } else {
+    std::printf("synthetic rig: exact board points plus Gaussian noise of %.3g px\n",
+                options.noise_px);
   }
-  std::printf("target raycal RMS <= 1.5 x OpenCV RMS: %s\n", all_met ? "met" : "missed");
+  const std::string views =
+      options.num_images > 0 ? std::to_string(options.num_images) + " views"
+                             : "12 views (pinhole, wavy) or 20 (fisheye, hypercata)";
+  std::printf("plan %s, %s of %s, seeds %s, lattice %.3g px\n",
+              options.plan == PosePlan::kSparseChains
+                  ? ("sparse (at most " + Percent(options.max_triple_fraction) +
+                     " of the pixels in 3+ boards)")
+                        .c_str()
+                  : "chains",
+              views.c_str(), board.ToSpec().c_str(), seeds_text.c_str(), options.step_px);
+  std::printf("%-9s %5s %6s %7s %7s %7s %7s %6s %11s %-9s %6s %11s %7s %6s\n", "camera", "seed",
+              "found", "det.px", "union", "3+", "calibr", "used", "raycal_deg", "opencv", "used",
+              "opencv_deg", "ratio", "s");
+  struct Summary {
+    std::string camera, reference;
+    double sum_raycal = 0, worst_raycal = 0, sum_opencv = 0, worst_opencv = 0, sum_ratio = 0,
+           worst_ratio = 0, min_calibrated = 1.0;
+    int runs = 0, compared = 0;
+  };
+  std::vector<Summary> summaries;
+  for (const std::string& camera : cameras) {
+    const std::unique_ptr<AnalyticCamera> truth = MakeAnalyticCamera(camera, 0, 0, &error);
+    if (!truth) return Fail(kName, error);
+    std::unique_ptr<BoardRenderer> renderer;
+    if (options.input == SyntheticInput::kRender) {
+      renderer = BoardRenderer::Create(*truth, board, options.render, &error);
+      if (!renderer) return Fail(kName, error);
+    }
+    Summary summary;
+    summary.camera = camera;
+    summary.reference =
+        InsideEveryFamily(camera) ? OpenCvModelName(ReferenceModels(camera)[0]) : "best";
+    for (uint64_t seed : seeds) {
+      SyntheticRun r;
+      if (!EvaluateSyntheticRun(calibrator, *truth, board, options, seed, renderer.get(), &r,
+                                &error)) {
+        return Fail(kName, error);
+      }
+      const double ratio = r.raycal.rms_angle_rad / r.opencv.error.rms_angle_rad;
+      std::printf(
+          "%-9s %5llu %6s %7.4f %7s %7s %7s %6s %11.5f %-9s %6s %11.5f %7.3f %6.1f\n",
+          camera.c_str(), static_cast<unsigned long long>(seed),
+          Used(static_cast<int>(r.input.images.size()), r.input.num_views).c_str(),
+          r.input.detection_px.Rms(), Percent(r.union_fraction).c_str(),
+          Percent(r.triple_fraction).c_str(), Percent(r.calibrated_fraction).c_str(),
+          Used(r.raycal_used, static_cast<int>(r.input.images.size())).c_str(),
+          r.raycal.rms_angle_rad * kDeg, r.has_opencv ? r.opencv.model.c_str() : "none",
+          Used(r.opencv.images_used, static_cast<int>(r.input.images.size())).c_str(),
+          r.opencv.error.rms_angle_rad * kDeg, ratio, r.seconds);
+      std::printf(
+          "  raycal: %.4f px; knot spacing %.0f px, curvature penalty %g, lifting xi %g; grid "
+          "poses %s\n",
+          r.raycal.rms_px, r.knot_spacing_px, r.curvature_penalty, r.lifting_xi, r.poses.c_str());
+      for (const std::string& missed : r.input.missed) {
+        std::printf("  detector: %s, left out\n", missed.c_str());
+      }
+      for (const std::string& unused : r.raycal_unused) {
+        std::printf("  raycal did not use %s\n", unused.c_str());
+      }
+      for (const OpenCvResult& o : r.all_opencv) {
+        if (r.all_opencv.size() > 1) {
+          std::printf("  opencv %s: %.5f deg, %.4f px, %s images\n", o.model.c_str(),
+                      o.error.rms_angle_rad * kDeg, o.error.rms_px,
+                      Used(o.images_used, static_cast<int>(r.input.images.size())).c_str());
+        }
+        for (const std::string& left_out : o.left_out) {
+          std::printf("  opencv %s left out %s\n", o.model.c_str(), left_out.c_str());
+        }
+      }
+      for (const std::string& note : r.opencv_notes) std::printf("  opencv: %s\n", note.c_str());
+      ++summary.runs;
+      summary.sum_raycal += r.raycal.rms_angle_rad * kDeg;
+      summary.worst_raycal = std::max(summary.worst_raycal, r.raycal.rms_angle_rad * kDeg);
+      summary.min_calibrated = std::min(summary.min_calibrated, r.calibrated_fraction);
+      if (r.has_opencv) {
+        ++summary.compared;
+        summary.sum_opencv += r.opencv.error.rms_angle_rad * kDeg;
+        summary.worst_opencv = std::max(summary.worst_opencv, r.opencv.error.rms_angle_rad * kDeg);
+        summary.sum_ratio += ratio;
+        summary.worst_ratio = std::max(summary.worst_ratio, ratio);
+      }
+    }
+    summaries.push_back(summary);
+  }
+  std::printf("\nover seeds %s (mean, worst)\n", seeds_text.c_str());
+  std::printf("%-9s %-9s %11s %11s %11s %11s %7s %7s %7s  %s\n", "camera", "reference",
+              "raycal_mean", "raycal_max", "opencv_mean", "opencv_max", "ratio", "r_max",
+              "calibr", "target");
+  bool all_met = true;
+  for (const Summary& s : summaries) {
+    std::string target;
+    if (s.compared < s.runs) {
+      target = "n/a (no OpenCV model fitted)";
+      all_met = false;
+    } else {
+      const bool union_met = s.min_calibrated >= kWholeUnion;
+      const bool inside = InsideEveryFamily(s.camera);
+      const bool ratio_met = inside ? s.worst_ratio <= kFamilyRatio
+                                    : s.worst_ratio <= 1.0 / kOutsideFactor;
+      target = std::string(ratio_met && union_met ? "met" : "MISSED") +
+               (inside ? " (ratio <= 1.5, whole union)" : " (OpenCV >= 4 x raycal, whole union)");
+      all_met = all_met && ratio_met && union_met;
+    }
+    std::printf("%-9s %-9s %11.5f %11.5f %11.5f %11.5f %7.3f %7.3f %7s  %s\n", s.camera.c_str(),
+                s.reference.c_str(), s.sum_raycal / s.runs, s.worst_raycal,
+                s.compared ? s.sum_opencv / s.compared : NAN, s.worst_opencv,
+                s.compared ? s.sum_ratio / s.compared : NAN, s.worst_ratio,
+                Percent(s.min_calibrated).c_str(), target.c_str());
+  }
+  std::printf("targets: %s\n", all_met ? "met" : "missed");
   return 0;
 }
 
@@ -238,27 +485,6 @@ bool DetectSet(const std::string& dir, const std::string& pattern, const Board& 
   }
   return true;
 }
-
-// Accumulates per-point errors into one RMS over points.
-struct RmsSum {
-  double sum_sq = 0.0;
-  int count = 0;
-  // The finite errors, those with keep[i] only when keep is given.
-  void Add(const std::vector<double>& errors, const std::vector<bool>* keep = nullptr) {
-    for (size_t i = 0; i < errors.size(); ++i) {
-      if (!std::isfinite(errors[i]) || (keep != nullptr && !(*keep)[i])) continue;
-      sum_sq += errors[i] * errors[i];
-      ++count;
-    }
-  }
-  void Add(const RmsSum& other) {
-    sum_sq += other.sum_sq;
-    count += other.count;
-  }
-  double Rms() const {
-    return count > 0 ? std::sqrt(sum_sq / count) : std::numeric_limits<double>::quiet_NaN();
-  }
-};
 
 struct MethodRow {
   std::string method;
@@ -444,26 +670,80 @@ int RunEvaluate(int argc, char** argv) {
   app->require_subcommand(1);
   CLI::App* synthetic = app->add_subcommand(
       "synthetic",
-      "angular ray error against the truth, raycal vs the true family fitted by OpenCV");
-  std::string camera = "pinhole";
-  int num_images = 20;
-  double noise_px = 0.3;
-  uint64_t seed = 1;
-  double step_px = 4.0;
-  synthetic->add_option("--camera", camera, "pinhole, fisheye, hypercata or all")
-      ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "all"}))
-      ->capture_default_str();
-  synthetic->add_option("--images", num_images, "number of synthetic views")
-      ->check(CLI::Range(4, 1000))
+      "angular ray error against the truth, raycal vs OpenCV's true family (or its best model for "
+      "a camera outside every family), on rendered and detected images by default");
+  std::string camera = "all", input = "render", plan = "sparse";
+  std::vector<uint64_t> seeds = {1, 2};
+  SyntheticOptions synthetic_options;
+  synthetic_options.render.supersample = 4;
+  synthetic_options.render.blur_sigma_px = 0.6;
+  synthetic_options.render.noise_sigma = 1.0;
+  synthetic_options.render.vignetting = 0.3;
+  synthetic->add_option("--camera", camera,
+                        "pinhole (Brown-Conrady), fisheye (equidistant, 195 degrees), hypercata "
+                        "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion, "
+                        "outside every family: docs/evaluation.md) or all")
+      ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "wavy", "all"}))
       ->capture_default_str();
   synthetic
-      ->add_option("--noise-px,--noise", noise_px,
-                   "Gaussian noise sigma added to the exact board point positions, pixels "
-                   "(--noise: the same, kept for scripts)")
+      ->add_option("--seeds,--seed", seeds,
+                   "seeds of the poses and the noise, comma-separated; one run per seed and "
+                   "camera, then the mean and the worst per camera")
+      ->delimiter(',')
+      ->capture_default_str();
+  synthetic
+      ->add_option("--input", input,
+                   "render: images rendered by the project's renderer and detected by raycal's "
+                   "detector; points: the exact board points plus Gaussian noise (--noise-px)")
+      ->check(CLI::IsMember({"render", "points"}))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--plan", plan,
+                   "sparse: overlapping chains with at most --max-triple of the pixels seen by "
+                   "three boards, as in real sets; chains: the denser chains of `raycal render`")
+      ->check(CLI::IsMember({"sparse", "chains"}))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--max-triple", synthetic_options.max_triple_fraction,
+                   "sparse plan: largest fraction of the pixels seen by three boards or more")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--images", synthetic_options.num_images,
+                   "number of views of the plan; 0: 12 for pinhole and wavy, 20 for fisheye and "
+                   "hypercata")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  synthetic->add_option("--board", synthetic_options.board_spec, "board SPEC")
+      ->capture_default_str();
+  synthetic
+      ->add_option("--noise-px,--noise", synthetic_options.noise_px,
+                   "--input points: Gaussian noise sigma added to the exact board point "
+                   "positions, pixels (--noise: the same, kept for scripts)")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
-  synthetic->add_option("--seed", seed, "seed of the poses and the noise")->capture_default_str();
-  synthetic->add_option("--step", step_px, "pixel lattice step of the error, pixels")
+  synthetic
+      ->add_option("--noise-grey", synthetic_options.render.noise_sigma,
+                   "--input render: Gaussian image noise sigma, grey levels of 0..255")
+      ->check(CLI::Range(0.0, 50.0))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--blur", synthetic_options.render.blur_sigma_px,
+                   "--input render: Gaussian blur sigma, pixels")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--vignetting", synthetic_options.render.vignetting,
+                   "--input render: brightness lost at the image corners, 0..1")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--supersample", synthetic_options.render.supersample,
+                   "--input render: K, K x K rays per pixel")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
+  synthetic
+      ->add_option("--step", synthetic_options.step_px, "pixel lattice step of the error, pixels")
       ->check(CLI::Range(1.0, 64.0))
       ->capture_default_str();
 
@@ -506,7 +786,16 @@ int RunEvaluate(int argc, char** argv) {
   }
   if (const int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   if (synthetic->parsed()) {
-    return RunSynthetic(calibrator, camera, num_images, noise_px, seed, step_px);
+    if (synthetic_options.num_images > 0 && synthetic_options.num_images < 4) {
+      return Fail(kName, "--images " + std::to_string(synthetic_options.num_images) +
+                             " is too few to calibrate; use 0 (the default per camera) or 4 or "
+                             "more.");
+    }
+    synthetic_options.input = input == "points" ? SyntheticInput::kPoints : SyntheticInput::kRender;
+    synthetic_options.plan = plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
+    std::vector<std::string> cameras = {camera};
+    if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy"};
+    return RunSynthetic(calibrator, cameras, seeds, synthetic_options);
   }
   return RunReal(calibrator, dir, pattern, board_spec, holdout, folds, model_opencv,
                  focal_guess_px);

@@ -4,7 +4,10 @@
 #include <ceres/rotation.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/ccalib/omnidir.hpp>
@@ -145,15 +148,95 @@ std::vector<Eigen::Vector2d> OpenCvCamera::Project(
   return pixels;
 }
 
+namespace {
+
+constexpr int kFisheyeFlags = cv::fisheye::CALIB_USE_INTRINSIC_GUESS |
+                              cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW |
+                              cv::fisheye::CALIB_CHECK_COND;
+
+// The guess cv::fisheye starts from: `focal` pixels, the principal point at the image centre, no
+// distortion.
+void FisheyeGuess(double focal, int width, int height, cv::Mat* k, cv::Mat* d) {
+  *k = (cv::Mat_<double>(3, 3) << focal, 0, (width - 1) / 2.0, 0, focal, (height - 1) / 2.0, 0, 0,
+        1);
+  *d = cv::Mat::zeros(1, 4, CV_64F);
+}
+
+// The index N of "... for input array N" in a CALIB_CHECK_COND message, or -1.
+int CheckCondIndex(const std::string& message) {
+  const std::string key = "input array ";
+  const size_t at = message.find(key);
+  if (at == std::string::npos) return -1;
+  int index = -1;
+  return std::sscanf(message.c_str() + at + key.size(), "%d", &index) == 1 ? index : -1;
+}
+
+// cv::fisheye::calibrate with the views that it cannot initialise left out (FitOpenCvCamera's
+// comment). `names` are the views' image names; the views kept stay in *object and *pixels.
+double FitFisheye(const std::vector<std::string>& names, double focal, const cv::Size& size,
+                  const cv::TermCriteria& criteria, std::vector<Points3>* object,
+                  std::vector<Points2>* pixels, std::vector<std::string>* kept_names,
+                  OpenCvCamera* result) {
+  std::vector<Points3> kept_object;
+  std::vector<Points2> kept_pixels;
+  for (size_t i = 0; i < object->size(); ++i) {
+    cv::Mat k, d;
+    FisheyeGuess(focal, size.width, size.height, &k, &d);
+    std::vector<cv::Mat> rvecs, tvecs;
+    try {
+      cv::fisheye::calibrate(std::vector<Points3>{(*object)[i]}, std::vector<Points2>{(*pixels)[i]},
+                             size, k, d, rvecs, tvecs, kFisheyeFlags,
+                             cv::TermCriteria(cv::TermCriteria::COUNT, 1, 0));
+    } catch (const cv::Exception&) {
+      result->left_out.push_back(names[i] + ": cv::fisheye cannot initialise its extrinsics");
+      continue;
+    }
+    kept_object.push_back((*object)[i]);
+    kept_pixels.push_back((*pixels)[i]);
+    kept_names->push_back(names[i]);
+  }
+  while (kept_object.size() >= 3) {
+    FisheyeGuess(focal, size.width, size.height, &result->camera_matrix, &result->distortion);
+    std::vector<cv::Mat> rvecs, tvecs;
+    try {
+      const double rms =
+          cv::fisheye::calibrate(kept_object, kept_pixels, size, result->camera_matrix,
+                                 result->distortion, rvecs, tvecs, kFisheyeFlags, criteria);
+      *object = std::move(kept_object);
+      *pixels = std::move(kept_pixels);
+      return rms;
+    } catch (const cv::Exception& e) {
+      const int index = CheckCondIndex(e.msg);
+      if (index < 0 || index >= static_cast<int>(kept_object.size())) throw;
+      result->left_out.push_back((*kept_names)[index] +
+                                 ": ill-conditioned for cv::fisheye (CALIB_CHECK_COND)");
+      kept_object.erase(kept_object.begin() + index);
+      kept_pixels.erase(kept_pixels.begin() + index);
+      kept_names->erase(kept_names->begin() + index);
+    }
+  }
+  *object = std::move(kept_object);
+  *pixels = std::move(kept_pixels);
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+}  // namespace
+
 bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images, int width,
                      int height, const OpenCvFitOptions& options, OpenCvCamera* camera,
                      std::string* error) {
+  OpenCvCamera result;
   std::vector<Points3> object;
   std::vector<Points2> pixels;
+  std::vector<std::string> names;
   for (const ImageMatches& image : images) {
-    if (image.matches.size() < 6) continue;
+    if (image.matches.size() < 6) {
+      result.left_out.push_back(image.name + ": fewer than 6 points");
+      continue;
+    }
     object.emplace_back();
     pixels.emplace_back();
+    names.push_back(image.name);
     ToCv(image, &object.back(), &pixels.back());
   }
   if (object.size() < 3) {
@@ -163,7 +246,6 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
              std::to_string(object.size()) + ".";
     return false;
   }
-  OpenCvCamera result;
   result.model = model;
   result.width = width;
   result.height = height;
@@ -189,16 +271,18 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
             model == OpenCvModel::kRational ? cv::CALIB_RATIONAL_MODEL : 0, criteria);
         break;
       }
-      case OpenCvModel::kFisheye:
-        result.camera_matrix = (cv::Mat_<double>(3, 3) << focal, 0, (width - 1) / 2.0, 0, focal,
-                                (height - 1) / 2.0, 0, 0, 1);
-        result.distortion = cv::Mat::zeros(1, 4, CV_64F);
-        result.train_rms_px = cv::fisheye::calibrate(
-            object, pixels, size, result.camera_matrix, result.distortion, rvecs, tvecs,
-            cv::fisheye::CALIB_USE_INTRINSIC_GUESS | cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC |
-                cv::fisheye::CALIB_FIX_SKEW,
-            criteria);
+      case OpenCvModel::kFisheye: {
+        std::vector<std::string> kept_names;
+        result.train_rms_px =
+            FitFisheye(names, focal, size, criteria, &object, &pixels, &kept_names, &result);
+        result.num_train_images = static_cast<int>(object.size());
+        if (object.size() < 3) {
+          *error = "OpenCV's fisheye calibration failed: it can initialise the extrinsics of " +
+                   std::to_string(object.size()) + " images only, at least 3 are needed.";
+          return false;
+        }
         break;
+      }
       case OpenCvModel::kOmnidir: {
         std::vector<cv::Mat> object_mats, pixel_mats;
         for (size_t i = 0; i < object.size(); ++i) {
@@ -211,11 +295,23 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
             tvecs, cv::omnidir::CALIB_FIX_SKEW, criteria, used);
         result.xi = xi.at<double>(0);
         result.num_train_images = static_cast<int>(used.total());
+        used.convertTo(used, CV_32S);
+        std::vector<bool> was_used(names.size(), false);
+        for (size_t i = 0; i < used.total(); ++i) {
+          const int index = used.at<int>(static_cast<int>(i));
+          if (index >= 0 && index < static_cast<int>(names.size())) was_used[index] = true;
+        }
+        for (size_t i = 0; i < names.size(); ++i) {
+          if (!was_used[i]) result.left_out.push_back(names[i] + ": dropped by cv::omnidir");
+        }
         break;
       }
     }
   } catch (const cv::Exception& e) {
     *error = "OpenCV's " + OpenCvModelName(model) + " calibration failed: " + e.msg;
+    while (!error->empty() && std::isspace(static_cast<unsigned char>(error->back()))) {
+      error->pop_back();  // OpenCV's exception texts end with a newline
+    }
     return false;
   }
   result.camera_matrix.convertTo(result.camera_matrix, CV_64F);

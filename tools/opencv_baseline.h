@@ -39,6 +39,9 @@ struct OpenCvCamera {
   double xi = 0.0;            // omnidir only
   double train_rms_px = 0.0;  // the RMS reprojection error the calibration function returned
   int num_train_images = 0;   // images OpenCV kept (omnidir drops images it cannot initialise)
+  // "name: reason" of the images the fit left out (fewer than 6 points; cv::fisheye: extrinsics
+  // that cannot be initialised; cv::omnidir: images it dropped).
+  std::vector<std::string> left_out;
 
   // The unit ray direction of `pixel` in the camera frame. False where the model has no ray there
   // (the inversion does not converge or leaves the model's monotonic range).
@@ -56,6 +59,13 @@ struct OpenCvFitOptions {
 
 // Calibrates `model` on `images` (detected points, point ids set) of `board`. Returns false with a
 // sentence when OpenCV throws or fails (too few images, no convergence).
+//
+// cv::fisheye::calibrate stops with an exception at the first image whose extrinsics it cannot
+// initialise (InitExtrinsics: a board reaching 90 degrees off the axis under the focal guess, or an
+// ill-conditioned homography, CALIB_CHECK_COND). As OpenCV's samples do, such images are left out:
+// each image is first tried alone (its extrinsics initialised from the guess, one iteration), the
+// failing ones dropped, then the calibration of the rest drops any image CALIB_CHECK_COND names
+// and is retried, until it converges or fewer than 3 images remain.
 [[nodiscard]] bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
                                    int width, int height, const OpenCvFitOptions& options,
                                    OpenCvCamera* camera, std::string* error);

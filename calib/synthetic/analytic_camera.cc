@@ -84,9 +84,9 @@ class PinholeCamera : public AnalyticCamera {
             {"k2", k_.k2}, {"p1", k_.p1}, {"p2", k_.p2}, {"k3", k_.k3}};
   }
 
- private:
+ protected:
   // Normalised undistorted -> normalised distorted coordinates, optionally with the Jacobian.
-  Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const {
+  virtual Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const {
     const double x = p.x(), y = p.y();
     const double r2 = x * x + y * y;
     const double radial = 1.0 + r2 * (k_.k1 + r2 * (k_.k2 + r2 * k_.k3));
@@ -103,9 +103,63 @@ class PinholeCamera : public AnalyticCamera {
     return distorted;
   }
 
+ private:
   int width_, height_;
   Intrinsics k_;
   double max_radius_;  // normalised undistorted radius, see MonotonicRadius
+};
+
+// A lens outside every parametric family: the pinhole's Brown-Conrady distortion plus a wavy,
+// non-radial displacement (a moulded lens's ripple), in normalised coordinates m = (x/z, y/z):
+//   distorted = BrownConrady(m) + amplitude * (sin(omega a1.m + phase1), sin(omega a2.m + phase2)),
+// omega = 2 pi / wavelength, a1 and a2 unit vectors at angle1 and angle2 off the u axis. Each
+// image axis ripples along its own oblique direction, so no radial or tangential polynomial
+// represents it. amplitude * omega is kept well below 1 (here 0.045), so the map stays one to one
+// and the pinhole's Newton inversion stays exact (Unproject checks the round trip to 1e-12).
+class WavyCamera : public PinholeCamera {
+ public:
+  struct Wave {
+    double amplitude;   // normalised units (times f: pixels)
+    double wavelength;  // normalised units
+    double angle1, angle2, phase1, phase2;  // radians
+  };
+
+  WavyCamera(int width, int height, const Intrinsics& k, const Wave& wave)
+      : PinholeCamera(width, height, k),
+        wave_(wave),
+        omega_(2.0 * kPi / wave.wavelength),
+        a1_(std::cos(wave.angle1), std::sin(wave.angle1)),
+        a2_(std::cos(wave.angle2), std::sin(wave.angle2)) {}
+
+  std::string Name() const override { return "wavy"; }
+
+  std::vector<std::pair<std::string, double>> Parameters() const override {
+    std::vector<std::pair<std::string, double>> params = PinholeCamera::Parameters();
+    params.insert(params.end(), {{"wave_amplitude", wave_.amplitude},
+                                 {"wave_wavelength", wave_.wavelength},
+                                 {"wave_angle1_deg", wave_.angle1 / kDeg},
+                                 {"wave_angle2_deg", wave_.angle2 / kDeg},
+                                 {"wave_phase1", wave_.phase1},
+                                 {"wave_phase2", wave_.phase2}});
+    return params;
+  }
+
+ protected:
+  Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const override {
+    Eigen::Vector2d distorted = PinholeCamera::Distort(p, d_distorted_d_p);
+    const double t1 = omega_ * a1_.dot(p) + wave_.phase1, t2 = omega_ * a2_.dot(p) + wave_.phase2;
+    distorted += wave_.amplitude * Eigen::Vector2d(std::sin(t1), std::sin(t2));
+    if (d_distorted_d_p != nullptr) {
+      d_distorted_d_p->row(0) += wave_.amplitude * omega_ * std::cos(t1) * a1_.transpose();
+      d_distorted_d_p->row(1) += wave_.amplitude * omega_ * std::cos(t2) * a2_.transpose();
+    }
+    return distorted;
+  }
+
+ private:
+  Wave wave_;
+  double omega_;  // radians per normalised unit
+  Eigen::Vector2d a1_, a2_;
 };
 
 // Shared part of the two central cameras with a circular field of view: a radial mapping
@@ -425,6 +479,14 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
         PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 + 3.2, (height - 1) / 2.0 - 2.1, -0.25,
                                   0.08, 0.001, -0.0005, -0.01});
   }
+  if (name == "wavy") {
+    const double f = 500.0 * width / 640.0;
+    return std::make_unique<WavyCamera>(
+        width, height,
+        PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 - 1.7, (height - 1) / 2.0 + 2.4, -0.12,
+                                  0.03, 0.0, 0.0, 0.0},
+        WavyCamera::Wave{0.002, 0.7, 30.0 * kDeg, 110.0 * kDeg, 0.3, 1.1});
+  }
   if (name == "fisheye") return std::make_unique<FisheyeCamera>(width, height, 195.0 * kDeg);
   if (name == "hypercata")
     return std::make_unique<HypercataCamera>(width, height, 0.8, 210.0 * kDeg);
@@ -432,7 +494,7 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
     return std::make_unique<SpherecataCamera>(width, height, 0.04, 0.2, 230.0 * kDeg);
   }
   *error =
-      "unknown camera '" + name + "' (expected pinhole, fisheye, hypercata, spherecata or rig3)";
+      "unknown camera '" + name + "' (expected pinhole, wavy, fisheye, hypercata, spherecata or rig3)";
   return nullptr;
 }
 

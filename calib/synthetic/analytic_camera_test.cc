@@ -113,7 +113,8 @@ TEST_P(AnalyticCameraTest, ImageSizeIsOverridable) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllCameras, AnalyticCameraTest,
-                         testing::Values("pinhole", "fisheye", "hypercata", "spherecata", "rig3"));
+                         testing::Values("pinhole", "wavy", "fisheye", "hypercata", "spherecata",
+                                         "rig3"));
 
 double FieldOfViewDeg(const AnalyticCamera& camera) {
   double max_angle = 0.0;

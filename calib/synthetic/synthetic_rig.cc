@@ -134,6 +134,11 @@ bool PlanChains(const PlanContext& context, Rng* rng, std::vector<SyntheticView>
   std::vector<CoverageMask> masks;
   std::vector<Eigen::Vector2d> targets;
   CoverageMask covered(context.cells.size(), 0), common, common_to_all;
+  // kSparseChains: how many views cover each cell, and the cells covered by three or more.
+  const bool sparse = context.options.plan == PosePlan::kSparseChains;
+  const double max_triples = context.options.max_triple_fraction * context.cells.size();
+  std::vector<int> multiplicity(context.cells.size(), 0);
+  size_t triples = 0;
   const int kCandidates = 40;
   for (int k = 0; k < n; ++k) {
     double best_score = -1.0;
@@ -157,6 +162,11 @@ bool PlanChains(const PlanContext& context, Rng* rng, std::vector<SyntheticView>
       CoverageMask mask = Coverage(context, view.cam_from_board);
       const size_t area = Count(mask);
       if (area == 0) continue;
+      if (sparse) {
+        size_t new_triples = 0;
+        for (size_t i = 0; i < mask.size(); ++i) new_triples += mask[i] && multiplicity[i] == 2;
+        if (triples + new_triples > max_triples) continue;
+      }
       double score = 0.0;
       if (k > 0 && k < 3) {
         if (CountBoth(mask, common) < 0.3 * area) continue;
@@ -178,7 +188,11 @@ bool PlanChains(const PlanContext& context, Rng* rng, std::vector<SyntheticView>
       }
     }
     if (best_score < 0.0) return false;
-    for (size_t i = 0; i < covered.size(); ++i) covered[i] |= best_mask[i];
+    for (size_t i = 0; i < covered.size(); ++i) {
+      covered[i] |= best_mask[i];
+      multiplicity[i] += best_mask[i];
+      triples += best_mask[i] && multiplicity[i] == 3;
+    }
     if (k == 0) common = common_to_all = best_mask;
     for (size_t i = 0; i < common_to_all.size(); ++i) common_to_all[i] &= best_mask[i];
     if (k < 3)
@@ -244,6 +258,10 @@ bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
     *error = "the visible fraction of the board must be in (0, 1]";
     return false;
   }
+  if (!(options.max_triple_fraction >= 0.0 && options.max_triple_fraction <= 1.0)) {
+    *error = "the fraction of pixels three boards may cover must be in [0, 1]";
+    return false;
+  }
   if (board.NumPoints() < 4) {
     *error = "the board " + board.ToSpec() + " has fewer than 4 points";
     return false;
@@ -287,7 +305,13 @@ bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
       *error = "no plan of " + std::to_string(options.num_images) + " overlapping views of " +
                board.ToSpec() + " with " +
                std::to_string(static_cast<int>(100 * options.min_visible_fraction)) +
-               "% of the board visible was found for the " + camera.Name() +
+               "% of the board visible" +
+               (options.plan == PosePlan::kSparseChains
+                    ? " and at most " +
+                          std::to_string(static_cast<int>(100 * options.max_triple_fraction)) +
+                          "% of the pixels seen by three boards"
+                    : std::string()) +
+               " was found for the " + camera.Name() +
                " camera; use fewer images or a smaller visible fraction";
       return false;
     }

@@ -20,6 +20,10 @@ enum class PosePlan {
   kOverlappingChains,
   // The board on a turntable: one rotation axis, evenly spaced angles (the paper's Table 4).
   kTurntable,
+  // Overlapping chains as sparse as hand-held real sets: as kOverlappingChains, but a view is only
+  // taken when at most max_triple_fraction of the camera's pixels end up seen by three boards or
+  // more, so most of the image is seen by one or two boards.
+  kSparseChains,
 };
 
 struct SyntheticRigOptions {
@@ -30,6 +34,9 @@ struct SyntheticRigOptions {
   double min_visible_fraction = 0.9;
   // kOverlappingChains: largest tilt of a board off facing the camera, radians.
   double max_tilt_rad = 60.0 * 3.14159265358979323846 / 180.0;
+  // kSparseChains: the largest fraction of the pixels the camera sees (sampled as the plan's
+  // coverage cells) that three or more boards may cover.
+  double max_triple_fraction = 0.12;
   // kTurntable: the angles are spread evenly over this range, centred on facing the camera.
   double turntable_span_rad = 80.0 * 3.14159265358979323846 / 180.0;
 };
@@ -63,6 +70,10 @@ inline Eigen::Vector3d BoardPointInCam(const Eigen::Isometry3d& cam_from_board,
 // off axis for wide cameras). With 4 or more views no pixel is covered by all of them. Overlap
 // is measured on the rectangle spanned by the board points. View names are "0000.png", ...
 // Seeded and deterministic: the same options give the same views on every platform.
+//
+// kSparseChains: kOverlappingChains with one more rule, a candidate view is refused when with it
+// more than max_triple_fraction of the coverage cells would be covered by three views or more
+// (real hand-held sets: 6 to 14% of the pixels); the first three views still share a region.
 //
 // kTurntable: the board faces the camera across the image centre on an arm in front of a
 // rotation axis that runs up the image (leaning back 5..15 degrees, from the seed); the views

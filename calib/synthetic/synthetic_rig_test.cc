@@ -92,7 +92,8 @@ TEST_P(SyntheticRigTest, ChainsOverlapOneByOneButNeverAllAndMatchTheProjection) 
 }
 
 INSTANTIATE_TEST_SUITE_P(AllCameras, SyntheticRigTest,
-                         testing::Values("pinhole", "fisheye", "hypercata", "spherecata", "rig3"));
+                         testing::Values("pinhole", "wavy", "fisheye", "hypercata", "spherecata",
+                                         "rig3"));
 
 TEST(SyntheticRig, PlansAreDeterministicPerSeed) {
   std::string error;
