@@ -151,8 +151,7 @@ std::vector<Eigen::Vector2d> OpenCvCamera::Project(
 namespace {
 
 constexpr int kFisheyeFlags = cv::fisheye::CALIB_USE_INTRINSIC_GUESS |
-                              cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW |
-                              cv::fisheye::CALIB_CHECK_COND;
+                              cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW;
 
 // The guess cv::fisheye starts from: `focal` pixels, the principal point at the image centre, no
 // distortion.
@@ -195,17 +194,23 @@ double FitFisheye(const std::vector<std::string>& names, double focal, const cv:
     kept_pixels.push_back((*pixels)[i]);
     kept_names->push_back(names[i]);
   }
-  while (kept_object.size() >= 3) {
+  // First without CALIB_CHECK_COND; when that fails, with it, so that it names an image to drop,
+  // then again without it.
+  for (int check_cond = 0; kept_object.size() >= 3;) {
     FisheyeGuess(focal, size.width, size.height, &result->camera_matrix, &result->distortion);
     std::vector<cv::Mat> rvecs, tvecs;
     try {
-      const double rms =
-          cv::fisheye::calibrate(kept_object, kept_pixels, size, result->camera_matrix,
-                                 result->distortion, rvecs, tvecs, kFisheyeFlags, criteria);
+      const double rms = cv::fisheye::calibrate(
+          kept_object, kept_pixels, size, result->camera_matrix, result->distortion, rvecs, tvecs,
+          kFisheyeFlags | check_cond, criteria);
       *object = std::move(kept_object);
       *pixels = std::move(kept_pixels);
       return rms;
     } catch (const cv::Exception& e) {
+      if (check_cond == 0) {
+        check_cond = cv::fisheye::CALIB_CHECK_COND;
+        continue;
+      }
       const int index = CheckCondIndex(e.msg);
       if (index < 0 || index >= static_cast<int>(kept_object.size())) throw;
       result->left_out.push_back((*kept_names)[index] +
@@ -213,6 +218,7 @@ double FitFisheye(const std::vector<std::string>& names, double focal, const cv:
       kept_object.erase(kept_object.begin() + index);
       kept_pixels.erase(kept_pixels.begin() + index);
       kept_names->erase(kept_names->begin() + index);
+      check_cond = 0;
     }
   }
   *object = std::move(kept_object);

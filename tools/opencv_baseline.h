@@ -64,8 +64,9 @@ struct OpenCvFitOptions {
 // initialise (InitExtrinsics: a board reaching 90 degrees off the axis under the focal guess, or an
 // ill-conditioned homography, CALIB_CHECK_COND). As OpenCV's samples do, such images are left out:
 // each image is first tried alone (its extrinsics initialised from the guess, one iteration), the
-// failing ones dropped, then the calibration of the rest drops any image CALIB_CHECK_COND names
-// and is retried, until it converges or fewer than 3 images remain.
+// failing ones dropped; the rest are calibrated, and while that fails, the first image that
+// CALIB_CHECK_COND names is dropped and the rest calibrated again (without the flag), until it
+// converges or fewer than 3 images remain.
 [[nodiscard]] bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
                                    int width, int height, const OpenCvFitOptions& options,
                                    OpenCvCamera* camera, std::string* error);

@@ -95,6 +95,74 @@ INSTANTIATE_TEST_SUITE_P(AllCameras, SyntheticRigTest,
                          testing::Values("pinhole", "wavy", "fisheye", "hypercata", "spherecata",
                                          "rig3"));
 
+// The sparse plan keeps the share of pixels seen by three boards or more under its budget (within
+// the sampling difference between the planner's cells and this test's 4-pixel lattice), while the
+// denser chains of the same views exceed it; every view still overlaps an earlier one.
+TEST(SyntheticRig, SparseChainsKeepFewPixelsInThreeBoards) {
+  std::string error;
+  const Board board = Checkerboard();
+  // The fisheye's image takes more boards before three overlap.
+  for (const auto& [name, num_images] : {std::pair{"pinhole", 12}, std::pair{"fisheye", 24}}) {
+    const auto camera = MakeAnalyticCamera(name, 0, 0, &error);
+    ASSERT_NE(camera, nullptr) << error;
+    auto triple_fraction = [&](const std::vector<SyntheticView>& views) {
+      std::vector<int> count;
+      for (size_t k = 0; k < views.size(); ++k) {
+        const std::vector<bool> covered = CoveredPixels(*camera, board, views[k].cam_from_board, 4);
+        count.resize(covered.size(), 0);
+        for (size_t i = 0; i < covered.size(); ++i) count[i] += covered[i];
+        if (k == 0) continue;
+        bool overlaps_earlier = false;
+        for (size_t j = 0; j < k && !overlaps_earlier; ++j) {
+          const std::vector<bool> earlier =
+              CoveredPixels(*camera, board, views[j].cam_from_board, 4);
+          for (size_t i = 0; i < covered.size() && !overlaps_earlier; ++i)
+            overlaps_earlier = covered[i] && earlier[i];
+        }
+        EXPECT_TRUE(overlaps_earlier) << name << " view " << k;
+      }
+      int seen = 0, triples = 0;
+      size_t i = 0;
+      for (int v = 0; v < camera->Height(); v += 4) {
+        for (int u = 0; u < camera->Width(); u += 4, ++i) {
+          Ray ray;
+          if (!camera->Unproject(Eigen::Vector2d(u, v), &ray)) continue;
+          ++seen;
+          triples += count[i] >= 3;
+        }
+      }
+      return static_cast<double>(triples) / seen;
+    };
+    SyntheticRigOptions options;
+    options.num_images = num_images;
+    options.plan = PosePlan::kSparseChains;
+    options.max_triple_fraction = 0.1;
+    const std::vector<SyntheticView> sparse = Plan(*camera, board, options);
+    ASSERT_EQ(sparse.size(), static_cast<size_t>(num_images));
+    const double sparse_fraction = triple_fraction(sparse);
+    EXPECT_LE(sparse_fraction, 0.1 + 0.02) << name;
+    EXPECT_GT(sparse_fraction, 0.0) << name << ": the first three views share a region";
+    options.plan = PosePlan::kOverlappingChains;
+    EXPECT_GT(triple_fraction(Plan(*camera, board, options)), sparse_fraction + 0.02) << name;
+  }
+}
+
+TEST(SyntheticRig, SparseChainsThatCannotFitAreAnError) {
+  std::string error;
+  const auto camera = MakeAnalyticCamera("pinhole", 0, 0, &error);
+  std::vector<SyntheticView> views;
+  SyntheticRigOptions options;
+  options.num_images = 40;
+  options.plan = PosePlan::kSparseChains;
+  options.max_triple_fraction = 0.05;
+  EXPECT_FALSE(MakeSyntheticViews(*camera, Checkerboard(), options, &views, &error));
+  EXPECT_NE(error.find("at most 5% of the pixels seen by three boards"), std::string::npos)
+      << error;
+  options.max_triple_fraction = 1.5;
+  EXPECT_FALSE(MakeSyntheticViews(*camera, Checkerboard(), options, &views, &error));
+  EXPECT_NE(error.find("must be in [0, 1]"), std::string::npos) << error;
+}
+
 TEST(SyntheticRig, PlansAreDeterministicPerSeed) {
   std::string error;
   const auto camera = MakeAnalyticCamera("fisheye", 0, 0, &error);
