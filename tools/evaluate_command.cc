@@ -90,6 +90,7 @@ struct SyntheticOptions {
   double noise_px = 0.3;  // kPoints: pixels
   RenderOptions render;   // kRender (its seed is unused: see RenderedIndex)
   double step_px = 4.0;   // lattice of the error, pixels
+  OpenCvFitOptions opencv;  // the focal guess of cv::fisheye and cv::omnidir
 };
 
 // Views per seed when --images is 0: as many as the sparse plan fits with 12% of the pixels in
@@ -173,6 +174,7 @@ struct OpenCvResult {
   RayError error;
   int images_used = 0;
   std::vector<std::string> left_out;
+  double train_rms_px = 0.0;  // the reprojection RMS the OpenCV calibration returned
 };
 
 struct SyntheticRun {
@@ -229,7 +231,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
   for (OpenCvModel m : models) {
     OpenCvCamera opencv;
     std::string opencv_error;
-    if (FitOpenCvCamera(m, images, width, height, {}, &opencv, &opencv_error)) {
+    if (FitOpenCvCamera(m, images, width, height, options.opencv, &opencv, &opencv_error)) {
       fitted.push_back(std::move(opencv));
     } else {
       run->opencv_notes.push_back(opencv_error);
@@ -240,7 +242,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
   if (fitted.empty() && models.size() == 1 && models[0] != OpenCvModel::kOmnidir) {
     OpenCvCamera opencv;
     std::string opencv_error;
-    if (FitOpenCvCamera(OpenCvModel::kOmnidir, images, width, height, {}, &opencv,
+    if (FitOpenCvCamera(OpenCvModel::kOmnidir, images, width, height, options.opencv, &opencv,
                         &opencv_error)) {
       run->opencv_notes.push_back("omnidir fitted instead");
       fitted.push_back(std::move(opencv));
@@ -295,7 +297,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
   run->raycal = RayErrorOf(raycal_pairs, rad_per_px);
   for (size_t k = 0; k < fitted.size(); ++k) {
     OpenCvResult result{OpenCvModelName(fitted[k].model), RayErrorOf(opencv_pairs[k], rad_per_px),
-                        fitted[k].num_train_images, fitted[k].left_out};
+                        fitted[k].num_train_images, fitted[k].left_out, fitted[k].train_rms_px};
     if (result.error.num_pixels < in_union) {
       run->opencv_notes.push_back(result.model + " has no ray at " +
                                   std::to_string(in_union - result.error.num_pixels) + " of " +
@@ -384,7 +386,7 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
       }
       const double ratio = r.raycal.rms_angle_rad / r.opencv.error.rms_angle_rad;
       std::printf(
-          "%-9s %5llu %6s %7.4f %7s %7s %7s %6s %11.5f %-9s %6s %11.5f %7.3f %6.1f\n",
+          "%-9s %5llu %6s %7.4f %7s %7s %7s %6s %11.5f %-9s %6s %11.5f %7.3g %6.1f\n",
           camera.c_str(), static_cast<unsigned long long>(seed),
           Used(static_cast<int>(r.input.images.size()), r.input.num_views).c_str(),
           r.input.detection_px.Rms(), Percent(r.union_fraction).c_str(),
@@ -404,11 +406,10 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
         std::printf("  raycal did not use %s\n", unused.c_str());
       }
       for (const OpenCvResult& o : r.all_opencv) {
-        if (r.all_opencv.size() > 1) {
-          std::printf("  opencv %s: %.5f deg, %.4f px, %s images\n", o.model.c_str(),
-                      o.error.rms_angle_rad * kDeg, o.error.rms_px,
-                      Used(o.images_used, static_cast<int>(r.input.images.size())).c_str());
-        }
+        std::printf("  opencv %s: %.5f deg, %.4f px, %s images, training RMS %.4f px\n",
+                    o.model.c_str(), o.error.rms_angle_rad * kDeg, o.error.rms_px,
+                    Used(o.images_used, static_cast<int>(r.input.images.size())).c_str(),
+                    o.train_rms_px);
         for (const std::string& left_out : o.left_out) {
           std::printf("  opencv %s left out %s\n", o.model.c_str(), left_out.c_str());
         }
@@ -447,7 +448,7 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
                (inside ? " (ratio <= 1.5, whole union)" : " (OpenCV >= 4 x raycal, whole union)");
       all_met = all_met && ratio_met && union_met;
     }
-    std::printf("%-9s %-9s %11.5f %11.5f %11.5f %11.5f %7.3f %7.3f %7s  %s\n", s.camera.c_str(),
+    std::printf("%-9s %-9s %11.5f %11.5f %11.5f %11.5f %7.3g %7.3g %7s  %s\n", s.camera.c_str(),
                 s.reference.c_str(), s.sum_raycal / s.runs, s.worst_raycal,
                 s.compared ? s.sum_opencv / s.compared : NAN, s.worst_opencv,
                 s.compared ? s.sum_ratio / s.compared : NAN, s.worst_ratio,
@@ -763,12 +764,13 @@ int RunEvaluate(int argc, char** argv) {
   real->add_option("--model-opencv", model_opencv,
                    "pinhole (5 terms), rational, fisheye, omnidir, or best (all of them)")
       ->capture_default_str();
-  real->add_option("--focal-guess", focal_guess_px,
-                   "initial focal length for OpenCV's fisheye, pixels (0 = max(W, H) / pi)")
-      ->capture_default_str();
   // The interpolant's candidates (calib/calibrator.h), for studies of its selection.
   CalibratorOptions calibrator;
   for (CLI::App* sub : {synthetic, real}) {
+    sub->add_option("--focal-guess", focal_guess_px,
+                    "initial focal length of OpenCV's fisheye (cv::fisheye::calibrate), pixels (0 = max(W, H) / "
+                    "pi)")
+        ->capture_default_str();
     sub->add_option("--knot-spacing-fractions", calibrator.knot_spacing_fractions,
                     "candidate knot spacings of the interpolant, fractions of max(W, H)")
         ->check(CLI::Range(1e-3, 1.0))
@@ -786,6 +788,7 @@ int RunEvaluate(int argc, char** argv) {
   }
   if (const int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   if (synthetic->parsed()) {
+    synthetic_options.opencv.focal_guess_px = focal_guess_px;
     if (synthetic_options.num_images > 0 && synthetic_options.num_images < 4) {
       return Fail(kName, "--images " + std::to_string(synthetic_options.num_images) +
                              " is too few to calibrate; use 0 (the default per camera) or 4 or "

@@ -170,60 +170,125 @@ int CheckCondIndex(const std::string& message) {
   return std::sscanf(message.c_str() + at + key.size(), "%d", &index) == 1 ? index : -1;
 }
 
-// cv::fisheye::calibrate with the views that it cannot initialise left out (FitOpenCvCamera's
-// comment). `names` are the views' image names; the views kept stay in *object and *pixels.
-double FitFisheye(const std::vector<std::string>& names, double focal, const cv::Size& size,
-                  const cv::TermCriteria& criteria, std::vector<Points3>* object,
-                  std::vector<Points2>* pixels, std::vector<std::string>* kept_names,
+// One cv::fisheye::calibrate of the views `use` (indices into object and pixels) from the guess.
+struct FisheyeTry {
+  bool converged = false;
+  int check_cond_index = -1;  // when not converged: the view CALIB_CHECK_COND names, or -1
+  std::string error;          // when not converged: OpenCV's message
+  double rms = 0.0;
+  std::vector<double> view_rms;  // per view of `use`, pixels
+  cv::Mat k, d;
+};
+
+FisheyeTry TryFisheye(const std::vector<Points3>& object, const std::vector<Points2>& pixels,
+                      const std::vector<size_t>& use, double focal, const cv::Size& size,
+                      const cv::TermCriteria& criteria, int extra_flags) {
+  FisheyeTry t;
+  std::vector<Points3> o;
+  std::vector<Points2> p;
+  for (size_t i : use) o.push_back(object[i]), p.push_back(pixels[i]);
+  FisheyeGuess(focal, size.width, size.height, &t.k, &t.d);
+  std::vector<cv::Mat> rvecs, tvecs;
+  try {
+    t.rms = cv::fisheye::calibrate(o, p, size, t.k, t.d, rvecs, tvecs, kFisheyeFlags | extra_flags,
+                                   criteria);
+  } catch (const cv::Exception& e) {
+    t.error = e.msg;
+    const int index = CheckCondIndex(e.msg);
+    if (index >= 0 && index < static_cast<int>(use.size())) t.check_cond_index = index;
+    return t;
+  }
+  t.converged = std::isfinite(t.rms);
+  for (size_t i = 0; i < o.size(); ++i) {
+    Points2 projected;
+    cv::fisheye::projectPoints(o[i], projected, rvecs[i], tvecs[i], t.k, t.d);
+    double sum_sq = 0.0;
+    for (size_t j = 0; j < projected.size(); ++j) {
+      const cv::Point2d diff = projected[j] - p[i][j];
+      sum_sq += diff.dot(diff);
+    }
+    t.view_rms.push_back(std::sqrt(sum_sq / projected.size()));
+  }
+  return t;
+}
+
+// The outlier view of a converged try: the worst, when its RMS is over 3 times the median view's
+// and over 0.5 px; -1 when there is none.
+int OutlierView(const FisheyeTry& t) {
+  std::vector<double> sorted = t.view_rms;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double median = sorted[sorted.size() / 2];
+  const size_t worst = std::max_element(t.view_rms.begin(), t.view_rms.end()) - t.view_rms.begin();
+  return t.view_rms[worst] > std::max(0.5, 3.0 * median) ? static_cast<int>(worst) : -1;
+}
+
+// cv::fisheye::calibrate with the views it cannot use left out (FitOpenCvCamera's comment): the
+// indices of the views kept in *kept, the reasons of the others in result->left_out, the fit in
+// result. Returns the training RMS, NaN when fewer than 3 views remain; throws OpenCV's exception
+// when it fails without naming a view.
+double FitFisheye(const std::vector<Points3>& object, const std::vector<Points2>& pixels,
+                  const std::vector<std::string>& names, double focal, const cv::Size& size,
+                  const cv::TermCriteria& criteria, std::vector<size_t>* kept,
                   OpenCvCamera* result) {
-  std::vector<Points3> kept_object;
-  std::vector<Points2> kept_pixels;
-  for (size_t i = 0; i < object->size(); ++i) {
-    cv::Mat k, d;
-    FisheyeGuess(focal, size.width, size.height, &k, &d);
-    std::vector<cv::Mat> rvecs, tvecs;
-    try {
-      cv::fisheye::calibrate(std::vector<Points3>{(*object)[i]}, std::vector<Points2>{(*pixels)[i]},
-                             size, k, d, rvecs, tvecs, kFisheyeFlags,
-                             cv::TermCriteria(cv::TermCriteria::COUNT, 1, 0));
-    } catch (const cv::Exception&) {
+  std::vector<size_t> use;
+  for (size_t i = 0; i < object.size(); ++i) {
+    // The view alone, its extrinsics initialised from the guess, one iteration.
+    const FisheyeTry alone = TryFisheye(object, pixels, {i}, focal, size,
+                                        cv::TermCriteria(cv::TermCriteria::COUNT, 1, 0), 0);
+    if (alone.error.empty()) {
+      use.push_back(i);
+    } else {
       result->left_out.push_back(names[i] + ": cv::fisheye cannot initialise its extrinsics");
-      continue;
     }
-    kept_object.push_back((*object)[i]);
-    kept_pixels.push_back((*pixels)[i]);
-    kept_names->push_back(names[i]);
   }
-  // First without CALIB_CHECK_COND; when that fails, with it, so that it names an image to drop,
-  // then again without it.
-  for (int check_cond = 0; kept_object.size() >= 3;) {
-    FisheyeGuess(focal, size.width, size.height, &result->camera_matrix, &result->distortion);
-    std::vector<cv::Mat> rvecs, tvecs;
-    try {
-      const double rms = cv::fisheye::calibrate(
-          kept_object, kept_pixels, size, result->camera_matrix, result->distortion, rvecs, tvecs,
-          kFisheyeFlags | check_cond, criteria);
-      *object = std::move(kept_object);
-      *pixels = std::move(kept_pixels);
-      return rms;
-    } catch (const cv::Exception& e) {
-      if (check_cond == 0) {
-        check_cond = cv::fisheye::CALIB_CHECK_COND;
-        continue;
+  std::vector<std::pair<size_t, std::string>> dropped;  // view, reason
+  FisheyeTry fit;
+  while (use.size() >= 3) {
+    fit = TryFisheye(object, pixels, use, focal, size, criteria, 0);
+    int drop = -1;
+    std::string reason;
+    if (!fit.converged) {
+      const FisheyeTry named = TryFisheye(object, pixels, use, focal, size, criteria,
+                                          cv::fisheye::CALIB_CHECK_COND);
+      if (named.check_cond_index < 0) {
+        if (!fit.error.empty()) throw cv::Exception(cv::Error::StsError, fit.error, "", "", 0);
+        break;
       }
-      const int index = CheckCondIndex(e.msg);
-      if (index < 0 || index >= static_cast<int>(kept_object.size())) throw;
-      result->left_out.push_back((*kept_names)[index] +
-                                 ": ill-conditioned for cv::fisheye (CALIB_CHECK_COND)");
-      kept_object.erase(kept_object.begin() + index);
-      kept_pixels.erase(kept_pixels.begin() + index);
-      kept_names->erase(kept_names->begin() + index);
-      check_cond = 0;
+      drop = named.check_cond_index;
+      reason = "ill-conditioned for cv::fisheye (CALIB_CHECK_COND)";
+    } else if (use.size() > 3 && (drop = OutlierView(fit)) >= 0) {
+      char text[128];
+      std::snprintf(text, sizeof(text), "reprojection RMS %.3g px, an outlier among the views",
+                    fit.view_rms[drop]);
+      reason = text;
+    } else {
+      break;
+    }
+    dropped.emplace_back(use[drop], reason);
+    use.erase(use.begin() + drop);
+  }
+  if (use.size() < 3 || !fit.converged) {
+    for (const auto& [view, reason] : dropped) result->left_out.push_back(names[view] + ": " + reason);
+    *kept = use;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  // A view dropped while others spoilt the fit comes back when the fit with it converges without
+  // an outlier.
+  for (const auto& [view, reason] : dropped) {
+    std::vector<size_t> with = use;
+    with.push_back(view);
+    const FisheyeTry t = TryFisheye(object, pixels, with, focal, size, criteria, 0);
+    if (t.converged && OutlierView(t) < 0) {
+      use = std::move(with);
+      fit = t;
+    } else {
+      result->left_out.push_back(names[view] + ": " + reason);
     }
   }
-  *object = std::move(kept_object);
-  *pixels = std::move(kept_pixels);
-  return std::numeric_limits<double>::quiet_NaN();
+  result->camera_matrix = fit.k;
+  result->distortion = fit.d;
+  *kept = use;
+  return fit.rms;
 }
 
 }  // namespace
@@ -278,13 +343,13 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
         break;
       }
       case OpenCvModel::kFisheye: {
-        std::vector<std::string> kept_names;
+        std::vector<size_t> kept;
         result.train_rms_px =
-            FitFisheye(names, focal, size, criteria, &object, &pixels, &kept_names, &result);
-        result.num_train_images = static_cast<int>(object.size());
-        if (object.size() < 3) {
-          *error = "OpenCV's fisheye calibration failed: it can initialise the extrinsics of " +
-                   std::to_string(object.size()) + " images only, at least 3 are needed.";
+            FitFisheye(object, pixels, names, focal, size, criteria, &kept, &result);
+        result.num_train_images = static_cast<int>(kept.size());
+        if (kept.size() < 3) {
+          *error = "OpenCV's fisheye calibration failed: it can use " +
+                   std::to_string(kept.size()) + " images only, at least 3 are needed.";
           return false;
         }
         break;

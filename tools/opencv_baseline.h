@@ -65,8 +65,11 @@ struct OpenCvFitOptions {
 // ill-conditioned homography, CALIB_CHECK_COND). As OpenCV's samples do, such images are left out:
 // each image is first tried alone (its extrinsics initialised from the guess, one iteration), the
 // failing ones dropped; the rest are calibrated, and while that fails, the first image that
-// CALIB_CHECK_COND names is dropped and the rest calibrated again (without the flag), until it
-// converges or fewer than 3 images remain.
+// CALIB_CHECK_COND names is dropped and the rest calibrated again (without the flag). Once it
+// converges, the worst view is dropped and the rest calibrated again while its reprojection RMS is
+// over 3 times the median view's and over 0.5 px (as users drop outlier views: cv::fisheye cannot
+// represent points 90 degrees or more off the axis, and a board reaching there pulls the whole
+// fit), keeping at least 3 views.
 [[nodiscard]] bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
                                    int width, int height, const OpenCvFitOptions& options,
                                    OpenCvCamera* camera, std::string* error);
