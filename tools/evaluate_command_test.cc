@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <numbers>
 #include <sstream>
 #include <string>
@@ -95,27 +99,238 @@ TEST(OpenCvBaseline, UnprojectInvertsProjectBeyondNinetyDegrees) {
   EXPECT_NEAR(direction.y(), 0.0, 1e-12);
 }
 
-// The whole synthetic evaluation on the pinhole: both methods give finite angular errors, near
-// what they give today (seed 1: raycal 0.084 deg and 0.76 px, OpenCV's rational model 0.102 deg;
-// the bounds are twice that, headroom for numeric changes, not for a regression of 2x).
-TEST(EvaluateCommand, SyntheticPinholeGivesFiniteErrorsForBothMethods) {
+// cv::fisheye on exact views of the 195-degree fisheye: the views it cannot represent (boards
+// reaching 90 degrees off the axis) are left out with a reason, and the rest fit exactly.
+TEST(OpenCvBaseline, FisheyeLeavesOutTheViewsItCannotUseAndFitsTheRestExactly) {
+  std::string error;
+  auto truth = MakeAnalyticCamera("fisheye", 0, 0, &error);
+  Board board;
+  ASSERT_TRUE(ParseBoardSpec("checkerboard:9x6:0.03", &board, &error)) << error;
+  SyntheticRigOptions options;
+  options.num_images = 12;
+  std::vector<SyntheticView> views;
+  ASSERT_TRUE(MakeSyntheticViews(*truth, board, options, &views, &error)) << error;
+  std::vector<ImageMatches> images;
+  for (const SyntheticView& view : views) images.push_back(view.matches);
+  OpenCvCamera camera;
+  ASSERT_TRUE(FitOpenCvCamera(OpenCvModel::kFisheye, images, truth->Width(), truth->Height(), {},
+                              &camera, &error))
+      << error;
+  EXPECT_EQ(camera.num_train_images + static_cast<int>(camera.left_out.size()), 12);
+  EXPECT_GE(camera.num_train_images, 6);
+  EXPECT_FALSE(camera.left_out.empty()) << "this plan has boards beyond 90 degrees";
+  for (const std::string& reason : camera.left_out) {
+    EXPECT_NE(reason.find(".png: "), std::string::npos) << reason;
+  }
+  EXPECT_LT(camera.train_rms_px, 1e-3);
+  for (const Eigen::Vector2d& pixel : {Eigen::Vector2d(319.5, 239.5), Eigen::Vector2d(420, 300)}) {
+    Ray true_ray;
+    Eigen::Vector3d direction;
+    ASSERT_TRUE(truth->Unproject(pixel, &true_ray));
+    ASSERT_TRUE(camera.Unproject(pixel, &direction));
+    // A parametric model's camera frame is fixed by its axis, so on exact data it is the truth's.
+    EXPECT_LT(std::acos(std::clamp(direction.dot(true_ray.direction), -1.0, 1.0)), 1e-5);
+  }
+}
+
+// One row of the synthetic per-seed table: "camera seed found det.px union 3+ calibr used
+// raycal_deg opencv used opencv_deg ratio s".
+struct SeedRow {
+  std::string camera, found, union_fraction, triples, calibrated, raycal_used, opencv, opencv_used;
+  uint64_t seed = 0;
+  double detection_px = NAN, raycal_deg = NAN, opencv_deg = NAN, ratio = NAN;
+};
+
+bool FindSeedRow(const std::string& out, const std::string& camera, uint64_t seed, SeedRow* row) {
+  std::istringstream lines(out);
+  for (std::string line; std::getline(lines, line);) {
+    std::istringstream fields(line);
+    SeedRow r;
+    std::string detection;
+    if (!(fields >> r.camera >> r.seed >> r.found >> detection >> r.union_fraction >> r.triples >>
+          r.calibrated >> r.raycal_used >> r.raycal_deg >> r.opencv >> r.opencv_used >>
+          r.opencv_deg >> r.ratio) ||
+        r.camera != camera || r.seed != seed) {
+      continue;
+    }
+    r.detection_px = std::strtod(detection.c_str(), nullptr);  // "nan" without detections
+    *row = r;
+    return true;
+  }
+  return false;
+}
+
+// The summary row of a camera: "camera reference raycal_mean raycal_max opencv_mean opencv_max
+// ratio r_max calibr target...".
+struct SummaryRow {
+  std::string reference, calibrated, target;
+  double raycal_mean = NAN, raycal_max = NAN, opencv_mean = NAN, opencv_max = NAN, ratio = NAN,
+         ratio_max = NAN;
+};
+
+bool FindSummaryRow(const std::string& out, const std::string& camera, SummaryRow* row) {
+  const size_t summary = out.find("\nover seeds");
+  if (summary == std::string::npos) return false;
+  std::istringstream lines(out.substr(summary));
+  for (std::string line; std::getline(lines, line);) {
+    std::istringstream fields(line);
+    std::string name;
+    SummaryRow r;
+    if (fields >> name >> r.reference >> r.raycal_mean >> r.raycal_max >> r.opencv_mean >>
+            r.opencv_max >> r.ratio >> r.ratio_max >> r.calibrated >> r.target &&
+        name == camera) {
+      *row = r;
+      return true;
+    }
+  }
+  return false;
+}
+
+std::string RunCapturingStdout(const std::vector<std::string>& args, int* code) {
   testing::internal::CaptureStdout();
-  const int code = RunCommand({"evaluate", "synthetic", "--camera", "pinhole", "--images", "10",
-                               "--noise", "0.3", "--step", "8"});
-  const std::string out = testing::internal::GetCapturedStdout();
+  *code = RunCommand(args);
+  return testing::internal::GetCapturedStdout();
+}
+
+// The default input: rendered images (noise, blur, vignetting) detected by raycal's detector. The
+// detector's error is that of real detectors (measured 0.040 px here), every view is found, both
+// calibrations are measured over the whole union; bounds are 5 times the measured errors (raycal
+// 0.0088 deg, OpenCV's pinhole 0.0012 deg), a check of the pipeline, not of the calibrator.
+TEST(EvaluateCommand, SyntheticRendersDetectsAndComparesWithTheTrueFamily) {
+  int code = -1;
+  const std::string out = RunCapturingStdout(
+      {"evaluate", "synthetic", "--camera", "pinhole", "--seeds", "1", "--images", "8", "--step",
+       "8"},
+      &code);
   ASSERT_EQ(code, 0) << out;
-  const size_t row = out.find("\npinhole ");
+  EXPECT_NE(out.find("detected by raycal's detector"), std::string::npos) << out;
+  SeedRow row;
+  ASSERT_TRUE(FindSeedRow(out, "pinhole", 1, &row)) << out;
+  EXPECT_EQ(row.found, "8/8") << out;
+  EXPECT_GT(row.detection_px, 0.01) << out;
+  EXPECT_LT(row.detection_px, 0.1) << out;
+  EXPECT_EQ(row.opencv, "pinhole") << out;
+  EXPECT_EQ(row.calibrated, "100.0%") << out;
+  EXPECT_GT(row.raycal_deg, 0.0) << out;
+  EXPECT_LT(row.raycal_deg, 0.05) << out;
+  EXPECT_GT(row.opencv_deg, 0.0) << out;
+  EXPECT_LT(row.opencv_deg, 0.05) << out;
+}
+
+// On exact points the true family's fit is exact (OpenCV's 5-term pinhole is the pinhole's
+// Brown-Conrady model; cv::fisheye is the equidistant fisheye's family once the views past 90
+// degrees are left out), which checks the alignment and the ray error of the evaluation itself.
+TEST(EvaluateCommand, SyntheticTrueFamiliesFitExactPointsExactly) {
+  for (const std::string camera : {"pinhole", "fisheye"}) {
+    int code = -1;
+    const std::string out =
+        RunCapturingStdout({"evaluate", "synthetic", "--camera", camera, "--input", "points",
+                            "--noise-px", "0", "--seeds", "1", "--images", "8", "--step", "8"},
+                           &code);
+    ASSERT_EQ(code, 0) << out;
+    SeedRow row;
+    ASSERT_TRUE(FindSeedRow(out, camera, 1, &row)) << out;
+    EXPECT_EQ(row.opencv, camera) << out;
+    EXPECT_LT(row.opencv_deg, 1e-4) << out;
+    EXPECT_TRUE(std::isnan(row.detection_px)) << "no detector with --input points: " << out;
+  }
+}
+
+// The wavy lens is outside every family: OpenCV's best model (of the four fitted) stays above
+// 0.1 degrees even on exact points (measured 0.185, the ripple of 1 px), and raycal is at least 4
+// times better there (measured 0.0096 degrees).
+TEST(EvaluateCommand, SyntheticWavyCameraIsOutsideEveryOpenCvFamily) {
+  int code = -1;
+  const std::string out =
+      RunCapturingStdout({"evaluate", "synthetic", "--camera", "wavy", "--input", "points",
+                          "--noise-px", "0", "--seeds", "1", "--images", "8", "--step", "8"},
+                         &code);
+  ASSERT_EQ(code, 0) << out;
+  for (const char* model : {"pinhole", "rational", "fisheye", "omnidir"}) {
+    EXPECT_NE(out.find(std::string("  opencv ") + model + ": "), std::string::npos) << out;
+  }
+  SeedRow row;
+  ASSERT_TRUE(FindSeedRow(out, "wavy", 1, &row)) << out;
+  EXPECT_GT(row.opencv_deg, 0.1) << out;
+  EXPECT_LT(row.raycal_deg, row.opencv_deg / 4) << out;
+  SummaryRow summary;
+  ASSERT_TRUE(FindSummaryRow(out, "wavy", &summary)) << out;
+  EXPECT_EQ(summary.reference, "best");
+  EXPECT_EQ(summary.target, "met") << out;
+}
+
+// Several seeds in one run: one row each, then the mean and the worst of the rows.
+TEST(EvaluateCommand, SyntheticSummarisesSeveralSeeds) {
+  int code = -1;
+  const std::string out =
+      RunCapturingStdout({"evaluate", "synthetic", "--camera", "pinhole", "--input", "points",
+                          "--noise-px", "0.05", "--seeds", "1,2", "--images", "8", "--step", "8"},
+                         &code);
+  ASSERT_EQ(code, 0) << out;
+  SeedRow one, two;
+  ASSERT_TRUE(FindSeedRow(out, "pinhole", 1, &one)) << out;
+  ASSERT_TRUE(FindSeedRow(out, "pinhole", 2, &two)) << out;
+  EXPECT_NE(one.raycal_deg, two.raycal_deg) << "the seeds give other views and noise";
+  SummaryRow summary;
+  ASSERT_TRUE(FindSummaryRow(out, "pinhole", &summary)) << out;
+  // The rows print 5 decimals.
+  EXPECT_NEAR(summary.raycal_mean, (one.raycal_deg + two.raycal_deg) / 2, 1e-5) << out;
+  EXPECT_NEAR(summary.raycal_max, std::max(one.raycal_deg, two.raycal_deg), 1e-5) << out;
+  EXPECT_NEAR(summary.opencv_max, std::max(one.opencv_deg, two.opencv_deg), 1e-5) << out;
+  EXPECT_NEAR(summary.ratio_max, std::max(one.ratio, two.ratio), 2e-3 * summary.ratio_max) << out;
+}
+
+TEST(EvaluateCommand, SyntheticRefusesTooFewImages) {
+  testing::internal::CaptureStderr();
+  const int code = RunCommand({"evaluate", "synthetic", "--images", "2"});
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--images 2"), std::string::npos) << err;
+}
+
+// Real-set regression: held-out reprojection error of raycal on OpenCV's stereo sample, left
+// camera (13 images, 4 interleaved folds), from the Debian package opencv-doc (`./dev.sh deps`
+// installs it). Measured with the calibrator of commit bd2e295 (18 December 2026): 0.1686 px over 663 of the 702
+// held-out points (94.4%; OpenCV's 5-term pinhole 0.1767 px on all points, 0.1710 px on the same
+// 663). Thresholds: 0.19 px (13% headroom for numeric and detector changes; a regression to
+// OpenCV's level fails) and 90% of the points projected.
+TEST(EvaluateCommand, RealStereoChessLeftHeldOutErrorRegression) {
+  const std::filesystem::path source = "/usr/share/doc/opencv-doc/examples/data";
+  ASSERT_TRUE(std::filesystem::exists(source / "left01.jpg"))
+      << source << "/left01.jpg is missing: install the Debian package opencv-doc (./dev.sh deps)";
+  // The folder holds images of other sizes too: the 13 left images go to a folder of their own.
+  const std::filesystem::path set = std::filesystem::path(testing::TempDir()) / "raycal_left";
+  std::filesystem::remove_all(set);
+  std::filesystem::create_directories(set);
+  int copied = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(source)) {
+    const std::string name = entry.path().filename().string();
+    if (name.size() == 10 && name.rfind("left", 0) == 0 && name.substr(6) == ".jpg" &&
+        std::isdigit(static_cast<unsigned char>(name[4]))) {
+      std::filesystem::copy_file(entry.path(), set / name);
+      ++copied;
+    }
+  }
+  ASSERT_EQ(copied, 13);
+  int code = -1;
+  const std::string out =
+      RunCapturingStdout({"evaluate", "real", set.string(), "--board", "checkerboard:9x6:0.025",
+                          "--folds", "4", "--model-opencv", "pinhole"},
+                         &code);
+  std::filesystem::remove_all(set);
+  ASSERT_EQ(code, 0) << out;
+  const size_t table = out.find("common px");
+  ASSERT_NE(table, std::string::npos) << out;
+  const size_t row = out.find("\nraycal ", table);
   ASSERT_NE(row, std::string::npos) << out;
-  std::istringstream line(out.substr(row + 1));
-  std::string camera, model, fraction;
-  double raycal_deg = NAN, raycal_px = NAN, opencv_deg = NAN, opencv_px = NAN;
-  line >> camera >> model >> fraction >> raycal_deg >> raycal_px >> opencv_deg >> opencv_px;
-  EXPECT_EQ(model, "rational");
-  EXPECT_TRUE(std::isfinite(raycal_deg) && std::isfinite(opencv_deg)) << out;
-  EXPECT_GT(raycal_deg, 0.0);
-  EXPECT_LT(raycal_deg, 0.17) << out;
-  EXPECT_LT(opencv_deg, 0.2) << out;
-  EXPECT_LT(raycal_px, 1.5) << out;
+  std::istringstream fields(out.substr(row + 1));
+  std::string method;
+  double held_out_px = NAN, common_px = NAN;
+  int points = 0, common_points = 0;
+  fields >> method >> held_out_px >> points >> common_px >> common_points;
+  EXPECT_GT(held_out_px, 0.05) << out;
+  EXPECT_LT(held_out_px, 0.19) << out;
+  EXPECT_GE(points, static_cast<int>(0.9 * 702)) << out;
 }
 
 TEST(EvaluateCommand, RealRejectsAMissingFolderWithAMessage) {
