@@ -158,7 +158,7 @@ bool MakeSyntheticImages(const AnalyticCamera& truth, const Board& board,
 }
 
 // The OpenCV models raycal is measured against: the camera's true family, or for a camera outside
-// every family (wavy) all of them, the best counting.
+// every family (wavy, window) all of them, the best counting.
 std::vector<OpenCvModel> ReferenceModels(const std::string& camera) {
   if (camera == "pinhole") return {OpenCvModel::kPinhole};
   if (camera == "fisheye") return {OpenCvModel::kFisheye};
@@ -326,7 +326,7 @@ std::string Used(int used, int of) { return std::to_string(used) + "/" + std::to
 // Whether the run meets issue 11's target: inside the families, raycal's error at most 1.5 times
 // OpenCV's true family with the whole union calibrated (99% of its lattice pixels: cells at the
 // union's border may fall either side); outside them, OpenCV's best model at least 4 times
-// raycal's error.
+// raycal's error; no target for a non-central camera (window), which no central model fits.
 constexpr double kFamilyRatio = 1.5, kOutsideFactor = 4.0, kWholeUnion = 0.99;
 
 int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::string>& cameras,
@@ -348,7 +348,7 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
   }
   const std::string views =
       options.num_images > 0 ? std::to_string(options.num_images) + " views"
-                             : "12 views (pinhole, wavy) or 20 (fisheye, hypercata)";
+                             : "12 views (pinhole, wavy, window) or 20 (fisheye, hypercata)";
   std::printf("plan %s, %s of %s, seeds %s, lattice %.3g px\n",
               options.plan == PosePlan::kSparseChains
                   ? ("sparse (at most " + Percent(options.max_triple_fraction) +
@@ -364,6 +364,7 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
     double sum_raycal = 0, worst_raycal = 0, sum_opencv = 0, worst_opencv = 0, sum_ratio = 0,
            worst_ratio = 0, min_calibrated = 1.0;
     int runs = 0, compared = 0;
+    bool central = true;
   };
   std::vector<Summary> summaries;
   for (const std::string& camera : cameras) {
@@ -376,6 +377,7 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
     }
     Summary summary;
     summary.camera = camera;
+    summary.central = truth->IsCentral();
     summary.reference =
         InsideEveryFamily(camera) ? OpenCvModelName(ReferenceModels(camera)[0]) : "best";
     for (uint64_t seed : seeds) {
@@ -439,6 +441,9 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
     if (s.compared < s.runs) {
       target = "n/a (no OpenCV model fitted)";
       all_met = false;
+    } else if (!s.central) {
+      // Central models, raycal's and OpenCV's alike, share the bias of a non-central camera.
+      target = "none (non-central: every central model keeps its bias)";
     } else {
       const bool union_met = s.min_calibrated >= kWholeUnion;
       const bool inside = InsideEveryFamily(s.camera);
@@ -682,9 +687,10 @@ int RunEvaluate(int argc, char** argv) {
   synthetic_options.render.vignetting = 0.3;
   synthetic->add_option("--camera", camera,
                         "pinhole (Brown-Conrady), fisheye (equidistant, 195 degrees), hypercata "
-                        "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion, "
-                        "outside every family: docs/evaluation.md) or all")
-      ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "wavy", "all"}))
+                        "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion) or "
+                        "window (the pinhole behind a tilted flat window, slightly non-central), "
+                        "both outside every family (docs/evaluation.md), or all")
+      ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "wavy", "window", "all"}))
       ->capture_default_str();
   synthetic
       ->add_option("--seeds,--seed", seeds,
@@ -711,8 +717,8 @@ int RunEvaluate(int argc, char** argv) {
       ->capture_default_str();
   synthetic
       ->add_option("--images", synthetic_options.num_images,
-                   "number of views of the plan; 0: 12 for pinhole and wavy, 20 for fisheye and "
-                   "hypercata")
+                   "number of views of the plan; 0: 12 for pinhole, wavy and window, 20 for "
+                   "fisheye and hypercata")
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   synthetic->add_option("--board", synthetic_options.board_spec, "board SPEC")
@@ -797,7 +803,7 @@ int RunEvaluate(int argc, char** argv) {
     synthetic_options.input = input == "points" ? SyntheticInput::kPoints : SyntheticInput::kRender;
     synthetic_options.plan = plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
     std::vector<std::string> cameras = {camera};
-    if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy"};
+    if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy", "window"};
     return RunSynthetic(calibrator, cameras, seeds, synthetic_options);
   }
   return RunReal(calibrator, dir, pattern, board_spec, holdout, folds, model_opencv,

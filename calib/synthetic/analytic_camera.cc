@@ -162,6 +162,87 @@ class WavyCamera : public PinholeCamera {
   Eigen::Vector2d a1_, a2_;
 };
 
+// A pinhole (the `pinhole` camera's Brown-Conrady lens) behind a tilted flat window: a plate of
+// glass of thickness t and refractive index n whose inner face is the plane normal . x = distance,
+// the normal tilted off the optical axis. A ray leaves the centre along v, refracts into the glass
+// at the inner face (Snell), and leaves the outer face (normal . x = distance + t) parallel to v
+// again, shifted sideways by t sin(i) (1 - cos(i) / sqrt(n^2 - sin^2(i))), i the angle between v and
+// the normal. The shift changes with i, so the camera is slightly non-central (ray origins a few
+// millimetres apart; for boards at a metre close to central); the directions are the pinhole's.
+// Project solves for the v whose shifted ray passes through the point (a fixed point, contracting
+// by about shift / distance per step, iterated until it stops moving).
+class WindowCamera : public AnalyticCamera {
+ public:
+  struct Window {
+    double thickness_m, refractive_index, distance_m;
+    double tilt_about_y, tilt_about_x;  // radians: the normal is z turned about y, then about x
+  };
+
+  WindowCamera(int width, int height, const PinholeCamera::Intrinsics& k, const Window& window)
+      : inner_(width, height, k),
+        window_(window),
+        normal_(Eigen::AngleAxisd(window.tilt_about_x, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(window.tilt_about_y, Eigen::Vector3d::UnitY()) *
+                Eigen::Vector3d::UnitZ()) {}
+
+  std::string Name() const override { return "window"; }
+  int Width() const override { return inner_.Width(); }
+  int Height() const override { return inner_.Height(); }
+  bool IsCentral() const override { return false; }
+
+  bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const override {
+    if (normal_.dot(x_in_cam) <= window_.distance_m + window_.thickness_m) return false;
+    Eigen::Vector3d v = x_in_cam.normalized();
+    for (int i = 0; i < 100; ++i) {
+      Eigen::Vector3d exit;
+      if (!ExitPoint(v, &exit)) return false;
+      const Eigen::Vector3d next = (x_in_cam - exit).normalized();
+      const double step = (next - v).norm();
+      v = next;
+      if (step <= 1e-16) break;
+    }
+    return inner_.Project(v, pixel);
+  }
+
+  bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const override {
+    Ray inner;
+    Eigen::Vector3d exit;
+    if (!inner_.Unproject(pixel, &inner) || !ExitPoint(inner.direction, &exit)) return false;
+    ray_in_cam->direction = inner.direction;
+    ray_in_cam->origin = exit - exit.dot(inner.direction) * inner.direction;
+    return true;
+  }
+
+  std::vector<std::pair<std::string, double>> Parameters() const override {
+    std::vector<std::pair<std::string, double>> params = inner_.Parameters();
+    params.insert(params.end(), {{"window_thickness_m", window_.thickness_m},
+                                 {"window_refractive_index", window_.refractive_index},
+                                 {"window_distance_m", window_.distance_m},
+                                 {"window_tilt_about_y_deg", window_.tilt_about_y / kDeg},
+                                 {"window_tilt_about_x_deg", window_.tilt_about_x / kDeg}});
+    return params;
+  }
+
+ private:
+  // Where the ray leaving the centre along unit v leaves the window's outer face; false when v
+  // runs parallel to the window or away from it.
+  bool ExitPoint(const Eigen::Vector3d& v, Eigen::Vector3d* exit) const {
+    const double cos_i = normal_.dot(v);
+    if (cos_i <= 1e-6) return false;
+    const Eigen::Vector3d entry = v * (window_.distance_m / cos_i);
+    // Snell at the inner face, from air (1) into the glass (n): the tangential part shrinks by n.
+    const Eigen::Vector3d tangential = (v - cos_i * normal_) / window_.refractive_index;
+    const Eigen::Vector3d inside =
+        tangential + std::sqrt(1.0 - tangential.squaredNorm()) * normal_;
+    *exit = entry + inside * (window_.thickness_m / normal_.dot(inside));
+    return true;
+  }
+
+  PinholeCamera inner_;
+  Window window_;
+  Eigen::Vector3d normal_;  // unit, of the window's faces, pointing away from the camera
+};
+
 // Shared part of the two central cameras with a circular field of view: a radial mapping
 // r_pixels = focal * RadiusOfAngle(theta) about (cx, cy), theta the angle off the z axis, inside an
 // image circle of half-angle max_theta.
@@ -487,6 +568,14 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
                                   0.03, 0.0, 0.0, 0.0},
         WavyCamera::Wave{0.002, 0.7, 30.0 * kDeg, 110.0 * kDeg, 0.3, 1.1});
   }
+  if (name == "window") {
+    const double f = 500.0 * width / 640.0;
+    return std::make_unique<WindowCamera>(
+        width, height,
+        PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 + 3.2, (height - 1) / 2.0 - 2.1, -0.25,
+                                  0.08, 0.001, -0.0005, -0.01},
+        WindowCamera::Window{0.01, 1.52, 0.015, 25.0 * kDeg, 8.0 * kDeg});
+  }
   if (name == "fisheye") return std::make_unique<FisheyeCamera>(width, height, 195.0 * kDeg);
   if (name == "hypercata")
     return std::make_unique<HypercataCamera>(width, height, 0.8, 210.0 * kDeg);
@@ -494,7 +583,7 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
     return std::make_unique<SpherecataCamera>(width, height, 0.04, 0.2, 230.0 * kDeg);
   }
   *error =
-      "unknown camera '" + name + "' (expected pinhole, wavy, fisheye, hypercata, spherecata or rig3)";
+      "unknown camera '" + name + "' (expected pinhole, wavy, window, fisheye, hypercata, spherecata or rig3)";
   return nullptr;
 }
 

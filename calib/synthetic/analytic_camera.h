@@ -24,7 +24,7 @@ class AnalyticCamera {
  public:
   virtual ~AnalyticCamera() = default;
 
-  // "pinhole", "wavy", "fisheye", "hypercata", "spherecata", "rig3".
+  // "pinhole", "wavy", "window", "fisheye", "hypercata", "spherecata", "rig3".
   virtual std::string Name() const = 0;
   virtual int Width() const = 0;   // pixels
   virtual int Height() const = 0;  // pixels

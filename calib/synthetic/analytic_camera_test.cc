@@ -113,8 +113,8 @@ TEST_P(AnalyticCameraTest, ImageSizeIsOverridable) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllCameras, AnalyticCameraTest,
-                         testing::Values("pinhole", "wavy", "fisheye", "hypercata", "spherecata",
-                                         "rig3"));
+                         testing::Values("pinhole", "wavy", "window", "fisheye", "hypercata",
+                                         "spherecata", "rig3"));
 
 double FieldOfViewDeg(const AnalyticCamera& camera) {
   double max_angle = 0.0;
@@ -175,6 +175,38 @@ TEST(AnalyticCamera, PinholeIsDistortedAndRigIsThreeCamerasFanned) {
   std::string error;
   EXPECT_EQ(MakeAnalyticCamera("rig3", 1000, 480, &error), nullptr);
   EXPECT_NE(error.find("divisible by 3"), std::string::npos) << error;
+}
+
+// The window keeps the pinhole's directions (the same lens behind it) and shifts each ray sideways
+// by the flat plate's closed-form offset t sin(i) (1 - cos(i) / sqrt(n^2 - sin^2(i))).
+TEST(AnalyticCamera, WindowShiftsThePinholesRaysByTheFlatPlateOffset) {
+  const auto window = Make("window");
+  const auto pinhole = Make("pinhole");
+  double t = 0, n = 0, tilt_y = 0, tilt_x = 0;
+  for (const auto& [name, value] : window->Parameters()) {
+    if (name == "window_thickness_m") t = value;
+    if (name == "window_refractive_index") n = value;
+    if (name == "window_tilt_about_y_deg") tilt_y = value * kDeg;
+    if (name == "window_tilt_about_x_deg") tilt_x = value * kDeg;
+  }
+  ASSERT_GT(t, 0.0);
+  ASSERT_GT(n, 1.0);
+  // z turned about y by tilt_y, then about x by tilt_x.
+  const Eigen::Vector3d normal(std::sin(tilt_y), -std::sin(tilt_x) * std::cos(tilt_y),
+                               std::cos(tilt_x) * std::cos(tilt_y));
+  double largest_shift = 0.0;
+  for (const Eigen::Vector2d& pixel : {Eigen::Vector2d(0, 0), Eigen::Vector2d(319.5, 239.5),
+                                       Eigen::Vector2d(639, 100), Eigen::Vector2d(50, 470)}) {
+    Ray behind, through;
+    ASSERT_TRUE(window->Unproject(pixel, &behind));
+    ASSERT_TRUE(pinhole->Unproject(pixel, &through));
+    EXPECT_LT((behind.direction - through.direction).norm(), 1e-12);
+    const double cos_i = normal.dot(behind.direction), sin_i = std::sqrt(1 - cos_i * cos_i);
+    const double shift = t * sin_i * (1 - cos_i / std::sqrt(n * n - sin_i * sin_i));
+    EXPECT_NEAR(behind.origin.norm(), shift, 1e-12) << pixel.transpose();
+    largest_shift = std::max(largest_shift, shift);
+  }
+  EXPECT_GT(largest_shift, 0.002) << "metres: a few millimetres, slightly non-central";
 }
 
 TEST(AnalyticCamera, UnknownNameAndBadSizeAreErrors) {

@@ -92,8 +92,8 @@ TEST_P(SyntheticRigTest, ChainsOverlapOneByOneButNeverAllAndMatchTheProjection) 
 }
 
 INSTANTIATE_TEST_SUITE_P(AllCameras, SyntheticRigTest,
-                         testing::Values("pinhole", "wavy", "fisheye", "hypercata", "spherecata",
-                                         "rig3"));
+                         testing::Values("pinhole", "wavy", "window", "fisheye", "hypercata",
+                                         "spherecata", "rig3"));
 
 // The sparse plan keeps the share of pixels seen by three boards or more under its budget (within
 // the sampling difference between the planner's cells and this test's 4-pixel lattice), while the
