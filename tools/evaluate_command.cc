@@ -689,7 +689,7 @@ int RunEvaluate(int argc, char** argv) {
                         "pinhole (Brown-Conrady), fisheye (equidistant, 195 degrees), hypercata "
                         "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion) or "
                         "window (the pinhole behind a tilted flat window, slightly non-central), "
-                        "both outside every family (docs/evaluation.md), or all")
+                        "both outside every family (docs/evaluation.md), or all (all but window)")
       ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "wavy", "window", "all"}))
       ->capture_default_str();
   synthetic
@@ -803,7 +803,8 @@ int RunEvaluate(int argc, char** argv) {
     synthetic_options.input = input == "points" ? SyntheticInput::kPoints : SyntheticInput::kRender;
     synthetic_options.plan = plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
     std::vector<std::string> cameras = {camera};
-    if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy", "window"};
+    // The cameras with a target; the window (no target) only by name, to keep the run short.
+    if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy"};
     return RunSynthetic(calibrator, cameras, seeds, synthetic_options);
   }
   return RunReal(calibrator, dir, pattern, board_spec, holdout, folds, model_opencv,
