@@ -710,8 +710,8 @@ int RunEvaluate(int argc, char** argv) {
                    "three boards, as in real sets; chains: the denser chains of `raycal render`")
       ->check(CLI::IsMember({"sparse", "chains"}))
       ->capture_default_str();
-  synthetic
-      ->add_option("--max-triple", synthetic_options.max_triple_fraction,
+  CLI::Option* max_triple_option =
+      synthetic->add_option("--max-triple", synthetic_options.max_triple_fraction,
                    "sparse plan: largest fraction of the pixels seen by three boards or more")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
@@ -723,29 +723,25 @@ int RunEvaluate(int argc, char** argv) {
       ->capture_default_str();
   synthetic->add_option("--board", synthetic_options.board_spec, "board SPEC")
       ->capture_default_str();
-  synthetic
-      ->add_option("--noise-px,--noise", synthetic_options.noise_px,
+  CLI::Option* noise_px_option =
+      synthetic->add_option("--noise-px,--noise", synthetic_options.noise_px,
                    "--input points: Gaussian noise sigma added to the exact board point "
                    "positions, pixels (--noise: the same, kept for scripts)")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
-  synthetic
-      ->add_option("--noise-grey", synthetic_options.render.noise_sigma,
+  CLI::Option* noise_grey_option = synthetic->add_option("--noise-grey", synthetic_options.render.noise_sigma,
                    "--input render: Gaussian image noise sigma, grey levels of 0..255")
       ->check(CLI::Range(0.0, 50.0))
       ->capture_default_str();
-  synthetic
-      ->add_option("--blur", synthetic_options.render.blur_sigma_px,
+  CLI::Option* blur_option = synthetic->add_option("--blur", synthetic_options.render.blur_sigma_px,
                    "--input render: Gaussian blur sigma, pixels")
       ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
-  synthetic
-      ->add_option("--vignetting", synthetic_options.render.vignetting,
+  CLI::Option* vignetting_option = synthetic->add_option("--vignetting", synthetic_options.render.vignetting,
                    "--input render: brightness lost at the image corners, 0..1")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  synthetic
-      ->add_option("--supersample", synthetic_options.render.supersample,
+  CLI::Option* supersample_option = synthetic->add_option("--supersample", synthetic_options.render.supersample,
                    "--input render: K, K x K rays per pixel")
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
@@ -801,6 +797,22 @@ int RunEvaluate(int argc, char** argv) {
                              "more.");
     }
     synthetic_options.input = input == "points" ? SyntheticInput::kPoints : SyntheticInput::kRender;
+    // An option of the other input would be silently ignored: refuse it.
+    const std::vector<CLI::Option*> render_only = {noise_grey_option, blur_option,
+                                                   vignetting_option, supersample_option};
+    for (const CLI::Option* option : render_only) {
+      if (option->count() > 0 && synthetic_options.input == SyntheticInput::kPoints) {
+        return Fail(kName, option->get_name() + " applies to --input render, not points.");
+      }
+    }
+    if (noise_px_option->count() > 0 && synthetic_options.input == SyntheticInput::kRender) {
+      return Fail(kName,
+                  "--noise-px applies to --input points; the rendered images' noise is "
+                  "--noise-grey (grey levels).");
+    }
+    if (max_triple_option->count() > 0 && plan == "chains") {
+      return Fail(kName, "--max-triple applies to --plan sparse, not chains.");
+    }
     synthetic_options.plan = plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
     std::vector<std::string> cameras = {camera};
     // The cameras with a target; the window (no target) only by name, to keep the run short.

@@ -288,6 +288,20 @@ TEST(EvaluateCommand, SyntheticRefusesTooFewImages) {
   EXPECT_NE(err.find("--images 2"), std::string::npos) << err;
 }
 
+// An option of the other input would be ignored: it is refused, naming the option to use.
+TEST(EvaluateCommand, SyntheticRefusesOptionsOfTheOtherInput) {
+  testing::internal::CaptureStderr();
+  int code = RunCommand({"evaluate", "synthetic", "--noise-px", "0.3"});
+  std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--noise-grey"), std::string::npos) << err;
+  testing::internal::CaptureStderr();
+  code = RunCommand({"evaluate", "synthetic", "--input", "points", "--blur", "1"});
+  err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--blur applies to --input render"), std::string::npos) << err;
+}
+
 // Real-set regression: held-out reprojection error of raycal on OpenCV's stereo sample, left
 // camera (13 images, 4 interleaved folds), from the Debian package opencv-doc (`./dev.sh deps`
 // installs it). Measured with the calibrator of commit bd2e295 (18 December 2026): 0.1686 px over 663 of the 702
