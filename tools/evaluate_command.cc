@@ -87,9 +87,9 @@ struct SyntheticOptions {
   PosePlan plan = PosePlan::kSparseChains;
   double max_triple_fraction = 0.12;  // kSparseChains
   SyntheticInput input = SyntheticInput::kRender;
-  double noise_px = 0.3;  // kPoints: pixels
-  RenderOptions render;   // kRender (its seed is unused: see RenderedIndex)
-  double step_px = 4.0;   // lattice of the error, pixels
+  double noise_px = 0.3;    // kPoints: pixels
+  RenderOptions render;     // kRender (its seed is unused: see RenderedIndex)
+  double step_px = 4.0;     // lattice of the error, pixels
   OpenCvFitOptions opencv;  // the focal guess of cv::fisheye and cv::omnidir
 };
 
@@ -180,8 +180,8 @@ struct OpenCvResult {
 struct SyntheticRun {
   uint64_t seed = 0;
   SyntheticImages input;
-  double union_fraction = 0.0;   // of the pixels the camera sees, inside some board
-  double triple_fraction = 0.0;  // of the pixels the camera sees, inside three boards or more
+  double union_fraction = 0.0;       // of the pixels the camera sees, inside some board
+  double triple_fraction = 0.0;      // of the pixels the camera sees, inside three boards or more
   double calibrated_fraction = 0.0;  // of the union, calibrated by raycal
   RayError raycal;
   int raycal_used = 0;
@@ -208,8 +208,8 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
   GenericCamera model;
   CalibrationReport report;
   if (!CalibrateMatches(board, width, height, images, calibrator, &model, &report, error)) {
-    *error = "raycal failed on the synthetic " + camera + " camera, seed " +
-             std::to_string(seed) + ": " + *error;
+    *error = "raycal failed on the synthetic " + camera + " camera, seed " + std::to_string(seed) +
+             ": " + *error;
     return false;
   }
   run->knot_spacing_px = report.statistics.knot_spacing_px;
@@ -255,8 +255,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
   std::vector<BoardInterpolator> boards;
   for (const ImageMatches& image : images) boards.emplace_back(board, image);
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> raycal_pairs;
-  std::vector<std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>> opencv_pairs(
-      fitted.size());
+  std::vector<std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>> opencv_pairs(fitted.size());
   double sum_rad_per_px = 0.0;
   int seen = 0, in_union = 0, in_three = 0;
   for (double v = 0.0; v < height; v += options.step_px) {
@@ -276,7 +275,8 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
             2.0 * std::acos(std::clamp(true_ray.direction.dot(true_next.direction), -1.0, 1.0));
       }
       Ray ray;
-      if (model.Unproject(pixel, &ray)) raycal_pairs.emplace_back(ray.direction, true_ray.direction);
+      if (model.Unproject(pixel, &ray))
+        raycal_pairs.emplace_back(ray.direction, true_ray.direction);
       for (size_t k = 0; k < fitted.size(); ++k) {
         Eigen::Vector3d direction;
         if (fitted[k].Unproject(pixel, &direction)) {
@@ -310,8 +310,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
       run->has_opencv = true;
     }
   }
-  run->seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  run->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return true;
 }
 
@@ -346,9 +345,9 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
     std::printf("synthetic rig: exact board points plus Gaussian noise of %.3g px\n",
                 options.noise_px);
   }
-  const std::string views =
-      options.num_images > 0 ? std::to_string(options.num_images) + " views"
-                             : "12 views (pinhole, wavy, window) or 20 (fisheye, hypercata)";
+  const std::string views = options.num_images > 0
+                                ? std::to_string(options.num_images) + " views"
+                                : "12 views (pinhole, wavy, window) or 20 (fisheye, hypercata)";
   std::printf("plan %s, %s of %s, seeds %s, lattice %.3g px\n",
               options.plan == PosePlan::kSparseChains
                   ? ("sparse (at most " + Percent(options.max_triple_fraction) +
@@ -387,16 +386,15 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
         return Fail(kName, error);
       }
       const double ratio = r.raycal.rms_angle_rad / r.opencv.error.rms_angle_rad;
-      std::printf(
-          "%-9s %5llu %6s %7.4f %7s %7s %7s %6s %11.5f %-9s %6s %11.5f %7.3g %6.1f\n",
-          camera.c_str(), static_cast<unsigned long long>(seed),
-          Used(static_cast<int>(r.input.images.size()), r.input.num_views).c_str(),
-          r.input.detection_px.Rms(), Percent(r.union_fraction).c_str(),
-          Percent(r.triple_fraction).c_str(), Percent(r.calibrated_fraction).c_str(),
-          Used(r.raycal_used, static_cast<int>(r.input.images.size())).c_str(),
-          r.raycal.rms_angle_rad * kDeg, r.has_opencv ? r.opencv.model.c_str() : "none",
-          Used(r.opencv.images_used, static_cast<int>(r.input.images.size())).c_str(),
-          r.opencv.error.rms_angle_rad * kDeg, ratio, r.seconds);
+      std::printf("%-9s %5llu %6s %7.4f %7s %7s %7s %6s %11.5f %-9s %6s %11.5f %7.3g %6.1f\n",
+                  camera.c_str(), static_cast<unsigned long long>(seed),
+                  Used(static_cast<int>(r.input.images.size()), r.input.num_views).c_str(),
+                  r.input.detection_px.Rms(), Percent(r.union_fraction).c_str(),
+                  Percent(r.triple_fraction).c_str(), Percent(r.calibrated_fraction).c_str(),
+                  Used(r.raycal_used, static_cast<int>(r.input.images.size())).c_str(),
+                  r.raycal.rms_angle_rad * kDeg, r.has_opencv ? r.opencv.model.c_str() : "none",
+                  Used(r.opencv.images_used, static_cast<int>(r.input.images.size())).c_str(),
+                  r.opencv.error.rms_angle_rad * kDeg, ratio, r.seconds);
       std::printf(
           "  raycal: %.4f px; knot spacing %.0f px, curvature penalty %g, lifting xi %g; grid "
           "poses %s\n",
@@ -433,8 +431,8 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
   }
   std::printf("\nover seeds %s (mean, worst)\n", seeds_text.c_str());
   std::printf("%-9s %-9s %11s %11s %11s %11s %7s %7s %7s  %s\n", "camera", "reference",
-              "raycal_mean", "raycal_max", "opencv_mean", "opencv_max", "ratio", "r_max",
-              "calibr", "target");
+              "raycal_mean", "raycal_max", "opencv_mean", "opencv_max", "ratio", "r_max", "calibr",
+              "target");
   bool all_met = true;
   for (const Summary& s : summaries) {
     std::string target;
@@ -447,8 +445,8 @@ int RunSynthetic(const CalibratorOptions& calibrator, const std::vector<std::str
     } else {
       const bool union_met = s.min_calibrated >= kWholeUnion;
       const bool inside = InsideEveryFamily(s.camera);
-      const bool ratio_met = inside ? s.worst_ratio <= kFamilyRatio
-                                    : s.worst_ratio <= 1.0 / kOutsideFactor;
+      const bool ratio_met =
+          inside ? s.worst_ratio <= kFamilyRatio : s.worst_ratio <= 1.0 / kOutsideFactor;
       target = std::string(ratio_met && union_met ? "met" : "MISSED") +
                (inside ? " (ratio <= 1.5, whole union)" : " (OpenCV >= 4 x raycal, whole union)");
       all_met = all_met && ratio_met && union_met;
@@ -685,11 +683,12 @@ int RunEvaluate(int argc, char** argv) {
   synthetic_options.render.blur_sigma_px = 0.6;
   synthetic_options.render.noise_sigma = 1.0;
   synthetic_options.render.vignetting = 0.3;
-  synthetic->add_option("--camera", camera,
-                        "pinhole (Brown-Conrady), fisheye (equidistant, 195 degrees), hypercata "
-                        "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion) or "
-                        "window (the pinhole behind a tilted flat window, slightly non-central), "
-                        "both outside every family (docs/evaluation.md), or all (all but window)")
+  synthetic
+      ->add_option("--camera", camera,
+                   "pinhole (Brown-Conrady), fisheye (equidistant, 195 degrees), hypercata "
+                   "(central catadioptric, 210 degrees), wavy (non-radial wavy distortion) or "
+                   "window (the pinhole behind a tilted flat window, slightly non-central), "
+                   "both outside every family (docs/evaluation.md), or all (all but window)")
       ->check(CLI::IsMember({"pinhole", "fisheye", "hypercata", "wavy", "window", "all"}))
       ->capture_default_str();
   synthetic
@@ -711,10 +710,11 @@ int RunEvaluate(int argc, char** argv) {
       ->check(CLI::IsMember({"sparse", "chains"}))
       ->capture_default_str();
   CLI::Option* max_triple_option =
-      synthetic->add_option("--max-triple", synthetic_options.max_triple_fraction,
-                   "sparse plan: largest fraction of the pixels seen by three boards or more")
-      ->check(CLI::Range(0.0, 1.0))
-      ->capture_default_str();
+      synthetic
+          ->add_option("--max-triple", synthetic_options.max_triple_fraction,
+                       "sparse plan: largest fraction of the pixels seen by three boards or more")
+          ->check(CLI::Range(0.0, 1.0))
+          ->capture_default_str();
   synthetic
       ->add_option("--images", synthetic_options.num_images,
                    "number of views of the plan; 0: 12 for pinhole, wavy and window, 20 for "
@@ -724,27 +724,35 @@ int RunEvaluate(int argc, char** argv) {
   synthetic->add_option("--board", synthetic_options.board_spec, "board SPEC")
       ->capture_default_str();
   CLI::Option* noise_px_option =
-      synthetic->add_option("--noise-px,--noise", synthetic_options.noise_px,
-                   "--input points: Gaussian noise sigma added to the exact board point "
-                   "positions, pixels (--noise: the same, kept for scripts)")
-      ->check(CLI::Range(0.0, 10.0))
-      ->capture_default_str();
-  CLI::Option* noise_grey_option = synthetic->add_option("--noise-grey", synthetic_options.render.noise_sigma,
-                   "--input render: Gaussian image noise sigma, grey levels of 0..255")
-      ->check(CLI::Range(0.0, 50.0))
-      ->capture_default_str();
-  CLI::Option* blur_option = synthetic->add_option("--blur", synthetic_options.render.blur_sigma_px,
-                   "--input render: Gaussian blur sigma, pixels")
-      ->check(CLI::Range(0.0, 10.0))
-      ->capture_default_str();
-  CLI::Option* vignetting_option = synthetic->add_option("--vignetting", synthetic_options.render.vignetting,
-                   "--input render: brightness lost at the image corners, 0..1")
-      ->check(CLI::Range(0.0, 1.0))
-      ->capture_default_str();
-  CLI::Option* supersample_option = synthetic->add_option("--supersample", synthetic_options.render.supersample,
-                   "--input render: K, K x K rays per pixel")
-      ->check(CLI::Range(1, 8))
-      ->capture_default_str();
+      synthetic
+          ->add_option("--noise-px,--noise", synthetic_options.noise_px,
+                       "--input points: Gaussian noise sigma added to the exact board point "
+                       "positions, pixels (--noise: the same, kept for scripts)")
+          ->check(CLI::Range(0.0, 10.0))
+          ->capture_default_str();
+  CLI::Option* noise_grey_option =
+      synthetic
+          ->add_option("--noise-grey", synthetic_options.render.noise_sigma,
+                       "--input render: Gaussian image noise sigma, grey levels of 0..255")
+          ->check(CLI::Range(0.0, 50.0))
+          ->capture_default_str();
+  CLI::Option* blur_option = synthetic
+                                 ->add_option("--blur", synthetic_options.render.blur_sigma_px,
+                                              "--input render: Gaussian blur sigma, pixels")
+                                 ->check(CLI::Range(0.0, 10.0))
+                                 ->capture_default_str();
+  CLI::Option* vignetting_option =
+      synthetic
+          ->add_option("--vignetting", synthetic_options.render.vignetting,
+                       "--input render: brightness lost at the image corners, 0..1")
+          ->check(CLI::Range(0.0, 1.0))
+          ->capture_default_str();
+  CLI::Option* supersample_option =
+      synthetic
+          ->add_option("--supersample", synthetic_options.render.supersample,
+                       "--input render: K, K x K rays per pixel")
+          ->check(CLI::Range(1, 8))
+          ->capture_default_str();
   synthetic
       ->add_option("--step", synthetic_options.step_px, "pixel lattice step of the error, pixels")
       ->check(CLI::Range(1.0, 64.0))
@@ -770,7 +778,8 @@ int RunEvaluate(int argc, char** argv) {
   CalibratorOptions calibrator;
   for (CLI::App* sub : {synthetic, real}) {
     sub->add_option("--focal-guess", focal_guess_px,
-                    "initial focal length of OpenCV's fisheye (cv::fisheye::calibrate), pixels (0 = max(W, H) / "
+                    "initial focal length of OpenCV's fisheye (cv::fisheye::calibrate), pixels (0 "
+                    "= max(W, H) / "
                     "pi)")
         ->capture_default_str();
     sub->add_option("--knot-spacing-fractions", calibrator.knot_spacing_fractions,
@@ -813,7 +822,8 @@ int RunEvaluate(int argc, char** argv) {
     if (max_triple_option->count() > 0 && plan == "chains") {
       return Fail(kName, "--max-triple applies to --plan sparse, not chains.");
     }
-    synthetic_options.plan = plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
+    synthetic_options.plan =
+        plan == "chains" ? PosePlan::kOverlappingChains : PosePlan::kSparseChains;
     std::vector<std::string> cameras = {camera};
     // The cameras with a target; the window (no target) only by name, to keep the run short.
     if (camera == "all") cameras = {"pinhole", "fisheye", "hypercata", "wavy"};

@@ -198,10 +198,9 @@ std::string RunCapturingStdout(const std::vector<std::string>& args, int* code) 
 // 0.0088 deg, OpenCV's pinhole 0.0012 deg), a check of the pipeline, not of the calibrator.
 TEST(EvaluateCommand, SyntheticRendersDetectsAndComparesWithTheTrueFamily) {
   int code = -1;
-  const std::string out = RunCapturingStdout(
-      {"evaluate", "synthetic", "--camera", "pinhole", "--seeds", "1", "--images", "8", "--step",
-       "8"},
-      &code);
+  const std::string out = RunCapturingStdout({"evaluate", "synthetic", "--camera", "pinhole",
+                                              "--seeds", "1", "--images", "8", "--step", "8"},
+                                             &code);
   ASSERT_EQ(code, 0) << out;
   EXPECT_NE(out.find("detected by raycal's detector"), std::string::npos) << out;
   SeedRow row;
@@ -304,10 +303,10 @@ TEST(EvaluateCommand, SyntheticRefusesOptionsOfTheOtherInput) {
 
 // Real-set regression: held-out reprojection error of raycal on OpenCV's stereo sample, left
 // camera (13 images, 4 interleaved folds), from the Debian package opencv-doc (`./dev.sh deps`
-// installs it). Measured with the calibrator of commit bd2e295 (18 December 2026): 0.1686 px over 663 of the 702
-// held-out points (94.4%; OpenCV's 5-term pinhole 0.1767 px on all points, 0.1710 px on the same
-// 663). Thresholds: 0.19 px (13% headroom for numeric and detector changes; a regression to
-// OpenCV's level fails) and 90% of the points projected.
+// installs it). Measured with the calibrator of commit bd2e295 (18 December 2026): 0.1686 px over
+// 663 of the 702 held-out points (94.4%; OpenCV's 5-term pinhole 0.1767 px on all points, 0.1710 px
+// on the same 663). Thresholds: 0.19 px (13% headroom for numeric and detector changes; a
+// regression to OpenCV's level fails) and 90% of the points projected.
 TEST(EvaluateCommand, RealStereoChessLeftHeldOutErrorRegression) {
   const std::filesystem::path source = "/usr/share/doc/opencv-doc/examples/data";
   ASSERT_TRUE(std::filesystem::exists(source / "left01.jpg"))

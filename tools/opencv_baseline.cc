@@ -248,8 +248,8 @@ double FitFisheye(const std::vector<Points3>& object, const std::vector<Points2>
     int drop = -1;
     std::string reason;
     if (!fit.converged) {
-      const FisheyeTry named = TryFisheye(object, pixels, use, focal, size, criteria,
-                                          cv::fisheye::CALIB_CHECK_COND);
+      const FisheyeTry named =
+          TryFisheye(object, pixels, use, focal, size, criteria, cv::fisheye::CALIB_CHECK_COND);
       if (named.check_cond_index < 0) {
         if (!fit.error.empty()) throw cv::Exception(cv::Error::StsError, fit.error, "", "", 0);
         break;
@@ -268,7 +268,8 @@ double FitFisheye(const std::vector<Points3>& object, const std::vector<Points2>
     use.erase(use.begin() + drop);
   }
   if (use.size() < 3 || !fit.converged) {
-    for (const auto& [view, reason] : dropped) result->left_out.push_back(names[view] + ": " + reason);
+    for (const auto& [view, reason] : dropped)
+      result->left_out.push_back(names[view] + ": " + reason);
     *kept = use;
     return std::numeric_limits<double>::quiet_NaN();
   }

@@ -86,7 +86,8 @@ class PinholeCamera : public AnalyticCamera {
 
  protected:
   // Normalised undistorted -> normalised distorted coordinates, optionally with the Jacobian.
-  virtual Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const {
+  virtual Eigen::Vector2d Distort(const Eigen::Vector2d& p,
+                                  Eigen::Matrix2d* d_distorted_d_p) const {
     const double x = p.x(), y = p.y();
     const double r2 = x * x + y * y;
     const double radial = 1.0 + r2 * (k_.k1 + r2 * (k_.k2 + r2 * k_.k3));
@@ -119,8 +120,8 @@ class PinholeCamera : public AnalyticCamera {
 class WavyCamera : public PinholeCamera {
  public:
   struct Wave {
-    double amplitude;   // normalised units (times f: pixels)
-    double wavelength;  // normalised units
+    double amplitude;                       // normalised units (times f: pixels)
+    double wavelength;                      // normalised units
     double angle1, angle2, phase1, phase2;  // radians
   };
 
@@ -145,7 +146,8 @@ class WavyCamera : public PinholeCamera {
   }
 
  protected:
-  Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const override {
+  Eigen::Vector2d Distort(const Eigen::Vector2d& p,
+                          Eigen::Matrix2d* d_distorted_d_p) const override {
     Eigen::Vector2d distorted = PinholeCamera::Distort(p, d_distorted_d_p);
     const double t1 = omega_ * a1_.dot(p) + wave_.phase1, t2 = omega_ * a2_.dot(p) + wave_.phase2;
     distorted += wave_.amplitude * Eigen::Vector2d(std::sin(t1), std::sin(t2));
@@ -166,9 +168,9 @@ class WavyCamera : public PinholeCamera {
 // glass of thickness t and refractive index n whose inner face is the plane normal . x = distance,
 // the normal tilted off the optical axis. A ray leaves the centre along v, refracts into the glass
 // at the inner face (Snell), and leaves the outer face (normal . x = distance + t) parallel to v
-// again, shifted sideways by t sin(i) (1 - cos(i) / sqrt(n^2 - sin^2(i))), i the angle between v and
-// the normal. The shift changes with i, so the camera is slightly non-central (ray origins a few
-// millimetres apart; for boards at a metre close to central); the directions are the pinhole's.
+// again, shifted sideways by t sin(i) (1 - cos(i) / sqrt(n^2 - sin^2(i))), i the angle between v
+// and the normal. The shift changes with i, so the camera is slightly non-central (ray origins a
+// few millimetres apart; for boards at a metre close to central); the directions are the pinhole's.
 // Project solves for the v whose shifted ray passes through the point (a fixed point, contracting
 // by about shift / distance per step, iterated until it stops moving).
 class WindowCamera : public AnalyticCamera {
@@ -232,8 +234,7 @@ class WindowCamera : public AnalyticCamera {
     const Eigen::Vector3d entry = v * (window_.distance_m / cos_i);
     // Snell at the inner face, from air (1) into the glass (n): the tangential part shrinks by n.
     const Eigen::Vector3d tangential = (v - cos_i * normal_) / window_.refractive_index;
-    const Eigen::Vector3d inside =
-        tangential + std::sqrt(1.0 - tangential.squaredNorm()) * normal_;
+    const Eigen::Vector3d inside = tangential + std::sqrt(1.0 - tangential.squaredNorm()) * normal_;
     *exit = entry + inside * (window_.thickness_m / normal_.dot(inside));
     return true;
   }
@@ -582,8 +583,8 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
   if (name == "spherecata") {
     return std::make_unique<SpherecataCamera>(width, height, 0.04, 0.2, 230.0 * kDeg);
   }
-  *error =
-      "unknown camera '" + name + "' (expected pinhole, wavy, window, fisheye, hypercata, spherecata or rig3)";
+  *error = "unknown camera '" + name +
+           "' (expected pinhole, wavy, window, fisheye, hypercata, spherecata or rig3)";
   return nullptr;
 }
 
