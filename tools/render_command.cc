@@ -12,7 +12,9 @@ namespace {
 // A checkerboard whose squares stay large enough to detect in each camera's default image: wide
 // cameras squeeze a board of the same angular size into fewer pixels.
 std::string DefaultBoard(const std::string& camera) {
-  if (camera == "pinhole" || camera == "wavy" || camera == "rig3") return "checkerboard:9x6:0.03";
+  if (camera == "pinhole" || camera == "wavy" || camera == "window" || camera == "rig3") {
+    return "checkerboard:9x6:0.03";
+  }
   return "checkerboard:7x5:0.04";
 }
 
@@ -31,13 +33,14 @@ int RunRender(int argc, char** argv) {
   bool no_rays = false;
   app->add_option("CAMERA", camera_name,
                   "pinhole (Brown-Conrady distortion), wavy (the pinhole with a non-radial wavy "
-                  "ripple, docs/evaluation.md), fisheye (equidistant, 195 degrees), "
+                  "ripple, docs/evaluation.md), window (the pinhole behind a tilted flat window, "
+                  "slightly non-central), fisheye (equidistant, 195 degrees), "
                   "hypercata (central catadioptric, 210 degrees), spherecata (non-central "
                   "spherical mirror, 230 degrees) or rig3 (three pinholes side by side)")
       ->required();
   app->add_option("OUT_DIR", out_dir, "new or empty folder for the set")->required();
   app->add_option("--board", board_spec,
-                  "board SPEC (default: checkerboard:9x6:0.03 for pinhole, wavy and rig3, "
+                  "board SPEC (default: checkerboard:9x6:0.03 for pinhole, wavy, window and rig3, "
                   "checkerboard:7x5:0.04 for the wide cameras)");
   app->add_option("--images", images, "number of images")->capture_default_str();
   app->add_option("--seed", seed, "seed of the pose plan and the noise")->capture_default_str();
