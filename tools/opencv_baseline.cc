@@ -4,7 +4,10 @@
 #include <ceres/rotation.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/ccalib/omnidir.hpp>
@@ -145,15 +148,167 @@ std::vector<Eigen::Vector2d> OpenCvCamera::Project(
   return pixels;
 }
 
+namespace {
+
+constexpr int kFisheyeFlags = cv::fisheye::CALIB_USE_INTRINSIC_GUESS |
+                              cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW;
+
+// The guess cv::fisheye starts from: `focal` pixels, the principal point at the image centre, no
+// distortion.
+void FisheyeGuess(double focal, int width, int height, cv::Mat* k, cv::Mat* d) {
+  *k = (cv::Mat_<double>(3, 3) << focal, 0, (width - 1) / 2.0, 0, focal, (height - 1) / 2.0, 0, 0,
+        1);
+  *d = cv::Mat::zeros(1, 4, CV_64F);
+}
+
+// The index N of "... for input array N" in a CALIB_CHECK_COND message, or -1.
+int CheckCondIndex(const std::string& message) {
+  const std::string key = "input array ";
+  const size_t at = message.find(key);
+  if (at == std::string::npos) return -1;
+  int index = -1;
+  return std::sscanf(message.c_str() + at + key.size(), "%d", &index) == 1 ? index : -1;
+}
+
+// One cv::fisheye::calibrate of the views `use` (indices into object and pixels) from the guess.
+struct FisheyeTry {
+  bool converged = false;
+  int check_cond_index = -1;  // when not converged: the view CALIB_CHECK_COND names, or -1
+  std::string error;          // when not converged: OpenCV's message
+  double rms = 0.0;
+  std::vector<double> view_rms;  // per view of `use`, pixels
+  cv::Mat k, d;
+};
+
+FisheyeTry TryFisheye(const std::vector<Points3>& object, const std::vector<Points2>& pixels,
+                      const std::vector<size_t>& use, double focal, const cv::Size& size,
+                      const cv::TermCriteria& criteria, int extra_flags) {
+  FisheyeTry t;
+  std::vector<Points3> o;
+  std::vector<Points2> p;
+  for (size_t i : use) o.push_back(object[i]), p.push_back(pixels[i]);
+  FisheyeGuess(focal, size.width, size.height, &t.k, &t.d);
+  std::vector<cv::Mat> rvecs, tvecs;
+  try {
+    t.rms = cv::fisheye::calibrate(o, p, size, t.k, t.d, rvecs, tvecs, kFisheyeFlags | extra_flags,
+                                   criteria);
+  } catch (const cv::Exception& e) {
+    t.error = e.msg;
+    const int index = CheckCondIndex(e.msg);
+    if (index >= 0 && index < static_cast<int>(use.size())) t.check_cond_index = index;
+    return t;
+  }
+  t.converged = std::isfinite(t.rms);
+  for (size_t i = 0; i < o.size(); ++i) {
+    Points2 projected;
+    cv::fisheye::projectPoints(o[i], projected, rvecs[i], tvecs[i], t.k, t.d);
+    double sum_sq = 0.0;
+    for (size_t j = 0; j < projected.size(); ++j) {
+      const cv::Point2d diff = projected[j] - p[i][j];
+      sum_sq += diff.dot(diff);
+    }
+    t.view_rms.push_back(std::sqrt(sum_sq / projected.size()));
+  }
+  return t;
+}
+
+// The outlier view of a converged try: the worst, when its RMS is over 3 times the median view's
+// and over 0.5 px; -1 when there is none.
+int OutlierView(const FisheyeTry& t) {
+  std::vector<double> sorted = t.view_rms;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double median = sorted[sorted.size() / 2];
+  const size_t worst = std::max_element(t.view_rms.begin(), t.view_rms.end()) - t.view_rms.begin();
+  return t.view_rms[worst] > std::max(0.5, 3.0 * median) ? static_cast<int>(worst) : -1;
+}
+
+// cv::fisheye::calibrate with the views it cannot use left out (FitOpenCvCamera's comment): the
+// indices of the views kept in *kept, the reasons of the others in result->left_out, the fit in
+// result. Returns the training RMS, NaN when fewer than 3 views remain; throws OpenCV's exception
+// when it fails without naming a view.
+double FitFisheye(const std::vector<Points3>& object, const std::vector<Points2>& pixels,
+                  const std::vector<std::string>& names, double focal, const cv::Size& size,
+                  const cv::TermCriteria& criteria, std::vector<size_t>* kept,
+                  OpenCvCamera* result) {
+  std::vector<size_t> use;
+  for (size_t i = 0; i < object.size(); ++i) {
+    // The view alone, its extrinsics initialised from the guess, one iteration.
+    const FisheyeTry alone = TryFisheye(object, pixels, {i}, focal, size,
+                                        cv::TermCriteria(cv::TermCriteria::COUNT, 1, 0), 0);
+    if (alone.error.empty()) {
+      use.push_back(i);
+    } else {
+      result->left_out.push_back(names[i] + ": cv::fisheye cannot initialise its extrinsics");
+    }
+  }
+  std::vector<std::pair<size_t, std::string>> dropped;  // view, reason
+  FisheyeTry fit;
+  while (use.size() >= 3) {
+    fit = TryFisheye(object, pixels, use, focal, size, criteria, 0);
+    int drop = -1;
+    std::string reason;
+    if (!fit.converged) {
+      const FisheyeTry named =
+          TryFisheye(object, pixels, use, focal, size, criteria, cv::fisheye::CALIB_CHECK_COND);
+      if (named.check_cond_index < 0) {
+        if (!fit.error.empty()) throw cv::Exception(cv::Error::StsError, fit.error, "", "", 0);
+        break;
+      }
+      drop = named.check_cond_index;
+      reason = "ill-conditioned for cv::fisheye (CALIB_CHECK_COND)";
+    } else if (use.size() > 3 && (drop = OutlierView(fit)) >= 0) {
+      char text[128];
+      std::snprintf(text, sizeof(text), "reprojection RMS %.3g px, an outlier among the views",
+                    fit.view_rms[drop]);
+      reason = text;
+    } else {
+      break;
+    }
+    dropped.emplace_back(use[drop], reason);
+    use.erase(use.begin() + drop);
+  }
+  if (use.size() < 3 || !fit.converged) {
+    for (const auto& [view, reason] : dropped)
+      result->left_out.push_back(names[view] + ": " + reason);
+    *kept = use;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  // A view dropped while others spoilt the fit comes back when the fit with it converges without
+  // an outlier.
+  for (const auto& [view, reason] : dropped) {
+    std::vector<size_t> with = use;
+    with.push_back(view);
+    const FisheyeTry t = TryFisheye(object, pixels, with, focal, size, criteria, 0);
+    if (t.converged && OutlierView(t) < 0) {
+      use = std::move(with);
+      fit = t;
+    } else {
+      result->left_out.push_back(names[view] + ": " + reason);
+    }
+  }
+  result->camera_matrix = fit.k;
+  result->distortion = fit.d;
+  *kept = use;
+  return fit.rms;
+}
+
+}  // namespace
+
 bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images, int width,
                      int height, const OpenCvFitOptions& options, OpenCvCamera* camera,
                      std::string* error) {
+  OpenCvCamera result;
   std::vector<Points3> object;
   std::vector<Points2> pixels;
+  std::vector<std::string> names;
   for (const ImageMatches& image : images) {
-    if (image.matches.size() < 6) continue;
+    if (image.matches.size() < 6) {
+      result.left_out.push_back(image.name + ": fewer than 6 points");
+      continue;
+    }
     object.emplace_back();
     pixels.emplace_back();
+    names.push_back(image.name);
     ToCv(image, &object.back(), &pixels.back());
   }
   if (object.size() < 3) {
@@ -163,7 +318,6 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
              std::to_string(object.size()) + ".";
     return false;
   }
-  OpenCvCamera result;
   result.model = model;
   result.width = width;
   result.height = height;
@@ -189,16 +343,18 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
             model == OpenCvModel::kRational ? cv::CALIB_RATIONAL_MODEL : 0, criteria);
         break;
       }
-      case OpenCvModel::kFisheye:
-        result.camera_matrix = (cv::Mat_<double>(3, 3) << focal, 0, (width - 1) / 2.0, 0, focal,
-                                (height - 1) / 2.0, 0, 0, 1);
-        result.distortion = cv::Mat::zeros(1, 4, CV_64F);
-        result.train_rms_px = cv::fisheye::calibrate(
-            object, pixels, size, result.camera_matrix, result.distortion, rvecs, tvecs,
-            cv::fisheye::CALIB_USE_INTRINSIC_GUESS | cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC |
-                cv::fisheye::CALIB_FIX_SKEW,
-            criteria);
+      case OpenCvModel::kFisheye: {
+        std::vector<size_t> kept;
+        result.train_rms_px =
+            FitFisheye(object, pixels, names, focal, size, criteria, &kept, &result);
+        result.num_train_images = static_cast<int>(kept.size());
+        if (kept.size() < 3) {
+          *error = "OpenCV's fisheye calibration failed: it can use " +
+                   std::to_string(kept.size()) + " images only, at least 3 are needed.";
+          return false;
+        }
         break;
+      }
       case OpenCvModel::kOmnidir: {
         std::vector<cv::Mat> object_mats, pixel_mats;
         for (size_t i = 0; i < object.size(); ++i) {
@@ -211,11 +367,23 @@ bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
             tvecs, cv::omnidir::CALIB_FIX_SKEW, criteria, used);
         result.xi = xi.at<double>(0);
         result.num_train_images = static_cast<int>(used.total());
+        used.convertTo(used, CV_32S);
+        std::vector<bool> was_used(names.size(), false);
+        for (size_t i = 0; i < used.total(); ++i) {
+          const int index = used.at<int>(static_cast<int>(i));
+          if (index >= 0 && index < static_cast<int>(names.size())) was_used[index] = true;
+        }
+        for (size_t i = 0; i < names.size(); ++i) {
+          if (!was_used[i]) result.left_out.push_back(names[i] + ": dropped by cv::omnidir");
+        }
         break;
       }
     }
   } catch (const cv::Exception& e) {
     *error = "OpenCV's " + OpenCvModelName(model) + " calibration failed: " + e.msg;
+    while (!error->empty() && std::isspace(static_cast<unsigned char>(error->back()))) {
+      error->pop_back();  // OpenCV's exception texts end with a newline
+    }
     return false;
   }
   result.camera_matrix.convertTo(result.camera_matrix, CV_64F);

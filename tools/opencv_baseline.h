@@ -39,6 +39,9 @@ struct OpenCvCamera {
   double xi = 0.0;            // omnidir only
   double train_rms_px = 0.0;  // the RMS reprojection error the calibration function returned
   int num_train_images = 0;   // images OpenCV kept (omnidir drops images it cannot initialise)
+  // "name: reason" of the images the fit left out (fewer than 6 points; cv::fisheye: extrinsics
+  // that cannot be initialised; cv::omnidir: images it dropped).
+  std::vector<std::string> left_out;
 
   // The unit ray direction of `pixel` in the camera frame. False where the model has no ray there
   // (the inversion does not converge or leaves the model's monotonic range).
@@ -56,6 +59,17 @@ struct OpenCvFitOptions {
 
 // Calibrates `model` on `images` (detected points, point ids set) of `board`. Returns false with a
 // sentence when OpenCV throws or fails (too few images, no convergence).
+//
+// cv::fisheye::calibrate stops with an exception at the first image whose extrinsics it cannot
+// initialise (InitExtrinsics: a board reaching 90 degrees off the axis under the focal guess, or an
+// ill-conditioned homography, CALIB_CHECK_COND). As OpenCV's samples do, such images are left out:
+// each image is first tried alone (its extrinsics initialised from the guess, one iteration), the
+// failing ones dropped; the rest are calibrated, and while that fails, the first image that
+// CALIB_CHECK_COND names is dropped and the rest calibrated again (without the flag). Once it
+// converges, the worst view is dropped and the rest calibrated again while its reprojection RMS is
+// over 3 times the median view's and over 0.5 px (as users drop outlier views: cv::fisheye cannot
+// represent points 90 degrees or more off the axis, and a board reaching there pulls the whole
+// fit), keeping at least 3 views.
 [[nodiscard]] bool FitOpenCvCamera(OpenCvModel model, const std::vector<ImageMatches>& images,
                                    int width, int height, const OpenCvFitOptions& options,
                                    OpenCvCamera* camera, std::string* error);

@@ -84,9 +84,10 @@ class PinholeCamera : public AnalyticCamera {
             {"k2", k_.k2}, {"p1", k_.p1}, {"p2", k_.p2}, {"k3", k_.k3}};
   }
 
- private:
+ protected:
   // Normalised undistorted -> normalised distorted coordinates, optionally with the Jacobian.
-  Eigen::Vector2d Distort(const Eigen::Vector2d& p, Eigen::Matrix2d* d_distorted_d_p) const {
+  virtual Eigen::Vector2d Distort(const Eigen::Vector2d& p,
+                                  Eigen::Matrix2d* d_distorted_d_p) const {
     const double x = p.x(), y = p.y();
     const double r2 = x * x + y * y;
     const double radial = 1.0 + r2 * (k_.k1 + r2 * (k_.k2 + r2 * k_.k3));
@@ -103,9 +104,144 @@ class PinholeCamera : public AnalyticCamera {
     return distorted;
   }
 
+ private:
   int width_, height_;
   Intrinsics k_;
   double max_radius_;  // normalised undistorted radius, see MonotonicRadius
+};
+
+// A lens outside every parametric family: the pinhole's Brown-Conrady distortion plus a wavy,
+// non-radial displacement (a moulded lens's ripple), in normalised coordinates m = (x/z, y/z):
+//   distorted = BrownConrady(m) + amplitude * (sin(omega a1.m + phase1), sin(omega a2.m + phase2)),
+// omega = 2 pi / wavelength, a1 and a2 unit vectors at angle1 and angle2 off the u axis. Each
+// image axis ripples along its own oblique direction, so no radial or tangential polynomial
+// represents it. amplitude * omega is kept well below 1 (here 0.045), so the map stays one to one
+// and the pinhole's Newton inversion stays exact (Unproject checks the round trip to 1e-12).
+class WavyCamera : public PinholeCamera {
+ public:
+  struct Wave {
+    double amplitude;                       // normalised units (times f: pixels)
+    double wavelength;                      // normalised units
+    double angle1, angle2, phase1, phase2;  // radians
+  };
+
+  WavyCamera(int width, int height, const Intrinsics& k, const Wave& wave)
+      : PinholeCamera(width, height, k),
+        wave_(wave),
+        omega_(2.0 * kPi / wave.wavelength),
+        a1_(std::cos(wave.angle1), std::sin(wave.angle1)),
+        a2_(std::cos(wave.angle2), std::sin(wave.angle2)) {}
+
+  std::string Name() const override { return "wavy"; }
+
+  std::vector<std::pair<std::string, double>> Parameters() const override {
+    std::vector<std::pair<std::string, double>> params = PinholeCamera::Parameters();
+    params.insert(params.end(), {{"wave_amplitude", wave_.amplitude},
+                                 {"wave_wavelength", wave_.wavelength},
+                                 {"wave_angle1_deg", wave_.angle1 / kDeg},
+                                 {"wave_angle2_deg", wave_.angle2 / kDeg},
+                                 {"wave_phase1", wave_.phase1},
+                                 {"wave_phase2", wave_.phase2}});
+    return params;
+  }
+
+ protected:
+  Eigen::Vector2d Distort(const Eigen::Vector2d& p,
+                          Eigen::Matrix2d* d_distorted_d_p) const override {
+    Eigen::Vector2d distorted = PinholeCamera::Distort(p, d_distorted_d_p);
+    const double t1 = omega_ * a1_.dot(p) + wave_.phase1, t2 = omega_ * a2_.dot(p) + wave_.phase2;
+    distorted += wave_.amplitude * Eigen::Vector2d(std::sin(t1), std::sin(t2));
+    if (d_distorted_d_p != nullptr) {
+      d_distorted_d_p->row(0) += wave_.amplitude * omega_ * std::cos(t1) * a1_.transpose();
+      d_distorted_d_p->row(1) += wave_.amplitude * omega_ * std::cos(t2) * a2_.transpose();
+    }
+    return distorted;
+  }
+
+ private:
+  Wave wave_;
+  double omega_;  // radians per normalised unit
+  Eigen::Vector2d a1_, a2_;
+};
+
+// A pinhole (the `pinhole` camera's Brown-Conrady lens) behind a tilted flat window: a plate of
+// glass of thickness t and refractive index n whose inner face is the plane normal . x = distance,
+// the normal tilted off the optical axis. A ray leaves the centre along v, refracts into the glass
+// at the inner face (Snell), and leaves the outer face (normal . x = distance + t) parallel to v
+// again, shifted sideways by t sin(i) (1 - cos(i) / sqrt(n^2 - sin^2(i))), i the angle between v
+// and the normal. The shift changes with i, so the camera is slightly non-central (ray origins a
+// few millimetres apart; for boards at a metre close to central); the directions are the pinhole's.
+// Project solves for the v whose shifted ray passes through the point (a fixed point, contracting
+// by about shift / distance per step, iterated until it stops moving).
+class WindowCamera : public AnalyticCamera {
+ public:
+  struct Window {
+    double thickness_m, refractive_index, distance_m;
+    double tilt_about_y, tilt_about_x;  // radians: the normal is z turned about y, then about x
+  };
+
+  WindowCamera(int width, int height, const PinholeCamera::Intrinsics& k, const Window& window)
+      : inner_(width, height, k),
+        window_(window),
+        normal_(Eigen::AngleAxisd(window.tilt_about_x, Eigen::Vector3d::UnitX()) *
+                Eigen::AngleAxisd(window.tilt_about_y, Eigen::Vector3d::UnitY()) *
+                Eigen::Vector3d::UnitZ()) {}
+
+  std::string Name() const override { return "window"; }
+  int Width() const override { return inner_.Width(); }
+  int Height() const override { return inner_.Height(); }
+  bool IsCentral() const override { return false; }
+
+  bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const override {
+    if (normal_.dot(x_in_cam) <= window_.distance_m + window_.thickness_m) return false;
+    Eigen::Vector3d v = x_in_cam.normalized();
+    for (int i = 0; i < 100; ++i) {
+      Eigen::Vector3d exit;
+      if (!ExitPoint(v, &exit)) return false;
+      const Eigen::Vector3d next = (x_in_cam - exit).normalized();
+      const double step = (next - v).norm();
+      v = next;
+      if (step <= 1e-16) break;
+    }
+    return inner_.Project(v, pixel);
+  }
+
+  bool Unproject(const Eigen::Vector2d& pixel, Ray* ray_in_cam) const override {
+    Ray inner;
+    Eigen::Vector3d exit;
+    if (!inner_.Unproject(pixel, &inner) || !ExitPoint(inner.direction, &exit)) return false;
+    ray_in_cam->direction = inner.direction;
+    ray_in_cam->origin = exit - exit.dot(inner.direction) * inner.direction;
+    return true;
+  }
+
+  std::vector<std::pair<std::string, double>> Parameters() const override {
+    std::vector<std::pair<std::string, double>> params = inner_.Parameters();
+    params.insert(params.end(), {{"window_thickness_m", window_.thickness_m},
+                                 {"window_refractive_index", window_.refractive_index},
+                                 {"window_distance_m", window_.distance_m},
+                                 {"window_tilt_about_y_deg", window_.tilt_about_y / kDeg},
+                                 {"window_tilt_about_x_deg", window_.tilt_about_x / kDeg}});
+    return params;
+  }
+
+ private:
+  // Where the ray leaving the centre along unit v leaves the window's outer face; false when v
+  // runs parallel to the window or away from it.
+  bool ExitPoint(const Eigen::Vector3d& v, Eigen::Vector3d* exit) const {
+    const double cos_i = normal_.dot(v);
+    if (cos_i <= 1e-6) return false;
+    const Eigen::Vector3d entry = v * (window_.distance_m / cos_i);
+    // Snell at the inner face, from air (1) into the glass (n): the tangential part shrinks by n.
+    const Eigen::Vector3d tangential = (v - cos_i * normal_) / window_.refractive_index;
+    const Eigen::Vector3d inside = tangential + std::sqrt(1.0 - tangential.squaredNorm()) * normal_;
+    *exit = entry + inside * (window_.thickness_m / normal_.dot(inside));
+    return true;
+  }
+
+  PinholeCamera inner_;
+  Window window_;
+  Eigen::Vector3d normal_;  // unit, of the window's faces, pointing away from the camera
 };
 
 // Shared part of the two central cameras with a circular field of view: a radial mapping
@@ -425,14 +561,30 @@ std::unique_ptr<AnalyticCamera> MakeAnalyticCamera(const std::string& name, int 
         PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 + 3.2, (height - 1) / 2.0 - 2.1, -0.25,
                                   0.08, 0.001, -0.0005, -0.01});
   }
+  if (name == "wavy") {
+    const double f = 500.0 * width / 640.0;
+    return std::make_unique<WavyCamera>(
+        width, height,
+        PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 - 1.7, (height - 1) / 2.0 + 2.4, -0.12,
+                                  0.03, 0.0, 0.0, 0.0},
+        WavyCamera::Wave{0.002, 0.7, 30.0 * kDeg, 110.0 * kDeg, 0.3, 1.1});
+  }
+  if (name == "window") {
+    const double f = 500.0 * width / 640.0;
+    return std::make_unique<WindowCamera>(
+        width, height,
+        PinholeCamera::Intrinsics{f, f, (width - 1) / 2.0 + 3.2, (height - 1) / 2.0 - 2.1, -0.25,
+                                  0.08, 0.001, -0.0005, -0.01},
+        WindowCamera::Window{0.01, 1.52, 0.015, 25.0 * kDeg, 8.0 * kDeg});
+  }
   if (name == "fisheye") return std::make_unique<FisheyeCamera>(width, height, 195.0 * kDeg);
   if (name == "hypercata")
     return std::make_unique<HypercataCamera>(width, height, 0.8, 210.0 * kDeg);
   if (name == "spherecata") {
     return std::make_unique<SpherecataCamera>(width, height, 0.04, 0.2, 230.0 * kDeg);
   }
-  *error =
-      "unknown camera '" + name + "' (expected pinhole, fisheye, hypercata, spherecata or rig3)";
+  *error = "unknown camera '" + name +
+           "' (expected pinhole, wavy, window, fisheye, hypercata, spherecata or rig3)";
   return nullptr;
 }
 
