@@ -17,6 +17,11 @@
 namespace raycal {
 namespace {
 
+// At most this many grids get the held-out comparison of the anchor's poses with the joint
+// refinement (BuildModel); with more, the training residuals decide (the refinement's few extra
+// parameters per image no longer fit the noise).
+constexpr size_t kHeldOutDecisionMaxGrids = 40;
+
 class CentralKindSolver : public CameraKindSolver {
  public:
   explicit CentralKindSolver(const CalibrationState& state) : s_(state) { Reset(); }
@@ -158,52 +163,63 @@ class CentralKindSolver : public CameraKindSolver {
         observations.push_back({m.pixel, g, OnBoard(m.x_in_board)});
       }
     }
-    // The poses: the anchor's (calib/anchor_camera.h) when that parametric camera fits the points
-    // as well as the interpolant predicts held-out images on its poses (k-fold, in pixels: the
-    // interpolant's training residual falls below the noise on few images, so it is never the
-    // yardstick); otherwise the ray adjustment's, refined jointly with the interpolant. Pending
-    // grids that share too few calibrated rays to be posed by them are posed by the anchor's rays
-    // and join the interpolant either way (without the anchor, from the anchor's pose carried into
-    // the ray adjustment's frame).
+    // Two candidates when a parametric camera (the pose anchor, calib/anchor_camera.h) can be
+    // fitted: the interpolant on the anchor's poses, held fixed, and the interpolant refined
+    // jointly with the poses from the ray adjustment's; both with the anchor as the interpolant's
+    // base (DirectionBase), in the anchor's frame. The anchor's poses are kept when the anchor
+    // fits the points about as well as the joint refinement (its RMS at most 1 + anchor_tolerance
+    // times the joint one's): then the camera is in the anchor's family and its poses, which tie
+    // the whole image together, are the better ones. A camera outside the families (a wavy lens:
+    // 0.40 px against 0.05 px) keeps the joint refinement. Pending grids that share too few
+    // calibrated rays to be posed by them are posed by the anchor's rays and join either way.
     Candidate chosen;
     DirectionSplineProblem problem;
     AnchorFit anchor;
     std::string anchor_error;
-    std::vector<int> anchored_used = used;
-    std::vector<PixelObservation> anchored_observations = observations;
+    std::vector<int> all_used = used;
+    std::vector<PixelObservation> all_observations = observations;
     const bool have_anchor =
         s_.options.anchor_tolerance > 0.0 &&
         FitBestAnchor(observations, cam_from_board, used, &anchor, &anchor_error) &&
-        PoseWithAnchor(&anchor, &anchored_used, &anchored_observations);
-    const std::vector<double> rad_per_px =
-        have_anchor ? AngularResolution(anchor.camera, anchored_observations)
-                    : std::vector<double>();
-    const bool anchored =
-        have_anchor &&
-        FitInterpolant(anchored_observations, anchor.cam_from_board, anchored_used,
-                       /*poses_constant=*/true, &anchor.camera, &rad_per_px, &chosen, &problem,
-                       &report->spline_adjustment, error) &&
-        anchor.rms_px <= (1.0 + s_.options.anchor_tolerance) * chosen.validation_rms_px;
-    if (anchored) {
-      report->statistics.pose_anchor = AnchorFamilyName(anchor.camera.family);
-      report->statistics.anchor_rms_px = anchor.rms_px;
-      used = std::move(anchored_used);
-      observations = std::move(anchored_observations);
-    } else {
-      if (have_anchor && anchored_used.size() > used.size()) {
-        const Eigen::Isometry3d cam_from_anchor =
-            AlignFrames(used, cam_from_board, anchor.cam_from_board);
-        for (size_t k = used.size(); k < anchored_used.size(); ++k) {
-          cam_from_board[anchored_used[k]] =
-              cam_from_anchor * anchor.cam_from_board[anchored_used[k]];
-        }
-        used = std::move(anchored_used);
-        observations = std::move(anchored_observations);
-      }
-      if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false, nullptr,
-                          nullptr, &chosen, &problem, &report->spline_adjustment, error)) {
+        PoseWithAnchor(&anchor, &all_used, &all_observations);
+    if (have_anchor) {
+      const Eigen::Isometry3d anchor_from_cam =
+          AlignFrames(used, anchor.cam_from_board, cam_from_board);
+      std::vector<Eigen::Isometry3d> joint_poses = anchor.cam_from_board;
+      for (int g : used) joint_poses[g] = anchor_from_cam * cam_from_board[g];
+      if (!FitInterpolant(all_observations, joint_poses, all_used, /*poses_constant=*/false,
+                          &anchor.camera, &chosen, &problem, &report->spline_adjustment, error)) {
         return false;
       }
+      Candidate fixed_chosen;
+      DirectionSplineProblem fixed_problem;
+      BundleAdjustmentSummary fixed_summary;
+      std::string fixed_error;
+      const bool fixed_fitted =
+          FitInterpolant(all_observations, anchor.cam_from_board, all_used,
+                         /*poses_constant=*/true, &anchor.camera, &fixed_chosen, &fixed_problem,
+                         &fixed_summary, &fixed_error);
+      // On few images the joint refinement fits the noise (its training RMS falls below the
+      // anchor's though its poses are worse): there the two are compared on held-out images.
+      const bool fixed_better =
+          fixed_fitted &&
+          (anchor.rms_px <=
+               (1.0 + s_.options.anchor_tolerance) * report->spline_adjustment.final_rms ||
+           (all_used.size() <= kHeldOutDecisionMaxGrids &&
+            HeldOutRms(all_observations, anchor.cam_from_board, all_used, true, anchor.camera) <=
+                HeldOutRms(all_observations, joint_poses, all_used, false, anchor.camera)));
+      if (fixed_better) {
+        chosen = fixed_chosen;
+        problem = std::move(fixed_problem);
+        report->spline_adjustment = fixed_summary;
+        report->statistics.pose_anchor = AnchorFamilyName(anchor.camera.family);
+        report->statistics.anchor_rms_px = anchor.rms_px;
+      }
+      used = std::move(all_used);
+      observations = std::move(all_observations);
+    } else if (!FitInterpolant(observations, cam_from_board, used, /*poses_constant=*/false,
+                               nullptr, &chosen, &problem, &report->spline_adjustment, error)) {
+      return false;
     }
     cam_from_board = problem.cam_from_board;
 
@@ -411,8 +427,6 @@ class CentralKindSolver : public CameraKindSolver {
     double curvature_penalty = 0.0;
     double lifting_xi = 0.0;
     double validation_rms_rad = std::numeric_limits<double>::infinity();
-    // The same held-out error in pixels, where the observations' angular resolution is known.
-    double validation_rms_px = std::numeric_limits<double>::infinity();
   };
 
   static std::vector<DirectionObservation> Directions(const std::vector<PixelObservation>& obs,
@@ -426,24 +440,18 @@ class CentralKindSolver : public CameraKindSolver {
 
   // k-fold validation over used images: the interpolant fitted (poses fixed) without one fold's
   // images, evaluated on them; the candidate with the smallest held-out RMS angle wins.
-  // all[i] is the direction of observations[i] (Directions); rad_per_px (optional) the angular
-  // resolution at observations[i], radians per pixel, for the held-out error in pixels.
+  // all[i] is the direction of observations[i] (Directions); xi the lifting.
   Candidate SelectStiffness(const std::vector<PixelObservation>& observations,
                             const std::vector<DirectionObservation>& all,
-                            const std::vector<int>& used, double xi,
-                            const std::vector<double>* rad_per_px) const {
+                            const std::vector<int>& used, double xi) const {
     const int folds = std::min<int>(s_.options.validation_folds, used.size());
     std::vector<int> fold(s_.grids.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
     const double extent = std::max(s_.width, s_.height);
     // The observations of each fold, made once.
     std::vector<std::vector<DirectionObservation>> in_fold(folds);
-    std::vector<std::vector<double>> px_per_rad(folds);
     for (size_t i = 0; i < observations.size(); ++i) {
-      const int f = fold[observations[i].grid];
-      if (f < 0) continue;
-      in_fold[f].push_back(all[i]);
-      px_per_rad[f].push_back(rad_per_px ? 1.0 / (*rad_per_px)[i] : 0.0);
+      if (fold[observations[i].grid] >= 0) in_fold[fold[observations[i].grid]].push_back(all[i]);
     }
     Candidate best;
     for (double fraction : s_.options.knot_spacing_fractions) {
@@ -456,7 +464,7 @@ class CentralKindSolver : public CameraKindSolver {
       }
       // One training system per fold, the sum of the other folds' parts, solved for every penalty.
       const size_t num_penalties = s_.options.curvature_penalties.size();
-      std::vector<double> sum(num_penalties, 0.0), sum_px(num_penalties, 0.0);
+      std::vector<double> sum(num_penalties, 0.0);
       std::vector<size_t> count(num_penalties, 0);
       std::vector<DirectionSplineSystem> parts;
       parts.reserve(folds);
@@ -471,13 +479,9 @@ class CentralKindSolver : public CameraKindSolver {
             sum[k] = std::numeric_limits<double>::infinity();
             continue;
           }
-          for (size_t i = 0; i < in_fold[f].size(); ++i) {
-            const DirectionObservation& o = in_fold[f][i];
-            const double e =
-                ((spline.EvaluateControls(o.pixel) + o.base).normalized() - o.direction)
-                    .squaredNorm();
-            sum[k] += e;
-            sum_px[k] += e * px_per_rad[f][i] * px_per_rad[f][i];
+          for (const DirectionObservation& o : in_fold[f]) {
+            sum[k] += ((spline.EvaluateControls(o.pixel) + o.base).normalized() - o.direction)
+                          .squaredNorm();
             ++count[k];
           }
         }
@@ -487,9 +491,7 @@ class CentralKindSolver : public CameraKindSolver {
         const double rms =
             count[k] > 0 ? std::sqrt(sum[k] / count[k]) : std::numeric_limits<double>::infinity();
         if (rms < best.validation_rms_rad) {
-          best = {spacing, s_.options.curvature_penalties[k], xi, rms,
-                  rad_per_px ? std::sqrt(sum_px[k] / count[k])
-                             : std::numeric_limits<double>::infinity()};
+          best = {spacing, s_.options.curvature_penalties[k], xi, rms};
           improved = true;
         }
       }
@@ -502,14 +504,15 @@ class CentralKindSolver : public CameraKindSolver {
 
   // The interpolant on `cam_from_board`: stiffness by validation, the linear fit, then the joint
   // refinement (poses held constant when poses_constant). *problem holds the result and the
-  // refined poses; *summary the refinement's. rad_per_px: as SelectStiffness. With base_camera
+  // refined poses; *summary the refinement's. reference_grid: the rotation gauge of the joint
+  // refinement (-1: the reference grid). With base_camera
   // (in the frame of cam_from_board), the spline is a correction to it (DirectionBase).
   bool FitInterpolant(const std::vector<PixelObservation>& observations,
                       const std::vector<Eigen::Isometry3d>& cam_from_board,
                       const std::vector<int>& used, bool poses_constant,
-                      const AnchorCamera* base_camera, const std::vector<double>* rad_per_px,
-                      Candidate* chosen, DirectionSplineProblem* problem,
-                      BundleAdjustmentSummary* summary, std::string* error) const {
+                      const AnchorCamera* base_camera, Candidate* chosen,
+                      DirectionSplineProblem* problem, BundleAdjustmentSummary* summary,
+                      std::string* error, int reference_grid = -1) const {
     std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
     // The lifting: the first of lifting_xis the directions admit (not validated).
     const auto lifting = std::find_if(s_.options.lifting_xis.begin(), s_.options.lifting_xis.end(),
@@ -523,7 +526,7 @@ class CentralKindSolver : public CameraKindSolver {
     }
     *chosen = lifting == s_.options.lifting_xis.end()
                   ? Candidate{}
-                  : SelectStiffness(observations, directions, used, *lifting, rad_per_px);
+                  : SelectStiffness(observations, directions, used, *lifting);
     if (!std::isfinite(chosen->validation_rms_rad)) {
       *error =
           "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
@@ -543,7 +546,9 @@ class CentralKindSolver : public CameraKindSolver {
     *summary = BundleAdjustmentSummary{};
     if (!s_.options.refine_interpolant) return true;
     problem->grid_constant.assign(s_.grids.size(), poses_constant);
-    problem->reference_grid = poses_constant ? -1 : reference_;
+    problem->reference_grid = poses_constant        ? -1
+                              : reference_grid >= 0 ? reference_grid
+                                                    : reference_;
     problem->observations = observations;
     return AdjustDirectionSpline(s_.options.spline_adjustment, problem, summary, error);
   }
@@ -568,33 +573,50 @@ class CentralKindSolver : public CameraKindSolver {
     return true;
   }
 
-  // The angular resolution of `camera` at each observation's pixel, radians per pixel: the
-  // geometric mean of the angles between the rays half a pixel either side along u and along v
-  // (the median of the others where the camera has no ray there).
-  static std::vector<double> AngularResolution(const AnchorCamera& camera,
-                                               const std::vector<PixelObservation>& observations) {
-    std::vector<double> out(observations.size(), 0.0);
-    std::vector<double> known;
-    for (size_t i = 0; i < observations.size(); ++i) {
-      double product = 1.0;
-      for (const Eigen::Vector2d& step : {Eigen::Vector2d(0.5, 0.0), Eigen::Vector2d(0.0, 0.5)}) {
-        Eigen::Vector3d a, b;
-        if (!camera.Unproject(observations[i].pixel - step, &a) ||
-            !camera.Unproject(observations[i].pixel + step, &b)) {
-          product = 0.0;
-          break;
-        }
-        product *= std::acos(std::clamp(a.dot(b), -1.0, 1.0));
+  // The held-out reprojection RMS (pixels) of the interpolant with `base` on `poses` (held
+  // constant or refined jointly): k-fold over `used`, each fold's images left out of the fit,
+  // their poses then refitted with the interpolant fixed. Infinity when a fit fails.
+  double HeldOutRms(const std::vector<PixelObservation>& observations,
+                    const std::vector<Eigen::Isometry3d>& poses, const std::vector<int>& used,
+                    bool poses_constant, const AnchorCamera& base) const {
+    const int folds = std::min<int>(s_.options.validation_folds, used.size());
+    std::vector<int> fold(s_.grids.size(), -1);
+    for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
+    double sum = 0.0;
+    size_t count = 0;
+    for (int f = 0; f < folds; ++f) {
+      std::vector<int> train;
+      for (int g : used) {
+        if (fold[g] != f) train.push_back(g);
       }
-      out[i] = std::sqrt(product);
-      if (out[i] > 0.0) known.push_back(out[i]);
+      std::vector<PixelObservation> train_observations, test_observations;
+      for (const PixelObservation& o : observations) {
+        (fold[o.grid] == f ? test_observations : train_observations).push_back(o);
+      }
+      Candidate chosen;
+      DirectionSplineProblem fitted;
+      BundleAdjustmentSummary summary;
+      std::string error;
+      if (train.size() < 3) return std::numeric_limits<double>::infinity();
+      // The rotation gauge: the reference grid, or the first training grid when it is held out.
+      const int reference = reference_ < 0 || fold[reference_] == f ? train.front() : reference_;
+      if (!FitInterpolant(train_observations, poses, train, poses_constant, &base, &chosen, &fitted,
+                          &summary, &error, reference)) {
+        return std::numeric_limits<double>::infinity();
+      }
+      DirectionSplineProblem held_out;
+      held_out.directions = fitted.directions;
+      held_out.cam_from_board = fitted.cam_from_board;
+      held_out.grid_constant.assign(s_.grids.size(), false);
+      held_out.spline_constant = true;
+      held_out.observations = test_observations;
+      if (!AdjustDirectionSpline(s_.options.spline_adjustment, &held_out, &summary, &error)) {
+        return std::numeric_limits<double>::infinity();
+      }
+      sum += summary.final_rms * summary.final_rms * test_observations.size();
+      count += test_observations.size();
     }
-    if (known.empty()) known.push_back(1e-3);
-    std::nth_element(known.begin(), known.begin() + known.size() / 2, known.end());
-    for (double& r : out) {
-      if (!(r > 0.0)) r = known[known.size() / 2];
-    }
-    return out;
+    return count > 0 ? std::sqrt(sum / count) : std::numeric_limits<double>::infinity();
   }
 
   // The rigid transform a_from_b that best maps the board points of `grids` posed by b_from_board

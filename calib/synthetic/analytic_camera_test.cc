@@ -97,7 +97,9 @@ TEST_P(AnalyticCameraTest, CentralityIsAsDeclared) {
       spread = std::max(spread, (ray.origin - first).norm());
     }
   }
-  if (!camera->IsCentral()) EXPECT_GT(spread, 0.005) << "metres between ray origins";
+  if (!camera->IsCentral()) {
+    EXPECT_GT(spread, 0.005) << "metres between ray origins";
+  }
 }
 
 TEST_P(AnalyticCameraTest, ImageSizeIsOverridable) {
