@@ -19,7 +19,9 @@
 // board), find a 7x5 block of its corners in every image. A complete detection is refused when
 // the lattice goes on beyond one of its sides: most next corners predicted beyond that side's
 // cells, inside the image, are X-junctions too (LatticeEvidence::continues, grower.h), where a
-// board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin.
+// board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin; when
+// it skips rows or columns of a finer lattice (LatticeEvidence::corners_between); and when an
+// inner corner shows no X-junction although its four neighbours do (DropCornersWithoutEvidence).
 #include <algorithm>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
@@ -84,7 +86,8 @@ bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detecti
   for (const DetectedPoint& p : detection.points)
     lattice[{p.point_id % board.PointCols(), p.point_id / board.PointCols()}] = p.pixel;
   const LatticeEvidence evidence = ExamineCheckerboardLattice(gray, lattice);
-  return std::any_of(std::begin(evidence.continues), std::end(evidence.continues),
+  return evidence.corners_between ||
+         std::any_of(std::begin(evidence.continues), std::end(evidence.continues),
                      [](bool continues) { return continues; });
 }
 
@@ -146,7 +149,8 @@ class CheckerboardDetector : public Detector {
   // checked three quarters of the way to their nearest neighbour, beyond the reach of their
   // refinement (a third of the way, blurred): a corner refined on pixels beyond a fisheye's image
   // circle fails there. Such corners, and those at the image border, were off by 0.4 to 1.5 px
-  // on `raycal eval-detect`'s renders.
+  // on `raycal eval-detect`'s renders. A complete board with an inner corner that fails while its
+  // four neighbours pass is dropped whole.
   void DropCornersWithoutEvidence(const cv::Mat& gray, bool partial, Detection* detection) const {
     const double board_radius = std::max(2.5, 0.25 * MedianSpacing(board_, *detection));
     auto checkable = [&](const Eigen::Vector2d& x, double radius) {
@@ -155,6 +159,7 @@ class CheckerboardDetector : public Detector {
              x.y() < gray.rows - reach;
     };
     std::vector<DetectedPoint> seen;
+    std::vector<int> failed;  // complete boards: ids checked and showing no X-junction
     for (const DetectedPoint& p : detection->points) {
       const Eigen::Vector2d& x = p.pixel;
       const bool in_image =
@@ -164,10 +169,14 @@ class CheckerboardDetector : public Detector {
         // nearer (stereo chess right02.jpg, point 53); beyond an image circle there is none at
         // any radius.
         const double near_radius = std::max(2.5, 0.5 * board_radius);
-        if (checkable(x, board_radius) ? IsCheckerboardCorner(gray, x, board_radius) ||
-                                             IsCheckerboardCorner(gray, x, near_radius)
-                                       : in_image)
+        if (!checkable(x, board_radius)) {
+          if (in_image) seen.push_back(p);
+        } else if (IsCheckerboardCorner(gray, x, board_radius) ||
+                   IsCheckerboardCorner(gray, x, near_radius)) {
           seen.push_back(p);
+        } else {
+          failed.push_back(p.point_id);
+        }
         continue;
       }
       const double wide_radius =
@@ -177,6 +186,21 @@ class CheckerboardDetector : public Detector {
         seen.push_back(p);
     }
     detection->points = std::move(seen);
+    // Beyond an image circle or the image, the corners that fail come in rows: one whose four
+    // neighbours all show X-junctions is inside the board seen, where every corner shows one, so
+    // the detection is not that board (stereo chess left02.jpg with a 7x5 SPEC: a block of the
+    // 5 px squares of a 9x6 board on a monitor in view).
+    const int cols = board_.PointCols(), rows = board_.PointRows();
+    std::vector<char> kept(board_.NumPoints(), 0);
+    for (const DetectedPoint& p : detection->points) kept[p.point_id] = 1;
+    for (const int id : failed) {
+      const int row = id / cols, col = id % cols;
+      if (row > 0 && row + 1 < rows && col > 0 && col + 1 < cols && kept[id - 1] && kept[id + 1] &&
+          kept[id - cols] && kept[id + cols]) {
+        detection->points.clear();
+        return;
+      }
+    }
   }
 
   // Pixels from `p` to the nearest of its row and column neighbours in `detection`; INFINITY when

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
-#include <filesystem>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -489,26 +488,25 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
   }
 }
 
+// Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh), required.
+const char kOpenCvData[] = "/usr/share/doc/opencv-doc/examples/data";
+
 TEST(Detector, BlockOfARealLargerCheckerboardIsRefused) {
-  const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
-  if (!std::filesystem::exists(dir + "/left01.jpg"))
-    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const std::string dir = kOpenCvData;
   const Board board = MakeBoard("checkerboard:9x6:0.025"),
               smaller = MakeBoard("checkerboard:7x5:0.025");
-  int images = 0, found = 0, found_smaller = 0;
+  // Before, 7x5 was "found" in 12 of the 13 images, then in 3: in left09 and left14 the sector
+  // detector fits it to every second row or column of the 9x6 board (LatticeEvidence::
+  // corners_between), in left02 to the 5 px squares of a board on the monitor in view (an inner
+  // corner without an X-junction).
   for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07",
                            "left08", "left09", "left11", "left12", "left13", "left14"}) {
-    const cv::Mat image = cv::imread(dir + "/" + name + ".jpg", cv::IMREAD_GRAYSCALE);
-    ASSERT_FALSE(image.empty()) << name;
-    ++images;
-    found += Detect(board, image).points.size() == 54u;
-    found_smaller += Detect(smaller, image).found();
+    const std::string path = dir + "/" + name + ".jpg";
+    const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(image.empty()) << path << " not readable: install the Debian package opencv-doc";
+    EXPECT_EQ(Detect(board, image).points.size(), 54u) << name;
+    EXPECT_FALSE(Detect(smaller, image).found()) << name;
   }
-  EXPECT_EQ(found, images);
-  // Before the check, 7x5 was "found" in 12 of the 13 images; 3 remain (left02, left09, left14),
-  // where the sector detector places one row or column of its 7x5 block off the board, beyond
-  // the reach of the check (docs/boards.md).
-  EXPECT_LE(found_smaller, 3);
 }
 
 // Pure noise holds no board: each detector says so within a bound of CPU time. Before, on this
@@ -533,13 +531,10 @@ TEST(Detector, NoiseIsRejectedQuickly) {
   }
 }
 
-// Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh).
 TEST(Detector, RealCheckerboardMatchesOpenCv) {
-  const std::string path = "/usr/share/doc/opencv-doc/examples/data/left01.jpg";
-  if (!std::filesystem::exists(path))
-    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const std::string path = std::string(kOpenCvData) + "/left01.jpg";
   const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  ASSERT_FALSE(image.empty()) << path;
+  ASSERT_FALSE(image.empty()) << path << " not readable: install the Debian package opencv-doc";
   const Board board = MakeBoard("checkerboard:9x6:0.025");
   const Detection detection = Detect(board, image);
   ASSERT_EQ(detection.points.size(), 54u);

@@ -388,6 +388,31 @@ bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, Cell
   return tested >= 2 && 2 * continued > tested;
 }
 
+// LatticeEvidence::corners_between for a lattice of the given complete cells.
+bool CornersBetween(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells) {
+  // Per position in a cell: 0 the middle of its edge along i, 1 along j, 2 its centre.
+  int tested[3] = {0, 0, 0}, corners[3] = {0, 0, 0};
+  for (const auto& [ij, cell] : cells) {
+    const auto [i, j] = ij;
+    const auto corner = cell.Pixel(i, j), along_i = cell.Pixel(i + 1, j),
+               along_j = cell.Pixel(i, j + 1);
+    if (!corner || !along_i || !along_j) continue;
+    const double spacing = std::min((*along_i - *corner).norm(), (*along_j - *corner).norm());
+    if (!(spacing > 4.0)) continue;
+    const double radius = std::max(2.5, 0.25 * spacing);
+    const std::optional<Eigen::Vector2d> between[3] = {
+        cell.Pixel(i + 0.5, j), cell.Pixel(i, j + 0.5), cell.Pixel(i + 0.5, j + 0.5)};
+    for (int k = 0; k < 3; ++k) {
+      if (!between[k] || !InImage(gray, *between[k], radius + 3.0)) continue;
+      ++tested[k];
+      corners[k] += IsCheckerboardCorner(gray, *between[k], radius);
+    }
+  }
+  for (int k = 0; k < 3; ++k)
+    if (tested[k] >= 2 && 2 * corners[k] > tested[k]) return true;
+  return false;
+}
+
 }  // namespace
 
 Lattice GrowLattice(const std::vector<Eigen::Vector2d>& features, int max_extent, int target,
@@ -550,6 +575,7 @@ LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& l
   }
   for (int side = 0; side < 4; ++side)
     evidence.continues[side] = SideContinues(gray, cells, side, extent);
+  evidence.corners_between = CornersBetween(gray, cells);
   // The cells' shades by parity of i + j: two clearly different levels, nearly every cell on its
   // parity's side of the level between them (a checkerboard, not saddles of some other pattern).
   std::vector<float> shades[2];

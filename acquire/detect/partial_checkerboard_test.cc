@@ -234,5 +234,27 @@ TEST(PartialCheckerboard, FullBoardIsUnchanged) {
   EXPECT_LT(*std::max_element(score.errors_px.begin(), score.errors_px.end()), 0.5);
 }
 
+// A lattice of every second row or column of a board (OpenCV's sector detector fits a SPEC
+// smaller than the board seen so, on real images) shows X-junctions between its points.
+TEST(PartialCheckerboard, LatticeSkippingRowsOrColumnsShowsCornersBetween) {
+  const Rig rig = MakeRig("pinhole", "checkerboard:9x6:0.04");
+  const Eigen::Isometry3d pose =
+      PoseThrough(*rig.camera, rig.board, {4.0, 2.5}, {320.0, 240.0}, 0.6, 0.15);
+  const cv::Mat image = Render(*rig.camera, rig.board, pose);
+  const Lattice lattice = GrowLattice(FindSaddlePoints(image), 11, rig.board.NumPoints());
+  ASSERT_EQ(static_cast<int>(lattice.size()), rig.board.NumPoints());
+  EXPECT_FALSE(ExamineCheckerboardLattice(image, lattice).corners_between);
+  const std::array<int, 4> extent = LatticeExtent(lattice);
+  for (const bool skip_i : {true, false}) {
+    Lattice skipping;
+    for (const auto& [ij, pixel] : lattice) {
+      const int i = ij.first - extent[0], j = ij.second - extent[2];
+      if ((skip_i ? i : j) % 2 == 0)
+        skipping[skip_i ? std::pair{i / 2, j} : std::pair{i, j / 2}] = pixel;
+    }
+    EXPECT_TRUE(ExamineCheckerboardLattice(image, skipping).corners_between) << skip_i;
+  }
+}
+
 }  // namespace
 }  // namespace raycal
