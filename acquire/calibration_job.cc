@@ -116,6 +116,15 @@ bool CalibrationJob::Open(const CalibrationInput& input, std::string* error) {
   return true;
 }
 
+bool CalibrationJob::OpenAndDetect(const CalibrationInput& input, const std::string& path,
+                                   bool stdout_allowed,
+                                   const std::function<void(const std::string&)>& log,
+                                   std::string* resolved, std::string* error) {
+  return Open(input, error) &&
+         CheckOutputPath("-o", path, stdout_allowed, input_files_, resolved, error) &&
+         Detect(log, error);
+}
+
 bool CalibrationJob::Detect(const std::function<void(const std::string&)>& log,
                             std::string* error) {
   detections_.clear();

@@ -95,6 +95,14 @@ class CalibrationJob {
   // corrections file. Detects nothing yet. False with a sentence naming the file and the problem.
   [[nodiscard]] bool Open(const CalibrationInput& input, std::string* error);
 
+  // A command's job up to its detections: Open, then CheckOutputPath for its output `path`
+  // (option -o; standard output when `stdout_allowed`) before any detection, then Detect with
+  // `log`. Sets *resolved to the path to write. False with the sentence of the step that failed.
+  [[nodiscard]] bool OpenAndDetect(const CalibrationInput& input, const std::string& path,
+                                   bool stdout_allowed,
+                                   const std::function<void(const std::string&)>& log,
+                                   std::string* resolved, std::string* error);
+
   // Every file the job reads: its outputs must not replace them (CheckOutputPath).
   const std::vector<std::string>& input_files() const { return input_files_; }
   const Board& board() const { return board_; }

@@ -422,18 +422,12 @@ std::unique_ptr<CapturedSetWriter> CapturedSetWriter::Open(const std::string& di
   }
   // A writer killed between writing a frame's image and its manifest entry, or during an undo,
   // leaves that image behind under the next frame's name, and perhaps temporary files of atomic
-  // writes; none is part of the set. Nothing else in the folder is touched.
-  const std::string next = NextFrameFile(set);
-  std::vector<std::string> leftovers = {dir + "/" + next};
-  std::error_code ec;
-  for (fs::directory_iterator it(dir, ec); !ec && it != fs::directory_iterator();
-       it.increment(ec)) {
-    const std::string name = it->path().filename().string();
-    if (name.starts_with(next + ".tmp.") || name.starts_with(std::string(kManifestName) + ".tmp."))
-      leftovers.push_back(it->path().string());
-  }
-  for (const std::string& path : leftovers)
-    if (!RemoveFileDurably(path, error)) return nullptr;
+  // writes of it or of the manifest; none is part of the set. The temporary files are removed by
+  // atomic_file's rule: only those whose writer is dead. Nothing else in the folder is touched.
+  const std::string next = dir + "/" + NextFrameFile(set);
+  if (!RemoveFileDurably(next, error) || !RemoveStaleTemporaryFiles(next, error) ||
+      !RemoveStaleTemporaryFiles(dir + "/" + kManifestName, error))
+    return nullptr;
   return std::unique_ptr<CapturedSetWriter>(new CapturedSetWriter(std::move(set)));
 }
 
@@ -489,26 +483,6 @@ bool CapturedSetWriter::AddFrame(const cv::Mat& image, FrameRecord record, std::
     set_.height = old_height;
     std::string ignored;  // the manifest error is the one to report
     (void)RemoveFileDurably(path, &ignored);
-    return false;
-  }
-  return true;
-}
-
-bool CapturedSetWriter::SetDetection(size_t index, const Detection& detection, std::string* error) {
-  if (index >= set_.frames.size()) {
-    *error = "captured set '" + set_.dir + "' has no frame " + std::to_string(index);
-    return false;
-  }
-  std::optional<Board> board;
-  std::string problem;
-  if (!ParseSetBoard(set_.board_spec, &board, &problem) ||
-      !CheckDetection(detection, board ? &*board : nullptr, set_.width, set_.height, &problem)) {
-    *error = "cannot store the detection of '" + set_.FramePath(index) + "': it " + problem;
-    return false;
-  }
-  std::optional<Detection> previous = std::exchange(set_.frames[index].detection, detection);
-  if (!WriteManifest(error)) {
-    set_.frames[index].detection = std::move(previous);
     return false;
   }
   return true;

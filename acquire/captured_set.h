@@ -71,16 +71,15 @@ class CapturedSetWriter {
                                                    const std::string& board_spec,
                                                    std::string* error);
   // Reopens an existing set to append to it. Deletes what an interrupted writer can leave: the
-  // unlisted image under the next frame's number and temporary files of atomic writes. A plain
-  // folder is refused.
+  // unlisted image under the next frame's number, and the temporary files of atomic writes of it
+  // and of the manifest whose writer is dead (RemoveStaleTemporaryFiles, calib/atomic_file.h). A
+  // plain folder is refused.
   static std::unique_ptr<CapturedSetWriter> Open(const std::string& dir, std::string* error);
 
   // Writes `image` as the next NNNN.png, then the manifest with `record` (whose `file` is set
   // here). When it returns true the frame is on disk for good. The first frame fixes the set's
   // image size; a frame of another size is refused.
   [[nodiscard]] bool AddFrame(const cv::Mat& image, FrameRecord record, std::string* error);
-  // Stores or replaces the detection of frame `index` (manifest rewrite).
-  [[nodiscard]] bool SetDetection(size_t index, const Detection& detection, std::string* error);
   // Undo: removes the last frame from the manifest, then its image.
   [[nodiscard]] bool RemoveLastFrame(std::string* error);
 

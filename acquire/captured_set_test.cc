@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "calib/atomic_file.h"
+#include "calib/testing/dead_pid.h"
 
 namespace raycal {
 namespace {
@@ -178,19 +180,25 @@ TEST_F(CapturedSetTest, OpenResumesASet) {
   EXPECT_TRUE(SameBytes(image, third));
 }
 
+// Temporary files follow atomic_file's rule: a dead writer's are removed, a live one's are kept.
 TEST_F(CapturedSetTest, OpenRemovesWhatAnInterruptedWriteLeftAndNothingElse) {
   WriteSet(2);
   const cv::Mat orphan = RandomImage(CV_8UC1);
   ASSERT_TRUE(cv::imwrite(dir_ + "/0002.png", orphan));  // image written, manifest not yet
-  std::ofstream(dir_ + "/0002.png.tmp.123") << "part";
-  std::ofstream(dir_ + "/session.json.tmp.123") << "{\"for";
+  const std::string dead = std::to_string(DeadPid()), live = std::to_string(::getppid());
+  std::ofstream(dir_ + "/0002.png.tmp." + dead) << "part";
+  std::ofstream(dir_ + "/session.json.tmp." + dead) << "{\"for";
+  std::ofstream(dir_ + "/0002.png.tmp." + live) << "being written";
+  std::ofstream(dir_ + "/session.json.tmp." + live) << "{\"being";
   std::ofstream(dir_ + "/notes.txt") << "the user's";
   ASSERT_TRUE(cv::imwrite(dir_ + "/0007.png", orphan));
   std::string error;
   ASSERT_NE(CapturedSetWriter::Open(dir_, &error), nullptr) << error;
   EXPECT_FALSE(fs::exists(dir_ + "/0002.png"));
-  EXPECT_FALSE(fs::exists(dir_ + "/0002.png.tmp.123"));
-  EXPECT_FALSE(fs::exists(dir_ + "/session.json.tmp.123"));
+  EXPECT_FALSE(fs::exists(dir_ + "/0002.png.tmp." + dead));
+  EXPECT_FALSE(fs::exists(dir_ + "/session.json.tmp." + dead));
+  EXPECT_TRUE(fs::exists(dir_ + "/0002.png.tmp." + live));
+  EXPECT_TRUE(fs::exists(dir_ + "/session.json.tmp." + live));
   EXPECT_TRUE(fs::exists(dir_ + "/notes.txt"));
   EXPECT_TRUE(fs::exists(dir_ + "/0007.png"));
   EXPECT_TRUE(fs::exists(dir_ + "/0001.png"));
@@ -220,29 +228,28 @@ TEST_F(CapturedSetTest, RemoveLastFrameUndoesAnAddFrame) {
   EXPECT_EQ(set.frames.size(), 1u);
 }
 
-TEST_F(CapturedSetTest, SetDetectionStoresAndReplacesAndChecksIt) {
-  WriteSet(2);
+TEST_F(CapturedSetTest, AddFrameStoresItsDetectionAndChecksIt) {
+  WriteSet(1);
   std::string error;
   auto writer = CapturedSetWriter::Open(dir_, &error);
   ASSERT_NE(writer, nullptr) << error;
-  ASSERT_TRUE(writer->SetDetection(0, Detection{{{3, {5.0, 6.0}}}}, &error)) << error;
-  ASSERT_TRUE(writer->SetDetection(1, Detection{}, &error)) << error;  // searched, not found
+  FrameRecord found, not_found, unordered;
+  found.detection = Detection{{{3, {5.0, 6.0}}}};
+  not_found.detection = Detection{};  // searched, not found
+  unordered.detection = Detection{{{5, {1.0, 1.0}}, {5, {2.0, 2.0}}}};
+  ASSERT_TRUE(writer->AddFrame(RandomImage(CV_8UC1), found, &error)) << error;
+  ASSERT_TRUE(writer->AddFrame(RandomImage(CV_8UC1), not_found, &error)) << error;
+  EXPECT_FALSE(writer->AddFrame(RandomImage(CV_8UC1), unordered, &error));
+  EXPECT_MENTIONS(error, "order");
   CapturedSet set;
   ASSERT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
-  ASSERT_TRUE(set.frames[0].detection.has_value());
-  EXPECT_EQ(set.frames[0].detection->points[0].point_id, 3);
+  ASSERT_EQ(set.frames.size(), 3u) << "a refused detection changed the set";
+  EXPECT_FALSE(set.frames[0].detection.has_value());  // WriteSet's first frame: not searched
   ASSERT_TRUE(set.frames[1].detection.has_value());
-  EXPECT_FALSE(set.frames[1].detection->found());
-
-  EXPECT_FALSE(writer->SetDetection(2, Detection{}, &error));
-  EXPECT_MENTIONS(error, "no frame 2");
-  EXPECT_FALSE(writer->SetDetection(0, Detection{{{12, {1.0, 1.0}}}}, &error));
-  EXPECT_MENTIONS(error, "12");  // a 4x3 board has points 0..11
-  EXPECT_FALSE(writer->SetDetection(0, Detection{{{5, {1.0, 1.0}}, {5, {2.0, 2.0}}}}, &error));
-  EXPECT_MENTIONS(error, "order");
-  ASSERT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
-  EXPECT_EQ(set.frames[0].detection->points[0].point_id, 3)
-      << "a refused detection changed the set";
+  EXPECT_EQ(set.frames[1].detection->points[0].point_id, 3);
+  ASSERT_TRUE(set.frames[2].detection.has_value());
+  EXPECT_FALSE(set.frames[2].detection->found());
+  EXPECT_FALSE(fs::exists(dir_ + "/0003.png"));
 }
 
 TEST_F(CapturedSetTest, AddFrameRefusesWhatASetCannotHold) {
@@ -439,8 +446,6 @@ TEST_F(CapturedSetTest, StoredDetectionsOffTheImageAreRefused) {
   WriteSet(1);
   auto writer = CapturedSetWriter::Open(dir_, &error);
   ASSERT_NE(writer, nullptr) << error;
-  EXPECT_FALSE(writer->SetDetection(0, Detection{{{3, {40.0, 6.0}}}}, &error));
-  EXPECT_MENTIONS(error, "off the 40x30 image");
   FrameRecord record;
   record.detection = Detection{{{3, {5.0, -1.0}}}};
   EXPECT_FALSE(writer->AddFrame(RandomImage(CV_8UC1), record, &error));

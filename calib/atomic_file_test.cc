@@ -2,13 +2,14 @@
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <vector>
+
+#include "calib/testing/dead_pid.h"
 
 namespace raycal {
 namespace {
@@ -37,15 +38,6 @@ TEST(AtomicFile, NamesTheFileOnFailure) {
   std::string content;
   EXPECT_FALSE(ReadFile("/nonexistent-folder/y.txt", &content, &error));
   EXPECT_NE(error.find("/nonexistent-folder/y.txt"), std::string::npos) << error;
-}
-
-// A PID that names no process: a child that has exited and been reaped.
-pid_t DeadPid() {
-  const pid_t child = ::fork();
-  if (child == 0) ::_exit(0);
-  int status = 0;
-  ::waitpid(child, &status, 0);
-  return child;
 }
 
 TEST(AtomicFile, AWriteRemovesTheTemporaryFilesOfDeadWritersOfItsTarget) {

@@ -16,10 +16,12 @@ int RunCalibrate(int argc, char** argv) {
       "model file and prints the statistics table. Detections stored in a captured set for the "
       "same board are reused, the other images detected; an unreadable image or one of another "
       "size is refused. Method and rules: docs/calibration.md; model file: docs/model-file.md.");
-  std::string set_dir, board_spec, output, model = "central", corners, image_size, corrections;
+  CalibrationInput input;
+  std::string output, model = "central", image_size;
   int holdout = 0;
-  app->add_option("SET_DIR", set_dir, "captured set, or a folder of grid images (then --board)");
-  app->add_option("--board", board_spec,
+  app->add_option("SET_DIR", input.set_dir,
+                  "captured set, or a folder of grid images (then --board)");
+  app->add_option("--board", input.board_spec,
                   "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one SET_DIR records)");
   app->add_option("-o,--output", output,
                   "model file to write (a new or regular file, not an input; a link's target is "
@@ -28,17 +30,16 @@ int RunCalibrate(int argc, char** argv) {
   app->add_option("--model", model,
                   "central, noncentral, axial or auto (only central is available)")
       ->capture_default_str();
-  app->add_option("--corners", corners,
+  app->add_option("--corners", input.corners_path,
                   "detections in mrcal's corners.vnl format instead of SET_DIR");
   app->add_option("--image-size", image_size, "WxH in pixels, with --corners (e.g. 1280x1024)");
-  app->add_option("--corrections", corrections,
+  app->add_option("--corrections", input.corrections_path,
                   "corrections by hand applied to the detections (docs/corrections.md)");
   app->add_option("--holdout", holdout,
                   "calibrate without N images spread over those showing the board, then refit "
                   "their poses with the model fixed and report their reprojection error")
       ->capture_default_str();
-  bool redetect = false;
-  app->add_flag("--redetect", redetect,
+  app->add_flag("--redetect", input.redetect,
                 "detect every image again instead of reusing the detections a captured set stores");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
@@ -55,32 +56,24 @@ int RunCalibrate(int argc, char** argv) {
   if (kind != CameraKind::kCentral) {
     return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
   }
-  if (corners.empty() == set_dir.empty()) {
+  if (input.corners_path.empty() == input.set_dir.empty()) {
     return Fail("calibrate", "give either SET_DIR or --corners CORNERS.vnl");
   }
   if (holdout < 0)
     return Fail("calibrate", "--holdout must be 0 or more, not " + std::to_string(holdout));
-  CalibrationInput input;
-  input.set_dir = set_dir;
-  input.corners_path = corners;
-  input.board_spec = board_spec;
-  input.redetect = redetect;
-  input.corrections_path = corrections;
   std::string error;
   if (!image_size.empty()) {
-    if (corners.empty())
+    if (input.corners_path.empty())
       return Fail("calibrate", "--image-size goes with --corners (a set knows its size)");
     if (!ParseImageSize("--image-size", image_size, &input.width, &input.height, &error))
       return Fail("calibrate", error);
   }
   CalibrationJob job;
-  if (!job.Open(input, &error)) return Fail("calibrate", error);
   std::string model_path;
-  if (!CheckOutputPath("-o", output, false, job.input_files(), &model_path, &error))
-    return Fail("calibrate", error);
-  if (!job.Detect(
+  if (!job.OpenAndDetect(
+          input, output, false,
           [](const std::string& line) { std::cerr << "raycal calibrate: " << line << "\n"; },
-          &error))
+          &model_path, &error))
     return Fail("calibrate", error);
 
   CalibrationJobOptions options;

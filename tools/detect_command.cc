@@ -15,37 +15,30 @@ int RunDetect(int argc, char** argv) {
       "images of one size) and writes the detections in mrcal's corners.vnl format "
       "(docs/corners-vnl.md). Detections a captured set stores for the same board are reused. An "
       "unreadable image or one of another size is refused, naming it (docs/calibration.md).");
-  std::string set_dir, board_spec, output, corrections_path;
-  bool live = false;
-  app->add_option("SET_DIR", set_dir, "captured set or folder of images")->required();
-  app->add_option("--board", board_spec,
+  CalibrationInput input;
+  std::string output;
+  app->add_option("SET_DIR", input.set_dir, "captured set or folder of images")->required();
+  app->add_option("--board", input.board_spec,
                   "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one recorded in "
                   "SET_DIR/session.json)");
   app->add_option("-o,--output", output,
                   "corners.vnl file to write, or - for standard output (not an input; a link's "
                   "target is written)")
       ->required();
-  app->add_option("--corrections", corrections_path,
+  app->add_option("--corrections", input.corrections_path,
                   "corrections by hand to apply (docs/corrections.md)");
-  app->add_flag("--live", live, "use the fast live-preview detector instead of the accurate one");
-  bool redetect = false;
-  app->add_flag("--redetect", redetect,
+  app->add_flag("--live", input.live_detector,
+                "use the fast live-preview detector instead of the accurate one");
+  app->add_flag("--redetect", input.redetect,
                 "detect every image again instead of reusing the detections a captured set stores");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
-  CalibrationInput input;
-  input.set_dir = set_dir;
-  input.board_spec = board_spec;
-  input.redetect = redetect;
-  input.corrections_path = corrections_path;
-  input.live_detector = live;
   std::string error, corners_path;
   CalibrationJob job;
-  if (!job.Open(input, &error)) return Fail("detect", error);
-  if (!CheckOutputPath("-o", output, true, job.input_files(), &corners_path, &error))
-    return Fail("detect", error);
-  if (!job.Detect([](const std::string& line) { std::cerr << "raycal detect: " << line << "\n"; },
-                  &error))
+  if (!job.OpenAndDetect(
+          input, output, true,
+          [](const std::string& line) { std::cerr << "raycal detect: " << line << "\n"; },
+          &corners_path, &error))
     return Fail("detect", error);
   int found = 0;
   for (const ImageDetection& image : job.detections()) found += image.detection.found() ? 1 : 0;
