@@ -395,12 +395,16 @@ TEST_F(CapturedSetTest, ManifestNumbersOfTheWrongTypeOrRangeNameTheField) {
   WriteSet(3);
   const std::string manifest_path = dir_ + "/session.json";
   const std::string good = Manifest().dump();
-  auto read_with = [&](const std::string& from, const std::string& to) {
+  // Writes the good manifest with `from` replaced by `to`.
+  auto write_with = [&](const std::string& from, const std::string& to) {
     std::string text = good, error;
     const size_t at = text.find(from);
     EXPECT_NE(at, std::string::npos) << from;
     if (at != std::string::npos) text.replace(at, from.size(), to);
     EXPECT_TRUE(WriteFileAtomically(manifest_path, text, &error)) << error;
+  };
+  auto read_with = [&](const std::string& from, const std::string& to) {
+    write_with(from, to);
     return ReadError(dir_);
   };
   // A number beyond a double: nlohmann refuses it while parsing, before any field is read.
@@ -417,12 +421,22 @@ TEST_F(CapturedSetTest, ManifestNumbersOfTheWrongTypeOrRangeNameTheField) {
                   "frames[0].timestamp_ns is 18446744073709551615, expected an integer from");
   problem = read_with("\"width\":40", "\"width\":4.5");
   EXPECT_MENTIONS(problem, "source.width is 4.5, expected an integer from 0 to 2147483647");
+  problem = read_with("\"image_size\":[40,30]", "\"image_size\":[40.5,30]");
+  EXPECT_MENTIONS(problem, "image_size[0] (width, pixels) is 40.5, expected an integer from 0");
   problem = read_with("[0,1.25,2.5]", "[4294967296,1.25,2.5]");
   EXPECT_MENTIONS(
       problem,
       "frames[1].detection.points[0][0] (the point id) is 4294967296, expected an integer");
   problem = read_with("\"frames\":[", "\"frames\":[[[[[");
   EXPECT_MENTIONS(problem, "is not JSON: a syntax error at line 1");
+  // Integers written as integral numbers, as writers that keep every number a double do, are
+  // those integers.
+  write_with("\"image_size\":[40,30]", "\"image_size\":[40.0,3.0e1]");
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
+  EXPECT_EQ(set.width, 40);
+  EXPECT_EQ(set.height, 30);
 }
 
 TEST_F(CapturedSetTest, StoredDetectionsOffTheImageAreRefused) {

@@ -34,6 +34,7 @@ raycal_add_library(raycal_calib_testing SOURCES testing/synthetic_scene.cc PUBLI
 raycal_add_test(calib board SOURCES board_test.cc DEPS raycal_calib)
 raycal_add_test(calib board_interpolation SOURCES board_interpolation_test.cc DEPS raycal_calib)
 raycal_add_test(calib atomic_file SOURCES atomic_file_test.cc DEPS raycal_calib)
+raycal_add_test(calib json_input SOURCES json_input_test.cc DEPS raycal_calib nlohmann_json::nlohmann_json)
 raycal_add_test(calib analytic_camera SOURCES synthetic/analytic_camera_test.cc DEPS raycal_synthetic)
 raycal_add_test(calib synthetic_rig SOURCES synthetic/synthetic_rig_test.cc DEPS raycal_synthetic)
 raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_calib)

@@ -168,8 +168,17 @@ bool JsonInput::ToInteger(const json& value, const std::string& field, int64_t m
                           int64_t* out) {
   const std::string expected =
       "expected an integer from " + std::to_string(min) + " to " + std::to_string(max);
-  if (!value.is_number_integer()) return Fail(field, "is " + Show(value) + ", " + expected);
-  if (value.is_number_unsigned()) {
+  if (value.is_number_float()) {
+    // An integral double (640.0, 6.4e2), as writers that keep every number a double spell
+    // integers, is that integer; one beyond 2^53 may not be the integer written, and is refused.
+    const double number = value.get<double>();
+    constexpr double kExact = 9007199254740992.0;  // 2^53
+    if (!(std::trunc(number) == number && std::abs(number) <= kExact))
+      return Fail(field, "is " + Show(value) + ", " + expected);
+    *out = static_cast<int64_t>(number);
+  } else if (!value.is_number_integer()) {
+    return Fail(field, "is " + Show(value) + ", " + expected);
+  } else if (value.is_number_unsigned()) {
     const uint64_t wide = value.get<uint64_t>();
     if (max < 0 || wide > static_cast<uint64_t>(max))
       return Fail(field, "is " + Show(value) + ", " + expected);

@@ -41,7 +41,9 @@ class JsonInput {
   [[nodiscard]] bool Member(const json& object, const std::string& where, const char* key,
                             const json** value);
 
-  // Checked conversions of a value at path `field`.
+  // Checked conversions of a value at path `field`. An integer may be written as an integral
+  // number with a fraction or an exponent (640.0 or 6.4e2 is 640, up to 2^53 in magnitude); 640.5
+  // is refused, naming the field: "image_width is 640.5, expected an integer from 1 to 65536".
   [[nodiscard]] bool ToString(const json& value, const std::string& field, std::string* out);
   [[nodiscard]] bool ToBool(const json& value, const std::string& field, bool* out);
   [[nodiscard]] bool ToInteger(const json& value, const std::string& field, int64_t min,
