@@ -470,8 +470,9 @@ TEST(Detector, SmallestBoardOfEachKindIsFound) {
 }
 
 // A SPEC smaller than the board in view (7x5 for a 9x6 board) finds a block of its corners; such
-// detections are refused, in full and live modes, while the right SPEC finds it. (5x4 is still
-// found in full mode on these renders: not yet understood, see docs/boards.md.)
+// detections are refused, in full and live modes, while the right SPEC finds it. (5x4 was found
+// in full mode until LatticeEvidence::corners_between: the sector detector fitted it to every
+// second row or column.)
 TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
   const auto camera = Camera("pinhole");
@@ -479,8 +480,8 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
     const Eigen::Isometry3d pose = Pose(board, 0.7, roll);
     const cv::Mat image = RenderFast(*camera, board, pose);
     EXPECT_EQ(Detect(board, image).points.size(), 54u) << roll;
-    for (const char* smaller :
-         {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04", "checkerboard:8x6:0.04"}) {
+    for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04",
+                                "checkerboard:8x6:0.04", "checkerboard:5x4:0.04"}) {
       for (const bool live : {false, true})
         EXPECT_FALSE(Detect(MakeBoard(smaller), image, live).found())
             << smaller << " live " << live << " roll " << roll;
