@@ -398,8 +398,8 @@ bool CornersBetween(const cv::Mat& gray, const std::map<std::pair<int, int>, Cel
                along_j = cell.Pixel(i, j + 1);
     if (!corner || !along_i || !along_j) continue;
     const double spacing = std::min((*along_i - *corner).norm(), (*along_j - *corner).norm());
-    if (!(spacing > 4.0)) continue;
-    const double radius = std::max(2.5, 0.25 * spacing);
+    if (!(spacing >= 10.0)) continue;
+    const double radius = 0.25 * spacing;
     const std::optional<Eigen::Vector2d> between[3] = {
         cell.Pixel(i + 0.5, j), cell.Pixel(i, j + 0.5), cell.Pixel(i + 0.5, j + 0.5)};
     for (int k = 0; k < 3; ++k) {

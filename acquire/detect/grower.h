@@ -69,8 +69,10 @@ struct LatticeEvidence {
   // X-junctions lie between the lattice's points: at the middle of most of its cells' edges along
   // i, or along j, or of most cells. The lattice skips rows or columns of a finer checkerboard
   // (OpenCV's sector detector fits a SPEC smaller than the board seen so). Tested where a cell's
-  // spacing is above 4 px and the point lies inside the image; true when at least two points of
-  // one kind could be tested and more than half of those show an X-junction.
+  // sides are at least 10 px, at a radius of a quarter of the shorter (on smaller squares the
+  // circle reaches the square's edges, and a hypercatadioptric render's board was refused), and
+  // the point lies inside the image; true when at least two points of one kind could be tested
+  // and more than half of those show an X-junction.
   bool corners_between = false;
   // Parity of i + j of the lattice's black cells (a cell named by its corner of smallest i and j),
   // or -1 when the cells do not show two clearly different shades in a checkerboard pattern.
