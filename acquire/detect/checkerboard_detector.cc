@@ -20,8 +20,9 @@
 // the lattice goes on beyond one of its sides: most next corners predicted beyond that side's
 // cells, inside the image, are X-junctions too (LatticeEvidence::continues, grower.h), where a
 // board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin; when
-// it skips rows or columns of a finer lattice (LatticeEvidence::corners_between); and when an
-// inner corner shows no X-junction although its four neighbours do (DropCornersWithoutEvidence).
+// its spacing jumps along a row or column (SpacingJumps); when it skips rows or columns of a finer
+// lattice (LatticeEvidence::corners_between); and when an inner corner shows no X-junction
+// although its four neighbours do (DropCornersWithoutEvidence). docs/boards.md has the counts.
 #include <algorithm>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
@@ -91,6 +92,27 @@ bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detecti
                      [](bool continues) { return continues; });
 }
 
+// True when the spacing of the complete `detection` jumps along one of its rows or columns: two
+// consecutive segments of a grid line differ by more than the grower's max_spacing_ratio, more
+// than a board's image does even at a fisheye's rim. The sector detector, given a SPEC smaller
+// than the board in view, may fit it to rows or columns of that board one, two or three apart.
+bool SpacingJumps(const Board& board, const Detection& detection) {
+  const int cols = board.PointCols(), rows = board.PointRows();
+  if (static_cast<int>(detection.points.size()) != board.NumPoints()) return false;
+  const double max_ratio = GrowerOptions().max_spacing_ratio;
+  auto at = [&](int row, int col) { return detection.points[row * cols + col].pixel; };
+  auto jumps = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+    const double first = (b - a).norm(), second = (c - b).norm();
+    return !(second < max_ratio * first && first < max_ratio * second);
+  };
+  for (int row = 0; row < rows; ++row)
+    for (int col = 0; col < cols; ++col)
+      if ((col + 2 < cols && jumps(at(row, col), at(row, col + 1), at(row, col + 2))) ||
+          (row + 2 < rows && jumps(at(row, col), at(row + 1, col), at(row + 2, col))))
+        return true;
+  return false;
+}
+
 class CheckerboardDetector : public Detector {
  public:
   CheckerboardDetector(const Board& board, const DetectorOptions& options)
@@ -115,7 +137,7 @@ class CheckerboardDetector : public Detector {
   // A complete detection refined, or none when it is part of a larger board.
   Detection Complete(const cv::Mat& gray, Detection detection) const {
     RefineCheckerboardCorners(gray, board_, &detection);
-    if (IsPartOfALargerBoard(gray, board_, detection)) return {};
+    if (SpacingJumps(board_, detection) || IsPartOfALargerBoard(gray, board_, detection)) return {};
     return detection;
   }
 

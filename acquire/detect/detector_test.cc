@@ -489,6 +489,21 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
   }
 }
 
+// The same under strong distortion, where the sector detector fits smaller SPECs to rows and
+// columns one to three apart and the corners beyond a block's side are extrapolated a pixel or
+// two off (they are refined before the X-junction test). (6x5 is still found in one of these 16
+// views, hypercata view 0, whose squares of about 8 px are below the reach of the checks.)
+TEST(Detector, BlockOfALargerCheckerboardIsRefusedOnFisheyeAndCatadioptricRenders) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  for (const std::string camera_name : {"fisheye", "hypercata"}) {
+    const RenderedPlan plan = RenderPlan(*Camera(camera_name), board, 8, 1.0, 2);
+    for (size_t i = 0; i < plan.images.size(); ++i)
+      for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:8x6:0.04"})
+        EXPECT_FALSE(Detect(MakeBoard(smaller), plan.images[i]).found())
+            << camera_name << " view " << i << " " << smaller;
+  }
+}
+
 // Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh), required.
 const char kOpenCvData[] = "/usr/share/doc/opencv-doc/examples/data";
 

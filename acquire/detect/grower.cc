@@ -374,6 +374,20 @@ bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, Ce
   return edge && tested >= 2 && 2 * tested >= CellsOnSide(side, extent);
 }
 
+// True when an X-junction lies near `predicted`, a lattice point extrapolated `spacing` px from its
+// neighbours: at it, or where cornerSubPix moves it by less than a quarter of the spacing.
+bool CornerNear(const cv::Mat& gray, const Eigen::Vector2d& predicted, double spacing,
+                double radius) {
+  if (IsCheckerboardCorner(gray, predicted, radius)) return true;
+  const int half = std::max(2, static_cast<int>(0.25 * spacing));
+  std::vector<cv::Point2f> corner = {cv::Point2f(predicted.x(), predicted.y())};
+  cv::cornerSubPix(gray, corner, cv::Size(half, half), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 0.01));
+  const Eigen::Vector2d refined(corner[0].x, corner[0].y);
+  return (refined - predicted).norm() < 0.25 * spacing &&
+         IsCheckerboardCorner(gray, refined, radius);
+}
+
 // LatticeEvidence::continues[side], tested like SideIsBoardEdge.
 bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
                    int side, const std::array<int, 4>& extent) {
@@ -381,8 +395,8 @@ bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, Cell
   VisitSideCells(gray, cells, side, extent, [&](const SideCell& c) {
     ++tested;
     const double radius = std::max(2.5, 0.25 * c.spacing);
-    continued +=
-        IsCheckerboardCorner(gray, c.next0, radius) && IsCheckerboardCorner(gray, c.next1, radius);
+    continued += CornerNear(gray, c.next0, c.spacing, radius) &&
+                 CornerNear(gray, c.next1, c.spacing, radius);
     return true;
   });
   return tested >= 2 && 2 * continued > tested;

@@ -63,8 +63,10 @@ struct LatticeEvidence {
   // Per side, in the same order: the lattice goes on beyond it, so it is part of a larger
   // checkerboard (a board SPEC smaller than the board seen). Tested cell by cell along the side
   // like board_edge: both next corners inside the image at least a cell from its border show an
-  // X-junction. True when at least two cells could be tested and more than half of those tested
-  // pass. Found even where the squares' colours are unclear.
+  // X-junction, where they are predicted or where cornerSubPix moves them by less than a quarter
+  // of a cell (on a fisheye's or a mirror's curved grid the prediction is a pixel or two off).
+  // True when at least two cells could be tested and more than half of those tested pass. Found
+  // even where the squares' colours are unclear.
   bool continues[4] = {false, false, false, false};
   // X-junctions lie between the lattice's points: at the middle of most of its cells' edges along
   // i, or along j, or of most cells. The lattice skips rows or columns of a finer checkerboard
