@@ -59,26 +59,30 @@ double MedianSpacing(const Board& board, const Detection& detection) {
   return lengths[lengths.size() / 2];
 }
 
-// A complete detection whose rows and columns stay smooth: every second difference along a grid
-// line is below `tolerance` times the local spacing.
-bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
+// True when `bad(a, b, c)` holds for three consecutive points a, b, c of a row or column of the
+// complete `detection` (pixels); false for an incomplete one.
+template <typename Bad>
+bool AnyLineTriple(const Board& board, const Detection& detection, Bad bad) {
   const int cols = board.PointCols(), rows = board.PointRows();
   if (static_cast<int>(detection.points.size()) != board.NumPoints()) return false;
   auto at = [&](int row, int col) { return detection.points[row * cols + col].pixel; };
   for (int row = 0; row < rows; ++row)
-    for (int col = 0; col < cols; ++col) {
-      if (col + 2 < cols) {
-        const double spacing = (at(row, col + 1) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row, col + 1) + at(row, col + 2)).norm() > tolerance * spacing)
-          return false;
-      }
-      if (row + 2 < rows) {
-        const double spacing = (at(row + 1, col) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row + 1, col) + at(row + 2, col)).norm() > tolerance * spacing)
-          return false;
-      }
-    }
-  return true;
+    for (int col = 0; col < cols; ++col)
+      if ((col + 2 < cols && bad(at(row, col), at(row, col + 1), at(row, col + 2))) ||
+          (row + 2 < rows && bad(at(row, col), at(row + 1, col), at(row + 2, col))))
+        return true;
+  return false;
+}
+
+// A complete detection whose rows and columns stay smooth: every second difference along a grid
+// line is below `tolerance` times the local spacing.
+bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
+  return static_cast<int>(detection.points.size()) == board.NumPoints() &&
+         !AnyLineTriple(
+             board, detection,
+             [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+               return (a - 2 * b + c).norm() > tolerance * (b - a).norm();
+             });
 }
 
 // True when the complete `detection` is a block of a larger checkerboard (see the top of the file).
@@ -97,20 +101,13 @@ bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detecti
 // than a board's image does even at a fisheye's rim. The sector detector, given a SPEC smaller
 // than the board in view, may fit it to rows or columns of that board one, two or three apart.
 bool SpacingJumps(const Board& board, const Detection& detection) {
-  const int cols = board.PointCols(), rows = board.PointRows();
-  if (static_cast<int>(detection.points.size()) != board.NumPoints()) return false;
   const double max_ratio = GrowerOptions().max_spacing_ratio;
-  auto at = [&](int row, int col) { return detection.points[row * cols + col].pixel; };
-  auto jumps = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-    const double first = (b - a).norm(), second = (c - b).norm();
-    return !(second < max_ratio * first && first < max_ratio * second);
-  };
-  for (int row = 0; row < rows; ++row)
-    for (int col = 0; col < cols; ++col)
-      if ((col + 2 < cols && jumps(at(row, col), at(row, col + 1), at(row, col + 2))) ||
-          (row + 2 < rows && jumps(at(row, col), at(row + 1, col), at(row + 2, col))))
-        return true;
-  return false;
+  return AnyLineTriple(
+      board, detection,
+      [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+        const double first = (b - a).norm(), second = (c - b).norm();
+        return !(second < max_ratio * first && first < max_ratio * second);
+      });
 }
 
 class CheckerboardDetector : public Detector {
