@@ -19,7 +19,10 @@
 // board), find a 7x5 block of its corners in every image. A complete detection is refused when
 // the lattice goes on beyond one of its sides: most next corners predicted beyond that side's
 // cells, inside the image, are X-junctions too (LatticeEvidence::continues, grower.h), where a
-// board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin.
+// board of the SPEC's size shows the L- and T-junctions of its outer squares and its margin; when
+// its spacing jumps along a row or column (SpacingJumps); when it skips rows or columns of a finer
+// lattice (LatticeEvidence::corners_between); and when an inner corner shows no X-junction
+// although its four neighbours do (DropCornersWithoutEvidence). docs/boards.md has the counts.
 #include <algorithm>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
@@ -56,26 +59,30 @@ double MedianSpacing(const Board& board, const Detection& detection) {
   return lengths[lengths.size() / 2];
 }
 
-// A complete detection whose rows and columns stay smooth: every second difference along a grid
-// line is below `tolerance` times the local spacing.
-bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
+// True when `bad(a, b, c)` holds for three consecutive points a, b, c of a row or column of the
+// complete `detection` (pixels); false for an incomplete one.
+template <typename Bad>
+bool AnyLineTriple(const Board& board, const Detection& detection, Bad bad) {
   const int cols = board.PointCols(), rows = board.PointRows();
   if (static_cast<int>(detection.points.size()) != board.NumPoints()) return false;
   auto at = [&](int row, int col) { return detection.points[row * cols + col].pixel; };
   for (int row = 0; row < rows; ++row)
-    for (int col = 0; col < cols; ++col) {
-      if (col + 2 < cols) {
-        const double spacing = (at(row, col + 1) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row, col + 1) + at(row, col + 2)).norm() > tolerance * spacing)
-          return false;
-      }
-      if (row + 2 < rows) {
-        const double spacing = (at(row + 1, col) - at(row, col)).norm();
-        if ((at(row, col) - 2 * at(row + 1, col) + at(row + 2, col)).norm() > tolerance * spacing)
-          return false;
-      }
-    }
-  return true;
+    for (int col = 0; col < cols; ++col)
+      if ((col + 2 < cols && bad(at(row, col), at(row, col + 1), at(row, col + 2))) ||
+          (row + 2 < rows && bad(at(row, col), at(row + 1, col), at(row + 2, col))))
+        return true;
+  return false;
+}
+
+// A complete detection whose rows and columns stay smooth: every second difference along a grid
+// line is below `tolerance` times the local spacing.
+bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
+  return static_cast<int>(detection.points.size()) == board.NumPoints() &&
+         !AnyLineTriple(
+             board, detection,
+             [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+               return (a - 2 * b + c).norm() > tolerance * (b - a).norm();
+             });
 }
 
 // True when the complete `detection` is a block of a larger checkerboard (see the top of the file).
@@ -84,8 +91,23 @@ bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detecti
   for (const DetectedPoint& p : detection.points)
     lattice[{p.point_id % board.PointCols(), p.point_id / board.PointCols()}] = p.pixel;
   const LatticeEvidence evidence = ExamineCheckerboardLattice(gray, lattice);
-  return std::any_of(std::begin(evidence.continues), std::end(evidence.continues),
+  return evidence.corners_between ||
+         std::any_of(std::begin(evidence.continues), std::end(evidence.continues),
                      [](bool continues) { return continues; });
+}
+
+// True when the spacing of the complete `detection` jumps along one of its rows or columns: two
+// consecutive segments of a grid line differ by more than the grower's max_spacing_ratio, more
+// than a board's image does even at a fisheye's rim. The sector detector, given a SPEC smaller
+// than the board in view, may fit it to rows or columns of that board one, two or three apart.
+bool SpacingJumps(const Board& board, const Detection& detection) {
+  const double max_ratio = GrowerOptions().max_spacing_ratio;
+  return AnyLineTriple(
+      board, detection,
+      [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+        const double first = (b - a).norm(), second = (c - b).norm();
+        return !(second < max_ratio * first && first < max_ratio * second);
+      });
 }
 
 class CheckerboardDetector : public Detector {
@@ -112,7 +134,7 @@ class CheckerboardDetector : public Detector {
   // A complete detection refined, or none when it is part of a larger board.
   Detection Complete(const cv::Mat& gray, Detection detection) const {
     RefineCheckerboardCorners(gray, board_, &detection);
-    if (IsPartOfALargerBoard(gray, board_, detection)) return {};
+    if (SpacingJumps(board_, detection) || IsPartOfALargerBoard(gray, board_, detection)) return {};
     return detection;
   }
 
@@ -146,7 +168,8 @@ class CheckerboardDetector : public Detector {
   // checked three quarters of the way to their nearest neighbour, beyond the reach of their
   // refinement (a third of the way, blurred): a corner refined on pixels beyond a fisheye's image
   // circle fails there. Such corners, and those at the image border, were off by 0.4 to 1.5 px
-  // on `raycal eval-detect`'s renders.
+  // on `raycal eval-detect`'s renders. A complete board with an inner corner that fails while its
+  // four neighbours pass is dropped whole.
   void DropCornersWithoutEvidence(const cv::Mat& gray, bool partial, Detection* detection) const {
     const double board_radius = std::max(2.5, 0.25 * MedianSpacing(board_, *detection));
     auto checkable = [&](const Eigen::Vector2d& x, double radius) {
@@ -155,6 +178,7 @@ class CheckerboardDetector : public Detector {
              x.y() < gray.rows - reach;
     };
     std::vector<DetectedPoint> seen;
+    std::vector<int> failed;  // complete boards: ids checked and showing no X-junction
     for (const DetectedPoint& p : detection->points) {
       const Eigen::Vector2d& x = p.pixel;
       const bool in_image =
@@ -164,10 +188,14 @@ class CheckerboardDetector : public Detector {
         // nearer (stereo chess right02.jpg, point 53); beyond an image circle there is none at
         // any radius.
         const double near_radius = std::max(2.5, 0.5 * board_radius);
-        if (checkable(x, board_radius) ? IsCheckerboardCorner(gray, x, board_radius) ||
-                                             IsCheckerboardCorner(gray, x, near_radius)
-                                       : in_image)
+        if (!checkable(x, board_radius)) {
+          if (in_image) seen.push_back(p);
+        } else if (IsCheckerboardCorner(gray, x, board_radius) ||
+                   IsCheckerboardCorner(gray, x, near_radius)) {
           seen.push_back(p);
+        } else {
+          failed.push_back(p.point_id);
+        }
         continue;
       }
       const double wide_radius =
@@ -177,6 +205,21 @@ class CheckerboardDetector : public Detector {
         seen.push_back(p);
     }
     detection->points = std::move(seen);
+    // Beyond an image circle or the image, the corners that fail come in rows: one whose four
+    // neighbours all show X-junctions is inside the board seen, where every corner shows one, so
+    // the detection is not that board (stereo chess left02.jpg with a 7x5 SPEC: a block of the
+    // 5 px squares of a 9x6 board on a monitor in view).
+    const int cols = board_.PointCols(), rows = board_.PointRows();
+    std::vector<char> kept(board_.NumPoints(), 0);
+    for (const DetectedPoint& p : detection->points) kept[p.point_id] = 1;
+    for (const int id : failed) {
+      const int row = id / cols, col = id % cols;
+      if (row > 0 && row + 1 < rows && col > 0 && col + 1 < cols && kept[id - 1] && kept[id + 1] &&
+          kept[id - cols] && kept[id + cols]) {
+        detection->points.clear();
+        return;
+      }
+    }
   }
 
   // Pixels from `p` to the nearest of its row and column neighbours in `detection`; INFINITY when

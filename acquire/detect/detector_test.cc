@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
-#include <filesystem>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -471,8 +470,9 @@ TEST(Detector, SmallestBoardOfEachKindIsFound) {
 }
 
 // A SPEC smaller than the board in view (7x5 for a 9x6 board) finds a block of its corners; such
-// detections are refused, in full and live modes, while the right SPEC finds it. (5x4 is still
-// found in full mode on these renders: not yet understood, see docs/boards.md.)
+// detections are refused, in full and live modes, while the right SPEC finds it. (5x4 was found
+// in full mode until LatticeEvidence::corners_between: the sector detector fitted it to every
+// second row or column.)
 TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
   const auto camera = Camera("pinhole");
@@ -480,8 +480,8 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
     const Eigen::Isometry3d pose = Pose(board, 0.7, roll);
     const cv::Mat image = RenderFast(*camera, board, pose);
     EXPECT_EQ(Detect(board, image).points.size(), 54u) << roll;
-    for (const char* smaller :
-         {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04", "checkerboard:8x6:0.04"}) {
+    for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:9x5:0.04",
+                                "checkerboard:8x6:0.04", "checkerboard:5x4:0.04"}) {
       for (const bool live : {false, true})
         EXPECT_FALSE(Detect(MakeBoard(smaller), image, live).found())
             << smaller << " live " << live << " roll " << roll;
@@ -489,26 +489,40 @@ TEST(Detector, BlockOfALargerCheckerboardIsRefused) {
   }
 }
 
+// The same under strong distortion, where the sector detector fits smaller SPECs to rows and
+// columns one to three apart and the corners beyond a block's side are extrapolated a pixel or
+// two off (they are refined before the X-junction test). (6x5 is still found in one of these 16
+// views, hypercata view 0, whose squares of about 8 px are below the reach of the checks.)
+TEST(Detector, BlockOfALargerCheckerboardIsRefusedOnFisheyeAndCatadioptricRenders) {
+  const Board board = MakeBoard("checkerboard:9x6:0.04");
+  for (const std::string camera_name : {"fisheye", "hypercata"}) {
+    const RenderedPlan plan = RenderPlan(*Camera(camera_name), board, 8, 1.0, 2);
+    for (size_t i = 0; i < plan.images.size(); ++i)
+      for (const char* smaller : {"checkerboard:7x5:0.04", "checkerboard:8x6:0.04"})
+        EXPECT_FALSE(Detect(MakeBoard(smaller), plan.images[i]).found())
+            << camera_name << " view " << i << " " << smaller;
+  }
+}
+
+// Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh), required.
+const char kOpenCvData[] = "/usr/share/doc/opencv-doc/examples/data";
+
 TEST(Detector, BlockOfARealLargerCheckerboardIsRefused) {
-  const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
-  if (!std::filesystem::exists(dir + "/left01.jpg"))
-    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const std::string dir = kOpenCvData;
   const Board board = MakeBoard("checkerboard:9x6:0.025"),
               smaller = MakeBoard("checkerboard:7x5:0.025");
-  int images = 0, found = 0, found_smaller = 0;
+  // Before, 7x5 was "found" in 12 of the 13 images, then in 3: in left09 and left14 the sector
+  // detector fits it to every second row or column of the 9x6 board (LatticeEvidence::
+  // corners_between), in left02 to the 5 px squares of a board on the monitor in view (an inner
+  // corner without an X-junction).
   for (const char* name : {"left01", "left02", "left03", "left04", "left05", "left06", "left07",
                            "left08", "left09", "left11", "left12", "left13", "left14"}) {
-    const cv::Mat image = cv::imread(dir + "/" + name + ".jpg", cv::IMREAD_GRAYSCALE);
-    ASSERT_FALSE(image.empty()) << name;
-    ++images;
-    found += Detect(board, image).points.size() == 54u;
-    found_smaller += Detect(smaller, image).found();
+    const std::string path = dir + "/" + name + ".jpg";
+    const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(image.empty()) << path << " not readable: install the Debian package opencv-doc";
+    EXPECT_EQ(Detect(board, image).points.size(), 54u) << name;
+    EXPECT_FALSE(Detect(smaller, image).found()) << name;
   }
-  EXPECT_EQ(found, images);
-  // Before the check, 7x5 was "found" in 12 of the 13 images; 3 remain (left02, left09, left14),
-  // where the sector detector places one row or column of its 7x5 block off the board, beyond
-  // the reach of the check (docs/boards.md).
-  EXPECT_LE(found_smaller, 3);
 }
 
 // Pure noise holds no board: each detector says so within a bound of CPU time. Before, on this
@@ -533,13 +547,10 @@ TEST(Detector, NoiseIsRejectedQuickly) {
   }
 }
 
-// Real images: OpenCV's stereo sample (Debian package opencv-doc, installed by dev.sh).
 TEST(Detector, RealCheckerboardMatchesOpenCv) {
-  const std::string path = "/usr/share/doc/opencv-doc/examples/data/left01.jpg";
-  if (!std::filesystem::exists(path))
-    GTEST_SKIP() << "left01.jpg not found: install the Debian package opencv-doc";
+  const std::string path = std::string(kOpenCvData) + "/left01.jpg";
   const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
-  ASSERT_FALSE(image.empty()) << path;
+  ASSERT_FALSE(image.empty()) << path << " not readable: install the Debian package opencv-doc";
   const Board board = MakeBoard("checkerboard:9x6:0.025");
   const Detection detection = Detect(board, image);
   ASSERT_EQ(detection.points.size(), 54u);

@@ -374,6 +374,20 @@ bool SideIsBoardEdge(const cv::Mat& gray, const std::map<std::pair<int, int>, Ce
   return edge && tested >= 2 && 2 * tested >= CellsOnSide(side, extent);
 }
 
+// True when an X-junction lies near `predicted`, a lattice point extrapolated `spacing` px from its
+// neighbours: at it, or where cornerSubPix moves it by less than a quarter of the spacing.
+bool CornerNear(const cv::Mat& gray, const Eigen::Vector2d& predicted, double spacing,
+                double radius) {
+  if (IsCheckerboardCorner(gray, predicted, radius)) return true;
+  const int half = std::max(2, static_cast<int>(0.25 * spacing));
+  std::vector<cv::Point2f> corner = {cv::Point2f(predicted.x(), predicted.y())};
+  cv::cornerSubPix(gray, corner, cv::Size(half, half), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 20, 0.01));
+  const Eigen::Vector2d refined(corner[0].x, corner[0].y);
+  return (refined - predicted).norm() < 0.25 * spacing &&
+         IsCheckerboardCorner(gray, refined, radius);
+}
+
 // LatticeEvidence::continues[side], tested like SideIsBoardEdge.
 bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells,
                    int side, const std::array<int, 4>& extent) {
@@ -381,11 +395,36 @@ bool SideContinues(const cv::Mat& gray, const std::map<std::pair<int, int>, Cell
   VisitSideCells(gray, cells, side, extent, [&](const SideCell& c) {
     ++tested;
     const double radius = std::max(2.5, 0.25 * c.spacing);
-    continued +=
-        IsCheckerboardCorner(gray, c.next0, radius) && IsCheckerboardCorner(gray, c.next1, radius);
+    continued += CornerNear(gray, c.next0, c.spacing, radius) &&
+                 CornerNear(gray, c.next1, c.spacing, radius);
     return true;
   });
   return tested >= 2 && 2 * continued > tested;
+}
+
+// LatticeEvidence::corners_between for a lattice of the given complete cells.
+bool CornersBetween(const cv::Mat& gray, const std::map<std::pair<int, int>, CellMap>& cells) {
+  // Per position in a cell: 0 the middle of its edge along i, 1 along j, 2 its centre.
+  int tested[3] = {0, 0, 0}, corners[3] = {0, 0, 0};
+  for (const auto& [ij, cell] : cells) {
+    const auto [i, j] = ij;
+    const auto corner = cell.Pixel(i, j), along_i = cell.Pixel(i + 1, j),
+               along_j = cell.Pixel(i, j + 1);
+    if (!corner || !along_i || !along_j) continue;
+    const double spacing = std::min((*along_i - *corner).norm(), (*along_j - *corner).norm());
+    if (!(spacing >= 10.0)) continue;
+    const double radius = 0.25 * spacing;
+    const std::optional<Eigen::Vector2d> between[3] = {
+        cell.Pixel(i + 0.5, j), cell.Pixel(i, j + 0.5), cell.Pixel(i + 0.5, j + 0.5)};
+    for (int k = 0; k < 3; ++k) {
+      if (!between[k] || !InImage(gray, *between[k], radius + 3.0)) continue;
+      ++tested[k];
+      corners[k] += IsCheckerboardCorner(gray, *between[k], radius);
+    }
+  }
+  for (int k = 0; k < 3; ++k)
+    if (tested[k] >= 2 && 2 * corners[k] > tested[k]) return true;
+  return false;
 }
 
 }  // namespace
@@ -550,6 +589,7 @@ LatticeEvidence ExamineCheckerboardLattice(const cv::Mat& gray, const Lattice& l
   }
   for (int side = 0; side < 4; ++side)
     evidence.continues[side] = SideContinues(gray, cells, side, extent);
+  evidence.corners_between = CornersBetween(gray, cells);
   // The cells' shades by parity of i + j: two clearly different levels, nearly every cell on its
   // parity's side of the level between them (a checkerboard, not saddles of some other pattern).
   std::vector<float> shades[2];

@@ -63,9 +63,19 @@ struct LatticeEvidence {
   // Per side, in the same order: the lattice goes on beyond it, so it is part of a larger
   // checkerboard (a board SPEC smaller than the board seen). Tested cell by cell along the side
   // like board_edge: both next corners inside the image at least a cell from its border show an
-  // X-junction. True when at least two cells could be tested and more than half of those tested
-  // pass. Found even where the squares' colours are unclear.
+  // X-junction, where they are predicted or where cornerSubPix moves them by less than a quarter
+  // of a cell (on a fisheye's or a mirror's curved grid the prediction is a pixel or two off).
+  // True when at least two cells could be tested and more than half of those tested pass. Found
+  // even where the squares' colours are unclear.
   bool continues[4] = {false, false, false, false};
+  // X-junctions lie between the lattice's points: at the middle of most of its cells' edges along
+  // i, or along j, or of most cells. The lattice skips rows or columns of a finer checkerboard
+  // (OpenCV's sector detector fits a SPEC smaller than the board seen so). Tested where a cell's
+  // sides are at least 10 px, at a radius of a quarter of the shorter (on smaller squares the
+  // circle reaches the square's edges, and a hypercatadioptric render's board was refused), and
+  // the point lies inside the image; true when at least two points of one kind could be tested
+  // and more than half of those show an X-junction.
+  bool corners_between = false;
   // Parity of i + j of the lattice's black cells (a cell named by its corner of smallest i and j),
   // or -1 when the cells do not show two clearly different shades in a checkerboard pattern.
   int black_parity = -1;
