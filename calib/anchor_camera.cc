@@ -27,13 +27,13 @@ bool ParseAnchorFamily(const std::string& name, AnchorFamily* family) {
 
 namespace {
 
-constexpr int kNumParams = 9;
+constexpr int kNumParams = 10;
 
 // The unified family's distortion of the plane point m (params as AnchorCamera::params).
 template <typename T>
 void DistortUnified(const T* p, const T& mx, const T& my, T* xd, T* yd) {
   const T r2 = mx * mx + my * my;
-  const T radial = T(1.0) + r2 * (p[5] + r2 * p[6]);
+  const T radial = T(1.0) + r2 * (p[5] + r2 * (p[6] + r2 * p[9]));
   *xd = mx * radial + T(2.0) * p[7] * mx * my + p[8] * (r2 + T(2.0) * mx * mx);
   *yd = my * radial + p[7] * (r2 + T(2.0) * my * my) + T(2.0) * p[8] * mx * my;
 }
@@ -169,10 +169,10 @@ bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFi
       problem.SetManifold(poses[obs.grid].data(), pose_manifold.get());
     }
   }
-  // The Kannala-Brandt family has 8 parameters; its ninth stays 0.
+  // The Kannala-Brandt family has 8 parameters; its ninth and tenth stay 0.
   std::unique_ptr<ceres::Manifold> subset;
   if (fit->camera.family == AnchorFamily::kKannalaBrandt) {
-    subset = std::make_unique<ceres::SubsetManifold>(kNumParams, std::vector<int>{8});
+    subset = std::make_unique<ceres::SubsetManifold>(kNumParams, std::vector<int>{8, 9});
     problem.SetManifold(params, subset.get());
   }
   ceres::Solver::Options options;
@@ -199,7 +199,7 @@ namespace {
 // 0.08% lower and poses three times as far off).
 double Bic(const AnchorFit& fit, size_t num_observations) {
   const double n = 2.0 * num_observations;
-  const int k = fit.camera.family == AnchorFamily::kUnified ? 9 : 8;  // the poses are common
+  const int k = fit.camera.family == AnchorFamily::kUnified ? 10 : 8;  // the poses are common
   return n * std::log(fit.rms_px * fit.rms_px / 2.0) + k * std::log(n);
 }
 

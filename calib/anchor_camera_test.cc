@@ -42,7 +42,7 @@ TEST(AnchorCameraTest, UnprojectInvertsProjectBeyondNinetyDegrees) {
   ExpectRoundTrip(fisheye, 97.0 * kDeg);
   AnchorCamera mirror;
   mirror.family = AnchorFamily::kUnified;
-  mirror.params = {400.0, 398.0, 321.0, 239.0, 0.8, -0.05, 0.01, 0.001, -0.002};
+  mirror.params = {400.0, 398.0, 321.0, 239.0, 0.8, -0.05, 0.01, 0.001, -0.002, 0.003};
   ExpectRoundTrip(mirror, 105.0 * kDeg);
   AnchorCamera pinhole = mirror;
   pinhole.params[4] = 0.0;

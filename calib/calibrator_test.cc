@@ -84,7 +84,8 @@ INSTANTIATE_TEST_SUITE_P(Cameras, CentralCalibrationTest,
                          testing::Values("pinhole", "fisheye", "hypercata"));
 
 // With 8 images validation keeps the coarsest spline (213 px knots), whose error on exact data is
-// 0.06 px; 20 images allow 107 px knots and 0.008 px (`raycal evaluate synthetic --noise 0`).
+// 0.06 px; 20 images allow 107 px knots and 0.008 px (`raycal evaluate synthetic --input points
+// --plan chains --images 20 --noise-px 0`).
 TEST(CalibratorTest, ExactDataGiveExactRays) {
   const Rig rig = MakeRig("pinhole", 20, 0.0);
   GenericCamera camera;
@@ -109,7 +110,8 @@ void CalibrateAnchored(const Rig& rig, bool anchored, GenericCamera* camera,
 
 // The joint refinement of poses and interpolant lets the noise move a board and bend the field
 // under it; the anchor's poses do not (on the evaluation's rig: 0.17 degrees of ray error
-// without, 0.03 with; `raycal evaluate synthetic --camera fisheye`).
+// without, 0.03 with; `raycal evaluate synthetic --input points --plan chains --images 20
+// --camera fisheye`).
 TEST(CalibratorTest, AnchoredPosesKeepTheFisheyeRaysNearTheTruth) {
   const Rig rig = MakeRig("fisheye", 20, kNoisePx);
   double rms_rad[2];
@@ -144,6 +146,48 @@ TEST(CalibratorTest, TheAnchorPosesBoardsOutsideTheCalibratedRegion) {
   std::cout << "images used: " << used[0] << " without the anchor, " << used[1] << " with it\n";
   EXPECT_LT(used[0], 20);
   EXPECT_EQ(used[1], 20);
+}
+
+// Where the grids overlap too little for the paper's initial calibration (forced here by asking
+// for more shared points than a board has), a parametric camera fitted without any overlap
+// (calib/anchor_camera.h, BootstrapAnchorCamera) poses every grid, and the calibration goes on
+// from its poses: every image used, the whole union calibrated, the rays as close to the truth.
+TEST(CalibratorTest, GridsThatOverlapTooLittleAreInitialisedParametrically) {
+  for (const std::string name : {"fisheye", "hypercata"}) {
+    const Rig rig = MakeRig(name, 12, kNoisePx);
+    CalibratorOptions options;
+    options.defer_to_finish = true;
+    options.init.min_shared_points = 100000;
+    GenericCamera camera;
+    CalibrationReport report;
+    std::string error;
+    ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << name << ": " << error;
+    EXPECT_EQ(report.statistics.num_images_used, 12) << name;
+    const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+    std::cout << name << ": " << truth.union_calibrated_fraction * 100.0 << "% of the union, "
+              << truth.rms_angle_rad * 1e3 << " mrad\n";
+    EXPECT_GE(truth.union_calibrated_fraction, 0.99) << name;
+    EXPECT_LT(truth.rms_angle_rad, 3.0 * kNoisePx * RadiansPerPixelAtCentre(*rig.camera)) << name;
+  }
+}
+
+// A camera outside both anchor families (a 1 px ripple of 350 px wavelength over a pinhole): the
+// anchor fits its points far worse than the joint refinement does, so the poses are refined with
+// the interpolant and the rays follow the ripple (measured 0.25 ripple, 0.48 mrad).
+TEST(CalibratorTest, ACameraOutsideTheFamiliesKeepsTheJointRefinement) {
+  const Rig rig = MakeRig("wavy", 16, 0.05);
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  EXPECT_EQ(report.statistics.pose_anchor, "");
+  const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+  const double ripple_rad = 1.0 * RadiansPerPixelAtCentre(*rig.camera);
+  std::cout << "wavy: " << truth.rms_angle_rad * 1e3 << " mrad, the ripple " << ripple_rad * 1e3
+            << " mrad\n";
+  EXPECT_LT(truth.rms_angle_rad, 0.5 * ripple_rad);  // anchored: 1.3 ripples (0.147 degrees)
 }
 
 // The initial calibration sees at most max_initial_grids grids (its cost grows with the square of

@@ -206,8 +206,9 @@ class CentralKindSolver : public CameraKindSolver {
           (anchor.rms_px <=
                (1.0 + s_.options.anchor_tolerance) * report->spline_adjustment.final_rms ||
            (all_used.size() <= kHeldOutDecisionMaxGrids &&
-            HeldOutRms(all_observations, anchor.cam_from_board, all_used, true, anchor.camera) <=
-                HeldOutRms(all_observations, joint_poses, all_used, false, anchor.camera)));
+            HeldOutRms(all_observations, anchor.cam_from_board, all_used, true, anchor.camera,
+                       fixed_chosen) <=
+                HeldOutRms(all_observations, joint_poses, all_used, false, anchor.camera, chosen)));
       if (fixed_better) {
         chosen = fixed_chosen;
         problem = std::move(fixed_problem);
@@ -505,14 +506,16 @@ class CentralKindSolver : public CameraKindSolver {
   // The interpolant on `cam_from_board`: stiffness by validation, the linear fit, then the joint
   // refinement (poses held constant when poses_constant). *problem holds the result and the
   // refined poses; *summary the refinement's. reference_grid: the rotation gauge of the joint
-  // refinement (-1: the reference grid). With base_camera
+  // refinement (-1: the reference grid). stiffness: the knot spacing and penalty to use instead
+  // of validating them (when its lifting is the one the directions admit). With base_camera
   // (in the frame of cam_from_board), the spline is a correction to it (DirectionBase).
   bool FitInterpolant(const std::vector<PixelObservation>& observations,
                       const std::vector<Eigen::Isometry3d>& cam_from_board,
                       const std::vector<int>& used, bool poses_constant,
                       const AnchorCamera* base_camera, Candidate* chosen,
                       DirectionSplineProblem* problem, BundleAdjustmentSummary* summary,
-                      std::string* error, int reference_grid = -1) const {
+                      std::string* error, int reference_grid = -1,
+                      const Candidate* stiffness = nullptr) const {
     std::vector<DirectionObservation> directions = Directions(observations, cam_from_board);
     // The lifting: the first of lifting_xis the directions admit (not validated).
     const auto lifting = std::find_if(s_.options.lifting_xis.begin(), s_.options.lifting_xis.end(),
@@ -524,9 +527,13 @@ class CentralKindSolver : public CameraKindSolver {
       base->lifting_xi = *lifting;
       for (DirectionObservation& o : directions) o.base = base->Value(o.pixel);
     }
-    *chosen = lifting == s_.options.lifting_xis.end()
-                  ? Candidate{}
-                  : SelectStiffness(observations, directions, used, *lifting);
+    if (lifting == s_.options.lifting_xis.end()) {
+      *chosen = Candidate{};
+    } else if (stiffness == nullptr || stiffness->lifting_xi != *lifting) {
+      *chosen = SelectStiffness(observations, directions, used, *lifting);
+    } else {
+      *chosen = *stiffness;
+    }
     if (!std::isfinite(chosen->validation_rms_rad)) {
       *error =
           "no interpolant could be fitted to the calibrated rays (with a field of view beyond "
@@ -573,12 +580,14 @@ class CentralKindSolver : public CameraKindSolver {
     return true;
   }
 
-  // The held-out reprojection RMS (pixels) of the interpolant with `base` on `poses` (held
-  // constant or refined jointly): k-fold over `used`, each fold's images left out of the fit,
-  // their poses then refitted with the interpolant fixed. Infinity when a fit fails.
+  // The held-out reprojection RMS (pixels) of the interpolant with `base` and `stiffness` (the
+  // one validated on all images) on `poses` (held constant or refined jointly): k-fold over
+  // `used`, each fold's images left out of the fit, their poses then refitted with the
+  // interpolant fixed. Infinity when a fit fails.
   double HeldOutRms(const std::vector<PixelObservation>& observations,
                     const std::vector<Eigen::Isometry3d>& poses, const std::vector<int>& used,
-                    bool poses_constant, const AnchorCamera& base) const {
+                    bool poses_constant, const AnchorCamera& base,
+                    const Candidate& stiffness) const {
     const int folds = std::min<int>(s_.options.validation_folds, used.size());
     std::vector<int> fold(s_.grids.size(), -1);
     for (size_t k = 0; k < used.size(); ++k) fold[used[k]] = static_cast<int>(k) % folds;
@@ -601,7 +610,7 @@ class CentralKindSolver : public CameraKindSolver {
       // The rotation gauge: the reference grid, or the first training grid when it is held out.
       const int reference = reference_ < 0 || fold[reference_] == f ? train.front() : reference_;
       if (!FitInterpolant(train_observations, poses, train, poses_constant, &base, &chosen, &fitted,
-                          &summary, &error, reference)) {
+                          &summary, &error, reference, &stiffness)) {
         return std::numeric_limits<double>::infinity();
       }
       DirectionSplineProblem held_out;

@@ -4,6 +4,8 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <iostream>
+#include <memory>
 #include <random>
 
 namespace raycal {
@@ -202,6 +204,92 @@ TEST(GenericCameraTest, OutsideTheCalibratedFieldOfViewIsRefused) {
   EXPECT_FALSE(camera.Project(PinholeDirection({50.0, 200.0}), &q));
   EXPECT_TRUE(camera.Project(PinholeDirection({500.0, 200.0}), &q));
   EXPECT_LT((q - Eigen::Vector2d(500.0, 200.0)).norm(), 1e-3);
+}
+
+// The pinhole of PinholeDirection as a unified camera with xi = 0 and no distortion, with its
+// focal length scaled by `focal_scale` (1: exact).
+AnchorCamera PinholeBase(double focal_scale) {
+  AnchorCamera camera;
+  camera.family = AnchorFamily::kUnified;
+  camera.params = {400.0 * focal_scale, 400.0 * focal_scale, 320.0, 240.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+  return camera;
+}
+
+// FittedPinhole's observations on its right two thirds only, fitted as a correction to `base`.
+GenericCamera PinholeOnABase(const AnchorCamera& base) {
+  GenericCamera camera = FittedPinhole(true);
+  auto direction_base = std::make_shared<DirectionBase>();
+  direction_base->camera = base;
+  camera.directions = PixelSpline::Layout(640, 480, 80.0);
+  camera.directions.base = direction_base;
+  std::vector<DirectionObservation> obs;
+  for (double v = 0; v < 480; v += 7) {
+    for (double u = 220; u < 640; u += 7) {
+      obs.push_back({{u, v}, PinholeDirection({u, v}), direction_base->Value({u, v})});
+    }
+  }
+  std::string error;
+  EXPECT_TRUE(FitDirectionSpline(obs, 1.0, 0.0, &camera.directions, &error)) << error;
+  return camera;
+}
+
+// With the true camera as its base, the fit's correction vanishes, and the extended reach
+// answers beyond the calibrated region with the base's rays; the calibrated reach does not.
+TEST(GenericCameraTest, TheBaseAnswersBeyondTheCalibratedRegion) {
+  const GenericCamera camera = PinholeOnABase(PinholeBase(1.0));
+  double largest = 0.0;
+  for (const Eigen::Vector3d& c : camera.directions.control) largest = std::max(largest, c.norm());
+  EXPECT_LT(largest, 1e-9) << "the correction to an exact base";
+  for (const Eigen::Vector2d& pixel :
+       {Eigen::Vector2d(50.0, 200.0), Eigen::Vector2d(5.0, 470.0), Eigen::Vector2d(500.0, 100.0)}) {
+    Ray ray;
+    EXPECT_TRUE(camera.Unproject(pixel, &ray, Reach::kExtended)) << pixel.transpose();
+    EXPECT_LT(Angle(ray.direction, PinholeDirection(pixel)), 1e-9) << pixel.transpose();
+    EXPECT_EQ(camera.Unproject(pixel, &ray), camera.mask.Contains(pixel));
+    GenericCamera::ProjectOptions extended;
+    extended.reach = Reach::kExtended;
+    Eigen::Vector2d q;
+    ASSERT_TRUE(camera.Project(PinholeDirection(pixel), extended, &q)) << pixel.transpose();
+    EXPECT_LT((q - pixel).norm(), 1e-4);
+    EXPECT_EQ(camera.Project(PinholeDirection(pixel), &q), camera.mask.Contains(pixel));
+  }
+  Ray ray;
+  EXPECT_FALSE(camera.Unproject({700.0, 200.0}, &ray, Reach::kExtended));  // outside the image
+  // Without a base a model is not extended.
+  const GenericCamera plain = FittedPinhole(true);
+  EXPECT_FALSE(plain.Extends());
+  EXPECT_FALSE(plain.Unproject({50.0, 200.0}, &ray, Reach::kExtended));
+}
+
+// A base 5% off in focal length: the correction takes up the difference where there is data,
+// and beyond it the field carries on smoothly instead of jumping to the base.
+TEST(GenericCameraTest, TheCorrectionFollowsTheDataAndCarriesOnBeyondIt) {
+  const GenericCamera camera = PinholeOnABase(PinholeBase(1.05));
+  for (double u : {250.0, 400.0, 600.0}) {
+    Ray ray;
+    ASSERT_TRUE(camera.Unproject({u, 240.0}, &ray));
+    EXPECT_LT(Angle(ray.direction, PinholeDirection({u, 240.0})), 2e-5) << u;  // 0.008 px
+  }
+  // 100 px beyond the data (one and a quarter knot spacings): within 0.1 px of the truth, where
+  // the base alone is 5 px off (measured 0.0002 px: a focal length's correction is affine on the
+  // lifting's plane, and the curvature penalty carries an affine correction on unchanged).
+  Ray ray;
+  ASSERT_TRUE(camera.Unproject({120.0, 240.0}, &ray, Reach::kExtended));
+  const double off_px = Angle(ray.direction, PinholeDirection({120.0, 240.0})) * 400.0;
+  std::cout << "100 px beyond the data: " << off_px << " px\n";
+  EXPECT_LT(off_px, 0.1);
+}
+
+// Turning the field turns its base with it.
+TEST(GenericCameraTest, RotateTurnsTheBaseToo) {
+  GenericCamera camera = PinholeOnABase(PinholeBase(1.05));
+  Ray before, after;
+  ASSERT_TRUE(camera.Unproject({100.0, 50.0}, &before, Reach::kExtended));
+  const Eigen::Matrix3d turn =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(1.0, 2.0, 3.0).normalized()).toRotationMatrix();
+  camera.directions.Rotate(turn);
+  ASSERT_TRUE(camera.Unproject({100.0, 50.0}, &after, Reach::kExtended));
+  EXPECT_LT((after.direction - turn * before.direction).norm(), 1e-12);
 }
 
 TEST(GenericCameraTest, IsValidChecksTheParts) {

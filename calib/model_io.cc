@@ -153,7 +153,10 @@ bool ReadBase(JsonInput& in, const json& interpolant, PixelSpline* spline) {
   }
   std::vector<double> data;
   int rows = 0;
-  if (!ReadMatrix(in, *node, "interpolant.base", "params", 9, &data, &rows)) return false;
+  if (!ReadMatrix(in, *node, "interpolant.base", "params",
+                  static_cast<int>(base->camera.params.size()), &data, &rows)) {
+    return false;
+  }
   if (rows != 1) return in.Fail("interpolant.base.params.rows", "is not 1");
   std::copy(data.begin(), data.end(), base->camera.params.begin());
   if (!(base->camera.params[0] > 0.0 && base->camera.params[1] > 0.0)) {
@@ -202,10 +205,11 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) rotation.push_back(base->spline_from_camera(r, c));
     }
-    interpolant["base"] = {{"family", AnchorFamilyName(base->camera.family)},
-                           {"params", Matrix(1, 9, "d", std::move(params))},
-                           {"spline_from_camera", Matrix(3, 3, "d", std::move(rotation))},
-                           {"lifting_xi", base->lifting_xi}};
+    interpolant["base"] = {
+        {"family", AnchorFamilyName(base->camera.family)},
+        {"params", Matrix(1, static_cast<int>(base->camera.params.size()), "d", std::move(params))},
+        {"spline_from_camera", Matrix(3, 3, "d", std::move(rotation))},
+        {"lifting_xi", base->lifting_xi}};
   }
   json root{{"format", "raycal-model"},
             {"version", kModelFileVersion},

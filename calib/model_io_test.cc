@@ -6,8 +6,12 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include "calib/atomic_file.h"
 
@@ -71,6 +75,49 @@ TEST(ModelIoTest, RoundTripKeepsTheCamera) {
     Ray a, b;
     ASSERT_EQ(camera.Unproject({u, 30.0}, &a), read.Unproject({u, 30.0}, &b));
     EXPECT_LT((a.direction - b.direction).norm(), 1e-15);
+  }
+}
+
+// A parametric base (calib/generic_camera.h, DirectionBase) is written and read back: the same
+// rays inside and beyond the calibrated region.
+TEST(ModelIoTest, RoundTripKeepsTheBase) {
+  GenericCamera camera = SmallCamera();
+  auto base = std::make_shared<DirectionBase>();
+  base->camera.family = AnchorFamily::kKannalaBrandt;
+  base->camera.params = {40.0, 41.0, 31.5, 23.5, 0.01, -0.002, 0.0, 0.0, 0.0};
+  base->spline_from_camera =
+      Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.0, 1.0, 1.0).normalized()).toRotationMatrix();
+  base->lifting_xi = 2.0;
+  camera.directions.base = base;
+  const std::string path = TempPath("based.json");
+  std::string error;
+  ASSERT_TRUE(WriteModel(path, camera, CalibrationStatistics{}, ModelProvenance{}, &error))
+      << error;
+  GenericCamera read;
+  ASSERT_TRUE(ReadModel(path, &read, nullptr, &error)) << error;
+  ASSERT_TRUE(read.Extends());
+  EXPECT_EQ(read.directions.base->camera.family, AnchorFamily::kKannalaBrandt);
+  for (const Eigen::Vector2d& pixel : {Eigen::Vector2d(2.0, 2.0), Eigen::Vector2d(40.0, 30.0)}) {
+    Ray a, b;
+    ASSERT_TRUE(camera.Unproject(pixel, &a, Reach::kExtended));
+    ASSERT_TRUE(read.Unproject(pixel, &b, Reach::kExtended));
+    EXPECT_LT((a.direction - b.direction).norm(), 1e-12) << pixel.transpose();
+  }
+  // A base that is not one is refused with its field.
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (const auto& [from, to, field] :
+       std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"\"kannala-brandt\"", "\"fisheye\"", "interpolant.base.family"},
+           {"\"lifting_xi\": 2.0", "\"lifting_xi\": -1.0", "interpolant.base.lifting_xi"}}) {
+    std::string bad = text;
+    const size_t at = bad.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    bad.replace(at, from.size(), to);
+    const std::string bad_path = TempPath("bad_base.json");
+    std::ofstream(bad_path) << bad;
+    EXPECT_FALSE(ReadModel(bad_path, &read, nullptr, &error));
+    EXPECT_NE(error.find(field), std::string::npos) << error;
   }
 }
 

@@ -3,10 +3,12 @@
 // in calib/anchor_camera.cc.
 //
 // Families (pixels for the focal lengths and principal point, the rest dimensionless):
-//  * kUnified: Mei's unified model with radial and tangential distortion (OpenCV's omnidir):
-//    m = (x, y) / (z + xi |x|), m_d = m (1 + k1 r^2 + k2 r^4) + tangential (p1, p2),
-//    pixel = (fx m_d.x + cx, fy m_d.y + cy). Exact for pinholes (xi = 0) and central
-//    catadioptric cameras; close for fisheyes.
+//  * kUnified: Mei's unified model with radial and tangential distortion (OpenCV's omnidir, plus
+//    a third radial term): m = (x, y) / (z + xi |x|), m_d = m (1 + k1 r^2 + k2 r^4 + k3 r^6) +
+//    tangential (p1, p2), pixel = (fx m_d.x + cx, fy m_d.y + cy). With xi = 0 it is OpenCV's
+//    five-term pinhole (Brown-Conrady k1 k2 p1 p2 k3) exactly; exact for central catadioptric
+//    cameras; close for fisheyes. (Without k3 the anchor misfit the synthetic Brown-Conrady
+//    pinhole and its poses put raycal at 1.8 times OpenCV's ray error.)
 //  * kKannalaBrandt: theta = angle off the z axis, theta_d = theta (1 + k1 theta^2 + ... +
 //    k4 theta^8), pixel = (fx, fy) * theta_d * (x, y) / |(x, y)| + (cx, cy) (OpenCV's fisheye,
 //    beyond 90 degrees too). Exact for equidistant and polynomial fisheyes.
@@ -27,8 +29,9 @@ std::string AnchorFamilyName(AnchorFamily family);
 
 struct AnchorCamera {
   AnchorFamily family = AnchorFamily::kUnified;
-  // fx, fy, cx, cy, then kUnified: xi, k1, k2, p1, p2; kKannalaBrandt: k1, k2, k3, k4, (unused).
-  std::array<double, 9> params{};
+  // fx, fy, cx, cy, then kUnified: xi, k1, k2, p1, p2, k3; kKannalaBrandt: k1, k2, k3, k4 (the
+  // last two unused, 0).
+  std::array<double, 10> params{};
 
   // The pixel of x_in_cam (metres). False where the family has no projection (behind the unified
   // model's mirror, on the axis behind the camera).

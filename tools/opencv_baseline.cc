@@ -42,7 +42,7 @@ AnchorCamera AsAnchorCamera(OpenCvModel model, const cv::Mat& k, const cv::Mat& 
   camera.family =
       model == OpenCvModel::kFisheye ? AnchorFamily::kKannalaBrandt : AnchorFamily::kUnified;
   camera.params = {k.at<double>(0, 0), k.at<double>(1, 1), k.at<double>(0, 2), k.at<double>(1, 2)};
-  // kKannalaBrandt: k1..k4; kUnified: xi, then k1, k2, p1, p2.
+  // kKannalaBrandt: k1..k4; kUnified: xi, then k1, k2, p1, p2 (omnidir has no k3: it stays 0).
   const int first = model == OpenCvModel::kFisheye ? 4 : 5;
   if (model == OpenCvModel::kOmnidir) camera.params[4] = xi;
   for (int i = 0; i < 4; ++i) camera.params[first + i] = d.at<double>(i);
