@@ -52,6 +52,27 @@ TEST(AnchorCameraTest, UnprojectInvertsProjectBeyondNinetyDegrees) {
   EXPECT_FALSE(pinhole.Project(Eigen::Vector3d(0.0, 0.0, -1.0), &pixel));
 }
 
+// 16 views of the synthetic rig at 0.3 px noise: their observations, and poses 2 degrees and a few
+// centimetres off the truth to start a fit from.
+void MakeAnchorScene(const std::string& camera_name, SyntheticScene* scene,
+                     std::vector<PixelObservation>* observations,
+                     std::vector<Eigen::Isometry3d>* start) {
+  std::string error;
+  SyntheticRigOptions rig;
+  rig.num_images = 16;
+  ASSERT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, rig, 0.3, 1, scene, &error)) << error;
+  for (size_t g = 0; g < scene->views.size(); ++g) {
+    for (const Match& m : scene->noisy[g].matches) {
+      observations->push_back(
+          {m.pixel, static_cast<int>(g), Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
+    }
+    Eigen::Isometry3d off = scene->views[g].cam_from_board;
+    off.prerotate(Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d(1.0, 2.0, 0.5).normalized()));
+    off.translation() += Eigen::Vector3d(0.01, -0.02, 0.03);
+    start->push_back(off);
+  }
+}
+
 // From poses a few degrees and centimetres off, the fit puts the boards of the synthetic rig where
 // they are, with a residual at the noise. (A small board's own tilt stays uncertain by tenths of a
 // degree, as in any calibration; its points' positions do not.) With `bootstrap`, from no poses
@@ -59,23 +80,10 @@ TEST(AnchorCameraTest, UnprojectInvertsProjectBeyondNinetyDegrees) {
 void ExpectPosesRecovered(const std::string& camera_name, AnchorFamily expected_family,
                           double max_angle_rad, bool bootstrap = false) {
   SyntheticScene scene;
-  std::string error;
-  SyntheticRigOptions rig;
-  rig.num_images = 16;
-  ASSERT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, rig, 0.3, 1, &scene, &error))
-      << error;
   std::vector<PixelObservation> observations;
   std::vector<Eigen::Isometry3d> start;
-  for (size_t g = 0; g < scene.views.size(); ++g) {
-    for (const Match& m : scene.noisy[g].matches) {
-      observations.push_back(
-          {m.pixel, static_cast<int>(g), Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
-    }
-    Eigen::Isometry3d off = scene.views[g].cam_from_board;
-    off.prerotate(Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d(1.0, 2.0, 0.5).normalized()));
-    off.translation() += Eigen::Vector3d(0.01, -0.02, 0.03);
-    start.push_back(off);
-  }
+  ASSERT_NO_FATAL_FAILURE(MakeAnchorScene(camera_name, &scene, &observations, &start));
+  std::string error;
   AnchorFit fit;
   if (bootstrap) {
     std::vector<bool> posed;
@@ -130,22 +138,10 @@ TEST(AnchorCameraTest, BootstrapPosesTheFisheyeFromNothing) {
 // families fit it to 0.41 px at 0.3 px noise, the Kannala-Brandt one kept by its fewer parameters).
 TEST(AnchorCameraTest, BootstrapPosesTheCatadioptricAsNearlyTruePosesDo) {
   SyntheticScene scene;
-  std::string error;
-  SyntheticRigOptions rig;
-  rig.num_images = 16;
-  ASSERT_TRUE(MakeSyntheticScene("hypercata", kTestBoardSpec, rig, 0.3, 1, &scene, &error))
-      << error;
   std::vector<PixelObservation> observations;
   std::vector<Eigen::Isometry3d> start;
-  for (size_t g = 0; g < scene.views.size(); ++g) {
-    for (const Match& m : scene.noisy[g].matches) {
-      observations.push_back(
-          {m.pixel, static_cast<int>(g), Eigen::Vector3d(m.x_in_board.x(), m.x_in_board.y(), 0.0)});
-    }
-    Eigen::Isometry3d off = scene.views[g].cam_from_board;
-    off.prerotate(Eigen::AngleAxisd(2.0 * kDeg, Eigen::Vector3d(1.0, 2.0, 0.5).normalized()));
-    start.push_back(off);
-  }
+  ASSERT_NO_FATAL_FAILURE(MakeAnchorScene("hypercata", &scene, &observations, &start));
+  std::string error;
   AnchorFit from_truth, from_nothing;
   ASSERT_TRUE(FitAnchorCamera(observations, start, &from_truth, &error)) << error;
   std::vector<bool> posed;

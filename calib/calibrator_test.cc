@@ -176,12 +176,9 @@ TEST(CalibratorTest, GridsThatOverlapTooLittleAreInitialisedParametrically) {
 // the interpolant and the rays follow the ripple (measured 0.25 ripple, 0.48 mrad).
 TEST(CalibratorTest, ACameraOutsideTheFamiliesKeepsTheJointRefinement) {
   const Rig rig = MakeRig("wavy", 16, 0.05);
-  CalibratorOptions options;
-  options.defer_to_finish = true;
   GenericCamera camera;
   CalibrationReport report;
-  std::string error;
-  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  ASSERT_NO_FATAL_FAILURE(CalibrateAnchored(rig, true, &camera, &report));
   EXPECT_EQ(report.statistics.pose_anchor, "");
   const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
   const double ripple_rad = 1.0 * RadiansPerPixelAtCentre(*rig.camera);
