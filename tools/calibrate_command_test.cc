@@ -166,6 +166,43 @@ TEST(CalibrateCommand, RenderedSetMatchesItsGroundTruth) {
   RecordProperty("rms_project_px", std::to_string(rms_px));
   std::cerr << "rendered pinhole: ray error " << rms_mrad << " mrad, projection error " << rms_px
             << " px over " << projected_count << " points\n";
+
+  // The image's corners, beyond the boards: answered through the model's parametric base near
+  // the true rays, and `nan` with --calibrated-only wherever no board reached.
+  const double w = camera->Width() - 1.0, h = camera->Height() - 1.0;
+  const std::vector<Eigen::Vector2d> corners = {{0.0, 0.0}, {w, 0.0}, {0.0, h}, {w, h}};
+  std::string corner_lines;
+  for (const Eigen::Vector2d& c : corners) corner_lines += cv::format("%.1f %.1f\n", c.x(), c.y());
+  Output extended = RunRaycal({"unproject", model}, corner_lines);
+  Output measured = RunRaycal({"unproject", "--calibrated-only", model}, corner_lines);
+  ASSERT_EQ(extended.code, 0) << extended.err;
+  ASSERT_EQ(measured.code, 0) << measured.err;
+  std::istringstream extended_rays(extended.out), measured_rays(measured.out);
+  int beyond = 0;
+  double worst_mrad = 0.0;
+  for (const Eigen::Vector2d& c : corners) {
+    std::string extended_line, measured_line;
+    ASSERT_TRUE(std::getline(extended_rays, extended_line) &&
+                std::getline(measured_rays, measured_line));
+    std::istringstream in(extended_line);
+    Eigen::Vector3d origin, direction;
+    ASSERT_TRUE(in >> origin.x() >> origin.y() >> origin.z() >> direction.x() >> direction.y() >>
+                direction.z())
+        << "corner " << c.transpose() << ": " << extended_line;
+    Ray true_ray;
+    ASSERT_TRUE(camera->Unproject(c, &true_ray));
+    worst_mrad = std::max(
+        worst_mrad,
+        1e3 * std::acos(std::clamp(
+                  (truth_from_model * direction).dot(true_ray.direction.normalized()), -1.0, 1.0)));
+    beyond += measured_line.rfind("nan", 0) == 0;
+  }
+  std::cerr << "image corners: " << beyond << " beyond the calibrated region, worst ray error "
+            << worst_mrad << " mrad\n";
+  EXPECT_GT(beyond, 0) << "the boards reach every corner of the image; the test needs one beyond";
+  // Measured 0.88 mrad (0.44 px at 500 px focal length) at the worst corner; allowed 2 (without
+  // the base the corners had no ray at all).
+  EXPECT_LT(worst_mrad, 2.0);
   fs::remove_all(dir);
 }
 
