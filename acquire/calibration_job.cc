@@ -224,8 +224,8 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
   }
   std::vector<bool> held(n, false);
   outcome->held_out.clear();
-  for (int k = 0; k < options.holdout; ++k) {
-    const int i = usable[static_cast<int>((k + 0.5) * m / options.holdout)];
+  for (int k : SpreadHoldout(m, options.holdout)) {
+    const int i = usable[k];
     held[i] = true;
     outcome->held_out.push_back(i);
   }
@@ -279,6 +279,12 @@ bool CalibrationJob::Calibrate(const CalibrationJobOptions& options, Calibration
   for (const ImageDetection& image : detections_) provenance.images.push_back(image.filename);
   provenance.raycal_version = RAYCAL_VERSION;
   return true;
+}
+
+std::vector<int> SpreadHoldout(int count, int holdout) {
+  std::vector<int> held;
+  for (int k = 0; k < holdout; ++k) held.push_back(static_cast<int>((k + 0.5) * count / holdout));
+  return held;
 }
 
 bool CalibrateMatches(const Board& board, int width, int height,

@@ -155,6 +155,11 @@ class CalibrationJob {
                                     const CalibratorOptions& options, GenericCamera* camera,
                                     CalibrationReport* report, std::string* error);
 
+// Which `holdout` of `count` images (indices 0 .. count - 1, in input order) are held out: spread
+// evenly, the k-th at floor((k + 0.5) count / holdout). Calibrate picks its held-out images so
+// among the usable ones, and `raycal evaluate real --holdout` among the images with the board.
+std::vector<int> SpreadHoldout(int count, int holdout);
+
 // Checks, before any work, that an output may be written to `path`: not an input (same file as
 // one of `inputs`, through links too), not a folder, device, FIFO or socket; its folder exists,
 // is a folder and takes new files. A symbolic link is followed: its target is what gets written

@@ -547,7 +547,7 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
                              std::to_string(n) + " images to train on.");
     }
     num_folds = 1;
-    for (int j = 0; j < holdout; ++j) fold_of[static_cast<int>((j + 0.5) * n / holdout)] = 0;
+    for (int j : SpreadHoldout(n, holdout)) fold_of[j] = 0;
   } else {
     if (folds < 2 || folds > n) {
       return Fail(
