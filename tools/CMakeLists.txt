@@ -12,6 +12,7 @@ raycal_add_library(raycal_tools
     opencv_baseline.cc
     project_command.cc
     render_command.cc
+    undistort_command.cc
     unproject_command.cc
     version_command.cc
     serve_gige_command.cc
@@ -29,3 +30,4 @@ raycal_add_test(tools devices_command SOURCES devices_command_test.cc DEPS rayca
 raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS raycal_tools TIMEOUT 600)
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)
+raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools)

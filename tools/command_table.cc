@@ -14,6 +14,7 @@ int RunEvaluate(int argc, char** argv);
 int RunCalibrate(int argc, char** argv);
 int RunProject(int argc, char** argv);
 int RunUnproject(int argc, char** argv);
+int RunUndistort(int argc, char** argv);
 
 namespace {
 
@@ -30,6 +31,7 @@ const Command kCommands[] = {
      RunCalibrate},
     {"unproject", "pixels on stdin to rays of a model file", RunUnproject},
     {"project", "camera-frame points on stdin to pixels of a model file", RunProject},
+    {"undistort", "images of a virtual pinhole or equirect camera; cv::remap maps", RunUndistort},
     {"render", "synthetic rig: render a captured set with exact ground truth", RunRender},
 };
 

@@ -1,0 +1,364 @@
+// `raycal undistort` through its Run function, on a model whose truth is known: a GenericCamera
+// fitted to the directions of an analytic 195-degree equidistant fisheye, with that fisheye
+// (Kannala-Brandt, k = 0) as its parametric base and its left third uncalibrated. The maps it
+// writes are compared with the analytic fisheye's projection of each virtual ray
+// (docs/undistort.md). The base is the truth and the maps are float, so they agree to about 1e-5
+// px; the tests allow 1e-3 px.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "calib/atomic_file.h"
+#include "calib/model_io.h"
+#include "calib/synthetic/analytic_camera.h"
+#include "tools/command.h"
+
+namespace raycal {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int kWidth = 320, kHeight = 240;  // pixels
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+struct Output {
+  int code = -1;
+  std::string err;
+};
+
+Output RunRaycal(std::vector<std::string> args) {
+  Output result;
+  for (const Command& command : Commands()) {
+    if (args[0] != command.name) continue;
+    std::vector<char*> argv;
+    for (std::string& arg : args) argv.push_back(arg.data());
+    ::testing::internal::CaptureStderr();
+    result.code = command.run(static_cast<int>(argv.size()), argv.data());
+    result.err = ::testing::internal::GetCapturedStderr();
+    return result;
+  }
+  ADD_FAILURE() << "no command " << args[0];
+  return result;
+}
+
+std::string Folder(const std::string& name) {
+  const fs::path dir = fs::path(::testing::TempDir()) / ("raycal_undistort_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+std::unique_ptr<AnalyticCamera> Fisheye() {
+  std::string error;
+  auto camera = MakeAnalyticCamera("fisheye", kWidth, kHeight, &error);
+  EXPECT_TRUE(camera) << error;
+  return camera;
+}
+
+double Parameter(const AnalyticCamera& camera, const std::string& name) {
+  for (const auto& [key, value] : camera.Parameters()) {
+    if (key == name) return value;
+  }
+  ADD_FAILURE() << "no parameter " << name;
+  return 0.0;
+}
+
+// The fitted model (see the file comment); 8-pixel mask cells, calibrated where the whole cell
+// sees the fisheye and u >= kWidth / 3.
+GenericCamera FittedFisheye(const AnalyticCamera& truth) {
+  GenericCamera camera;
+  camera.width = kWidth;
+  camera.height = kHeight;
+  camera.directions = PixelSpline::Layout(kWidth, kHeight, 16.0);
+  auto base = std::make_shared<DirectionBase>();
+  base->camera.family = AnchorFamily::kKannalaBrandt;
+  base->camera.params[0] = base->camera.params[1] = Parameter(truth, "f");
+  base->camera.params[2] = Parameter(truth, "cx");
+  base->camera.params[3] = Parameter(truth, "cy");
+  base->lifting_xi = 1.0;
+  camera.directions.base = base;
+  std::vector<DirectionObservation> observations;
+  for (double v = 0; v < kHeight; v += 4) {
+    for (double u = 0; u < kWidth; u += 4) {
+      Ray ray;
+      if (!truth.Unproject({u, v}, &ray)) continue;
+      observations.push_back({{u, v}, ray.direction, camera.directions.BaseAt({u, v})});
+    }
+  }
+  EXPECT_TRUE(LiftingAdmissible(observations, 1.0));
+  std::string error;
+  EXPECT_TRUE(FitDirectionSpline(observations, 1e-6, 1.0, &camera.directions, &error)) << error;
+  camera.mask.cell_px = 8;
+  camera.mask.cols = kWidth / 8;
+  camera.mask.rows = kHeight / 8;
+  camera.mask.cells.assign(camera.mask.cols * camera.mask.rows, 0);
+  for (int r = 0; r < camera.mask.rows; ++r) {
+    for (int c = 0; c < camera.mask.cols; ++c) {
+      if (c * 8 < kWidth / 3) continue;
+      Ray ray;
+      bool seen = true;
+      for (double dv : {-0.5, 7.5}) {
+        for (double du : {-0.5, 7.5})
+          seen = seen && truth.Unproject({c * 8 + du, r * 8 + dv}, &ray);
+      }
+      if (!seen) continue;
+      camera.mask.cells[r * camera.mask.cols + c] = 1;
+      RaySample sample;
+      sample.pixel = {c * 8 + 3.5, r * 8 + 3.5};
+      EXPECT_TRUE(truth.Unproject(sample.pixel, &sample.ray));
+      sample.num_points = 1;
+      camera.samples.push_back(sample);
+    }
+  }
+  return camera;
+}
+
+struct Maps {
+  cv::Mat x, y;
+};
+
+Maps ReadMaps(const std::string& path) {
+  cv::FileStorage storage(path, cv::FileStorage::READ);
+  Maps maps;
+  EXPECT_TRUE(storage.isOpened()) << path;
+  storage["map_x"] >> maps.x;
+  storage["map_y"] >> maps.y;
+  EXPECT_EQ(maps.x.type(), CV_32FC1);
+  EXPECT_EQ(maps.y.type(), CV_32FC1);
+  return maps;
+}
+
+class UndistortCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    truth_ = Fisheye();
+    model_ = FittedFisheye(*truth_);
+    dir_ = Folder(::testing::UnitTest::GetInstance()->current_test_info()->name());
+    model_path_ = dir_ + "/model.json";
+    std::string error;
+    ASSERT_TRUE(WriteModel(model_path_, model_, {}, {}, &error)) << error;
+    image_path_ = dir_ + "/white.png";
+    ASSERT_TRUE(cv::imwrite(image_path_, cv::Mat(kHeight, kWidth, CV_8UC1, cv::Scalar(255))));
+    out_ = dir_ + "/out";
+    fs::create_directories(out_);
+  }
+
+  std::unique_ptr<AnalyticCamera> truth_;
+  GenericCamera model_;
+  std::string dir_, model_path_, image_path_, out_;
+};
+
+// A pinhole view along the model's z axis: each map entry is the fisheye's projection of the
+// pixel's ray ((u - cx, v - cy, f) with f = W / (2 tan(fov / 2))), and the model's base answers
+// beyond the calibrated region.
+TEST_F(UndistortCommand, PinholeMapsAreTheAnalyticProjection) {
+  const std::string maps_path = dir_ + "/maps.yml";
+  const Output run = RunRaycal({"undistort", model_path_, image_path_, "-o", out_, "--fov", "100",
+                                "--size", "200x150", "--maps", maps_path});
+  ASSERT_EQ(run.code, 0) << run.err;
+  EXPECT_NE(run.err.find("[1/1]"), std::string::npos) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  ASSERT_EQ(maps.x.cols, 200);
+  ASSERT_EQ(maps.x.rows, 150);
+  const double focal = 100.0 / std::tan(50.0 * kDeg);
+  double worst = 0.0;
+  for (int v = 0; v < 150; ++v) {
+    for (int u = 0; u < 200; ++u) {
+      Eigen::Vector2d expected;
+      ASSERT_TRUE(truth_->Project({(u - 99.5) / focal, (v - 74.5) / focal, 1.0}, &expected));
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      worst = std::max(worst, (got - expected).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-3);  // pixels
+  const cv::Mat output = cv::imread(out_ + "/white.png", cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(output.empty());
+  EXPECT_EQ(output.size(), cv::Size(200, 150));
+  EXPECT_EQ(cv::countNonZero(output != 255), 0);  // every pixel seen, through the base
+}
+
+// --direction: the virtual camera's z along (1, 0, 1), its x the model's x made orthogonal to
+// it: (1, 0, -1) / sqrt 2, so its y is the model's y.
+TEST_F(UndistortCommand, DirectionTurnsTheView) {
+  const std::string maps_path = dir_ + "/maps.xml";
+  const Output run = RunRaycal({"undistort", model_path_, "--maps", maps_path, "--direction",
+                                "2,0,2", "--size", "100x80", "--fov", "60"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  const double a = std::sqrt(0.5);
+  Eigen::Matrix3d model_from_virtual;
+  model_from_virtual << a, 0, a, 0, 1, 0, -a, 0, a;
+  const double focal = 50.0 / std::tan(30.0 * kDeg);
+  double worst = 0.0;
+  for (int v = 0; v < 80; v += 3) {
+    for (int u = 0; u < 100; u += 3) {
+      Eigen::Vector2d expected;
+      ASSERT_TRUE(truth_->Project(
+          model_from_virtual * Eigen::Vector3d((u - 49.5) / focal, (v - 39.5) / focal, 1.0),
+          &expected));
+      worst = std::max(
+          worst,
+          (Eigen::Vector2d(maps.x.at<float>(v, u), maps.y.at<float>(v, u)) - expected).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-3);  // pixels
+}
+
+// An equirect view of 360 x 180 degrees at one degree per pixel covers the fisheye's 195 degrees:
+// longitudes up to 97 degrees off the axis land on the fisheye's pixels.
+TEST_F(UndistortCommand, EquirectCoversBeyond180Degrees) {
+  const std::string maps_path = dir_ + "/maps.yml";
+  const Output run = RunRaycal({"undistort", model_path_, "--maps", maps_path, "--projection",
+                                "equirect", "--size", "360x180"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  ASSERT_EQ(maps.x.size(), cv::Size(360, 180));
+  int beyond_90 = 0;
+  double worst = 0.0;
+  for (int v = 0; v < 180; ++v) {
+    for (int u = 0; u < 360; ++u) {
+      const double longitude = (u - 179.5) * kDeg, latitude = (v - 89.5) * kDeg;
+      const Eigen::Vector3d ray(std::sin(longitude) * std::cos(latitude), std::sin(latitude),
+                                std::cos(longitude) * std::cos(latitude));
+      Eigen::Vector2d expected;
+      if (!truth_->Project(ray, &expected)) continue;
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      worst = std::max(worst, (got - expected).norm());
+      if (std::acos(ray.z()) > 90.0 * kDeg) ++beyond_90;
+    }
+  }
+  EXPECT_GT(beyond_90, 100);
+  EXPECT_LT(worst, 1e-3);  // pixels
+}
+
+// --calibrated-only: -1 and black where the truth's pixel is outside the calibrated region
+// (the left third, and the corners beyond the image circle), the truth inside it.
+TEST_F(UndistortCommand, CalibratedOnlyIsBlackOutsideTheCalibratedRegion) {
+  const std::string maps_path = dir_ + "/maps.yml";
+  const Output run = RunRaycal({"undistort", model_path_, image_path_, "-o", out_, "--maps",
+                                maps_path, "--calibrated-only", "--fov", "120"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  const cv::Mat output = cv::imread(out_ + "/white.png", cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(output.size(), cv::Size(kWidth, kHeight));
+  const double focal = 0.5 * kWidth / std::tan(60.0 * kDeg);
+  int black = 0, seen = 0;
+  double worst = 0.0;
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      Eigen::Vector2d expected;
+      ASSERT_TRUE(truth_->Project(
+          {(u - (kWidth - 1) / 2.0) / focal, (v - (kHeight - 1) / 2.0) / focal, 1.0}, &expected));
+      // Pixels within 0.1 px of a cell border could fall either way.
+      const Eigen::Vector2d in_cell = (expected.array() + 0.5) / 8.0;
+      const Eigen::Vector2d frac = in_cell.array() - in_cell.array().floor();
+      if (frac.minCoeff() < 0.1 / 8 || frac.maxCoeff() > 1 - 0.1 / 8) continue;
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      if (!model_.mask.Contains(expected)) {
+        EXPECT_EQ(got, Eigen::Vector2d(-1, -1)) << u << "," << v;
+        EXPECT_EQ(output.at<uchar>(v, u), 0) << u << "," << v;
+        ++black;
+      } else {
+        worst = std::max(worst, (got - expected).norm());
+        ++seen;
+      }
+    }
+  }
+  EXPECT_GT(black, 10000);
+  EXPECT_GT(seen, 10000);
+  EXPECT_LT(worst, 1e-3);  // pixels
+}
+
+// OpenCV's Python reads the maps file and cv2.remap with it gives raycal's output image.
+TEST_F(UndistortCommand, PythonRemapsWithTheMapsFile) {
+  const std::string python = "/usr/bin/python3";
+  if (std::system((python + " -c 'import cv2' > /dev/null 2>&1").c_str()) != 0) {
+    GTEST_SKIP() << python << " with cv2 (Debian package python3-opencv) is not installed";
+  }
+  // An input whose grey level varies across the image, so a wrong map shows.
+  cv::Mat ramp(kHeight, kWidth, CV_8UC1);
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) ramp.at<uchar>(v, u) = static_cast<uchar>((u * 3 + v) % 256);
+  }
+  const std::string ramp_path = dir_ + "/ramp.png";
+  ASSERT_TRUE(cv::imwrite(ramp_path, ramp));
+  const std::string maps_path = dir_ + "/maps.yaml";
+  const Output run = RunRaycal(
+      {"undistort", model_path_, ramp_path, "-o", out_, "--maps", maps_path, "--calibrated-only"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const std::string script = dir_ + "/remap.py";
+  std::string error;
+  ASSERT_TRUE(WriteFileAtomically(
+      script,
+      "import sys, cv2, numpy as np\n"
+      "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
+      "mx, my = fs.getNode('map_x').mat(), fs.getNode('map_y').mat()\n"
+      "assert mx.dtype == np.float32 and mx.shape == (240, 320), (mx.dtype, mx.shape)\n"
+      "img = cv2.imread(sys.argv[2], cv2.IMREAD_UNCHANGED)\n"
+      "out = cv2.remap(img, mx, my, cv2.INTER_LINEAR)\n"
+      "ref = cv2.imread(sys.argv[3], cv2.IMREAD_UNCHANGED)\n"
+      "assert (out == ref).all(), np.abs(out.astype(int) - ref).max()\n"
+      "assert (ref == 0).sum() > 1000 and (ref != 0).sum() > 1000\n",
+      &error));
+  EXPECT_EQ(std::system((python + " " + script + " " + maps_path + " " + ramp_path + " " + out_ +
+                         "/ramp.png")
+                            .c_str()),
+            0);
+}
+
+// Bad input: one line naming the file or option, exit 1 (2 for usage), and nothing written.
+TEST_F(UndistortCommand, RefusesBadInputWithoutWritingAnything) {
+  const std::string small = dir_ + "/small.png";
+  ASSERT_TRUE(cv::imwrite(small, cv::Mat(100, 100, CV_8UC1, cv::Scalar(7))));
+  Output run = RunRaycal({"undistort", model_path_, image_path_, small, "-o", out_});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("small.png' is 100x100 pixels"), std::string::npos) << run.err;
+  EXPECT_TRUE(fs::is_empty(out_)) << "the first, good image was written";
+
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", image_path_});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("is not an existing folder"), std::string::npos) << run.err;
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", dir_ + "/missing"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("is not an existing folder"), std::string::npos) << run.err;
+
+  // An output that would replace its input.
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", dir_});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("is an input"), std::string::npos) << run.err;
+
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", out_, "--fov", "180"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--fov"), std::string::npos) << run.err;
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", out_, "--direction", "0,0,0"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--direction '0,0,0'"), std::string::npos) << run.err;
+  run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/maps.txt"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--maps"), std::string::npos) << run.err;
+  run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/m.yml", "--projection", "cubemap"});
+  EXPECT_EQ(run.code, 2);
+
+  GenericCamera noncentral = model_;
+  noncentral.kind = CameraKind::kNonCentral;
+  noncentral.origins = PixelSpline::Layout(kWidth, kHeight, 16.0);
+  const std::string noncentral_path = dir_ + "/noncentral.json";
+  std::string error;
+  ASSERT_TRUE(WriteModel(noncentral_path, noncentral, {}, {}, &error)) << error;
+  run = RunRaycal({"undistort", noncentral_path, image_path_, "-o", out_});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("noncentral.json' is a noncentral model"), std::string::npos) << run.err;
+
+  EXPECT_TRUE(fs::is_empty(out_));
+  EXPECT_FALSE(fs::exists(dir_ + "/maps.txt"));
+  EXPECT_FALSE(fs::exists(dir_ + "/m.yml"));
+}
+
+}  // namespace
+}  // namespace raycal
