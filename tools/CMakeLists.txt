@@ -30,4 +30,4 @@ raycal_add_test(tools devices_command SOURCES devices_command_test.cc DEPS rayca
 raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS raycal_tools TIMEOUT 600)
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)
-raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools)
+raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools opencv_calib3d)

@@ -6,14 +6,21 @@
 // px; the tests allow 1e-3 px.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <iostream>
 #include <memory>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "acquire/detector.h"
+#include "acquire/render/ground_truth.h"
 #include "calib/atomic_file.h"
+#include "calib/board.h"
 #include "calib/model_io.h"
 #include "calib/synthetic/analytic_camera.h"
 #include "tools/command.h"
@@ -38,8 +45,11 @@ Output RunRaycal(std::vector<std::string> args) {
     if (args[0] != command.name) continue;
     std::vector<char*> argv;
     for (std::string& arg : args) argv.push_back(arg.data());
+    ::testing::internal::CaptureStdout();
     ::testing::internal::CaptureStderr();
     result.code = command.run(static_cast<int>(argv.size()), argv.data());
+    std::fflush(stdout);
+    ::testing::internal::GetCapturedStdout();
     result.err = ::testing::internal::GetCapturedStderr();
     return result;
   }
@@ -358,6 +368,77 @@ TEST_F(UndistortCommand, RefusesBadInputWithoutWritingAnything) {
   EXPECT_TRUE(fs::is_empty(out_));
   EXPECT_FALSE(fs::exists(dir_ + "/maps.txt"));
   EXPECT_FALSE(fs::exists(dir_ + "/m.yml"));
+}
+
+// The contract's end-to-end test: a rendered fisheye set, calibrated by `raycal calibrate`, its
+// images undistorted to a pinhole view; there raycal's detector finds each board as a homography
+// of the board (RMS residual of a homography fitted to the detected points), where in the
+// fisheye images it is far from one.
+TEST(UndistortRenderedSet, PinholeViewShowsTheBoardAsAHomography) {
+  const std::string dir = Folder("rendered");
+  const std::string set = dir + "/set", model = dir + "/model.json", out = dir + "/out";
+  fs::create_directories(out);
+  Output run =
+      RunRaycal({"render", "fisheye", set, "--images", "12", "--supersample", "2", "--no-rays"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  run = RunRaycal({"calibrate", set, "-o", model});
+  ASSERT_EQ(run.code, 0) << run.err;
+  GroundTruth truth;
+  std::string error;
+  ASSERT_TRUE(ReadGroundTruth(set, &truth, &error)) << error;
+  std::vector<std::string> args = {"undistort", model, "-o", out, "--fov", "120"};
+  for (const GroundTruthFrame& frame : truth.frames) args.push_back(set + "/" + frame.file);
+  run = RunRaycal(args);
+  ASSERT_EQ(run.code, 0) << run.err;
+
+  Board board;
+  ASSERT_TRUE(ParseBoardSpec(truth.board_spec, &board, &error)) << error;
+  std::unique_ptr<Detector> detector = MakeDetector(board, {}, &error);
+  ASSERT_TRUE(detector) << error;
+  // RMS distance (pixels) of the detected points from the best homography of the board, or -1
+  // when fewer than 12 points are found.
+  auto homography_rms = [&](const std::string& path) {
+    Detection detection;
+    std::string detect_error;
+    EXPECT_TRUE(detector->Detect(cv::imread(path, cv::IMREAD_UNCHANGED), &detection, &detect_error))
+        << detect_error;
+    if (detection.points.size() < 12) return -1.0;
+    std::vector<cv::Point2d> in_board, in_image;
+    for (const DetectedPoint& point : detection.points) {
+      const Eigen::Vector2d x = board.PointInBoard(point.point_id);
+      in_board.emplace_back(x.x(), x.y());
+      in_image.emplace_back(point.pixel.x(), point.pixel.y());
+    }
+    const cv::Mat h = cv::findHomography(in_board, in_image, 0);
+    std::vector<cv::Point2d> mapped;
+    cv::perspectiveTransform(in_board, mapped, h);
+    double sum_sq = 0.0;
+    for (size_t i = 0; i < mapped.size(); ++i) {
+      const cv::Point2d d = mapped[i] - in_image[i];
+      sum_sq += d.dot(d);
+    }
+    return std::sqrt(sum_sq / mapped.size());
+  };
+  std::vector<double> undistorted, fisheye;
+  for (const GroundTruthFrame& frame : truth.frames) {
+    const std::string stem = fs::path(frame.file).stem().string();
+    if (const double rms = homography_rms(out + "/" + stem + ".png"); rms >= 0) {
+      undistorted.push_back(rms);
+    }
+    if (const double rms = homography_rms(set + "/" + frame.file); rms >= 0) fisheye.push_back(rms);
+  }
+  ASSERT_GE(undistorted.size(), 6u);
+  ASSERT_GE(fisheye.size(), 6u);
+  std::sort(undistorted.begin(), undistorted.end());
+  std::sort(fisheye.begin(), fisheye.end());
+  std::cout << undistorted.size() << " and " << fisheye.size()
+            << " boards found; homography RMS px, undistorted: median "
+            << undistorted[undistorted.size() / 2] << " max " << undistorted.back()
+            << "; fisheye: median " << fisheye[fisheye.size() / 2] << "\n";
+  // Measured: undistorted median 0.16, max 0.23 px (the calibration's own RMS is about 0.1 px);
+  // fisheye median 2.2 px.
+  EXPECT_LT(undistorted.back(), 0.5);  // pixels
+  EXPECT_GT(fisheye[fisheye.size() / 2], 1.0);
 }
 
 }  // namespace
