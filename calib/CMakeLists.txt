@@ -11,6 +11,7 @@ raycal_add_library(raycal_calib
     generic_camera.cc
     bundle_adjustment.cc
     statistics.cc
+    parametric_camera.cc
     anchor_camera.cc
     anchor_bootstrap.cc
     calibrator.cc

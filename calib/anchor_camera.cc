@@ -11,68 +11,9 @@
 
 namespace raycal {
 
-std::string AnchorFamilyName(AnchorFamily family) {
-  return family == AnchorFamily::kUnified ? "unified" : "kannala-brandt";
-}
-
-bool ParseAnchorFamily(const std::string& name, AnchorFamily* family) {
-  for (AnchorFamily f : {AnchorFamily::kUnified, AnchorFamily::kKannalaBrandt}) {
-    if (name == AnchorFamilyName(f)) {
-      *family = f;
-      return true;
-    }
-  }
-  return false;
-}
-
 namespace {
 
 constexpr int kNumParams = 10;
-
-// The unified family's distortion of the plane point m (params as AnchorCamera::params).
-template <typename T>
-void DistortUnified(const T* p, const T& mx, const T& my, T* xd, T* yd) {
-  const T r2 = mx * mx + my * my;
-  const T radial = T(1.0) + r2 * (p[5] + r2 * (p[6] + r2 * p[9]));
-  *xd = mx * radial + T(2.0) * p[7] * mx * my + p[8] * (r2 + T(2.0) * mx * mx);
-  *yd = my * radial + p[7] * (r2 + T(2.0) * my * my) + T(2.0) * p[8] * mx * my;
-}
-
-// The Kannala-Brandt family's distorted angle theta_d(theta).
-template <typename T>
-T KannalaBrandtThetaD(const T* p, const T& theta) {
-  const T t2 = theta * theta;
-  return theta * (T(1.0) + t2 * (p[4] + t2 * (p[5] + t2 * (p[6] + t2 * p[7]))));
-}
-
-// The family's projection of x_in_cam (header comment); params as AnchorCamera::params.
-template <typename T>
-bool ProjectWith(AnchorFamily family, const T* p, const Eigen::Matrix<T, 3, 1>& x, T* pixel) {
-  T xd, yd;
-  if (family == AnchorFamily::kUnified) {
-    const T norm = x.norm();
-    const T den = x.z() + p[4] * norm;
-    if (!(den > T(1e-9) * norm)) return false;
-    DistortUnified(p, T(x.x() / den), T(x.y() / den), &xd, &yd);
-  } else {
-    const T r2 = x.x() * x.x() + x.y() * x.y();
-    if (r2 < T(1e-24) * x.squaredNorm()) {  // on the axis: theta / r tends to 1 / z
-      if (!(x.z() > T(0.0))) return false;
-      xd = x.x() / x.z();
-      yd = x.y() / x.z();
-    } else {
-      using std::atan2;
-      using std::sqrt;
-      const T r = sqrt(r2);
-      const T theta_d = KannalaBrandtThetaD(p, T(atan2(r, x.z())));
-      xd = theta_d * x.x() / r;
-      yd = theta_d * x.y() / r;
-    }
-  }
-  pixel[0] = p[0] * xd + p[2];
-  pixel[1] = p[1] * yd + p[3];
-  return true;
-}
 
 struct AnchorCost {
   AnchorCost(AnchorFamily family, const Eigen::Vector2d& pixel, const Eigen::Vector3d& x_in_board)
@@ -81,7 +22,8 @@ struct AnchorCost {
   template <typename T>
   bool operator()(const T* params, const T* cam_from_board, T* residual) const {
     T projected[2];
-    if (!ProjectWith(family, params, TransformPoint(cam_from_board, x_in_board), projected)) {
+    if (!parametric::ProjectWith(family, params, TransformPoint(cam_from_board, x_in_board),
+                                 projected)) {
       return false;
     }
     residual[0] = projected[0] - T(pixel.x());
@@ -204,56 +146,6 @@ double Bic(const AnchorFit& fit, size_t num_observations) {
 }
 
 }  // namespace
-
-bool AnchorCamera::Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const {
-  return ProjectWith(family, params.data(), x_in_cam, pixel->data());
-}
-
-bool AnchorCamera::Unproject(const Eigen::Vector2d& pixel, Eigen::Vector3d* direction) const {
-  const double* p = params.data();
-  const Eigen::Vector2d distorted((pixel.x() - p[2]) / p[0], (pixel.y() - p[3]) / p[1]);
-  if (family == AnchorFamily::kKannalaBrandt) {
-    const double theta_d = distorted.norm();
-    double theta = theta_d;
-    for (int i = 0; i < 20; ++i) {
-      const double t2 = theta * theta;
-      const double slope =
-          1.0 + t2 * (3.0 * p[4] + t2 * (5.0 * p[5] + t2 * (7.0 * p[6] + t2 * 9.0 * p[7])));
-      if (!(slope > 0.0)) return false;
-      theta -= (KannalaBrandtThetaD(p, theta) - theta_d) / slope;
-    }
-    const Eigen::Vector2d unit =
-        theta_d > 1e-12 ? Eigen::Vector2d(distorted / theta_d) : Eigen::Vector2d::Zero();
-    *direction =
-        Eigen::Vector3d(std::sin(theta) * unit.x(), std::sin(theta) * unit.y(), std::cos(theta));
-  } else {
-    // Undistort m by Newton's method on the distortion map (numeric Jacobian), then lift it onto
-    // the sphere: eta = (xi + sqrt(1 + (1 - xi^2) r^2)) / (r^2 + 1), d = (eta m, eta - xi).
-    auto distort = [p](const Eigen::Vector2d& m) {
-      Eigen::Vector2d d;
-      DistortUnified(p, m.x(), m.y(), &d.x(), &d.y());
-      return d;
-    };
-    Eigen::Vector2d m = distorted;
-    for (int i = 0; i < 20; ++i) {
-      constexpr double kStep = 1e-7;
-      Eigen::Matrix2d jacobian;
-      for (int axis = 0; axis < 2; ++axis) {
-        const Eigen::Vector2d delta = kStep * Eigen::Vector2d::Unit(axis);
-        jacobian.col(axis) = (distort(m + delta) - distort(m - delta)) / (2.0 * kStep);
-      }
-      m -= jacobian.partialPivLu().solve(distort(m) - distorted);
-    }
-    const double xi = p[4];
-    const double r2 = m.squaredNorm();
-    const double discriminant = 1.0 + (1.0 - xi * xi) * r2;
-    if (!m.allFinite() || !(discriminant >= 0.0)) return false;
-    const double eta = (xi + std::sqrt(discriminant)) / (r2 + 1.0);
-    *direction = Eigen::Vector3d(eta * m.x(), eta * m.y(), eta - xi).normalized();
-  }
-  Eigen::Vector2d back;
-  return direction->allFinite() && Project(*direction, &back) && (back - pixel).norm() < 1e-6;
-}
 
 bool FitAnchorCamera(const std::vector<PixelObservation>& observations,
                      const std::vector<Eigen::Isometry3d>& cam_from_board, AnchorFit* fit,
