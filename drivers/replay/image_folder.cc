@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <opencv2/core/check.hpp>
@@ -105,6 +106,32 @@ Status ListImageFiles(const std::string& dir, std::vector<std::string>* names) {
   return Status::Ok();
 }
 
+namespace {
+
+// Whether the file's first bytes are those of the format its extension names (IsImageFileName):
+// PNG's 8-byte signature, JPEG's FF D8 FF, or a binary or text PGM's "P5" / "P2".
+bool SignatureMatchesName(const std::string& path) {
+  std::string extension = std::filesystem::path(path).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  unsigned char head[8] = {};
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) return false;
+  const size_t n = std::fread(head, 1, sizeof head, file);
+  std::fclose(file);
+  if (extension == ".png") {
+    static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    return n == 8 && std::equal(head, head + 8, kPng);
+  }
+  if (extension == ".jpg" || extension == ".jpeg") {
+    return n >= 3 && head[0] == 0xff && head[1] == 0xd8 && head[2] == 0xff;
+  }
+  if (extension == ".pgm") return n >= 2 && head[0] == 'P' && (head[1] == '5' || head[1] == '2');
+  return false;
+}
+
+}  // namespace
+
 Status ReadFrameImage(const std::string& path, cv::Mat* image) {
   std::error_code ec;
   const std::filesystem::file_status status = std::filesystem::status(path, ec);
@@ -115,6 +142,15 @@ Status ReadFrameImage(const std::string& path, cv::Mat* image) {
   if (!std::filesystem::is_regular_file(status)) {
     const std::string kind = NonRegularKind(status.type());
     return NotAFrame(path, kind.empty() ? "a folder" : kind);
+  }
+  // OpenCV picks its decoder by the file's first bytes, not its name, among every format it was
+  // built with: a file named .png that starts like a DICOM file went to GDCM, which allocated
+  // 2.9 GB for it (found by fuzz/fuzz_image_folder). Only the formats the name promises are read.
+  if (!SignatureMatchesName(path)) {
+    return Status(StatusCode::kIoError,
+                  "image '" + path +
+                      "' is not the PNG, JPEG or PGM file its name says (its first bytes are "
+                      "another format's); replace or delete it");
   }
   cv::Mat raw;
   // OpenCV's decoders report most damage by returning an empty image, a few by throwing; both

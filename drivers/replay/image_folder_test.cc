@@ -157,5 +157,34 @@ TEST_F(ImageFolderTest, SymbolicLinksToImagesAreFrames) {
   EXPECT_EQ(names, std::vector<std::string>{"0000.png"});
 }
 
+// OpenCV chooses its decoder by a file's first bytes: a file named like a PNG, JPEG or PGM that
+// is another format (here a real image of another format, and the DICOM-like bytes with which
+// GDCM allocated 2.9 GB, found by fuzz/fuzz_image_folder) is refused before any decoder runs;
+// the same images under their right names are read.
+TEST_F(ImageFolderTest, AnImageWhoseBytesAreAnotherFormatThanItsNameIsRefused) {
+  const cv::Mat grey(8, 8, CV_8UC1, cv::Scalar(128));
+  std::vector<uchar> png, jpeg;
+  ASSERT_TRUE(cv::imencode(".png", grey, png));
+  ASSERT_TRUE(cv::imencode(".jpg", grey, jpeg));
+  WriteBytes("jpeg.png", std::string(jpeg.begin(), jpeg.end()));
+  WriteBytes("png.jpg", std::string(png.begin(), png.end()));
+  WriteBytes("dicom.pgm", std::string(128, '\x07') + "DICM");
+  for (const char* name : {"jpeg.png", "png.jpg", "dicom.pgm"}) {
+    cv::Mat image;
+    const Status status = ReadFrameImage(dir_ + "/" + name, &image);
+    EXPECT_FALSE(status.ok()) << name;
+    EXPECT_NE(status.message().find("is not the PNG, JPEG or PGM file its name says"),
+              std::string::npos)
+        << status.message();
+  }
+  WriteBytes("right.png", std::string(png.begin(), png.end()));
+  WriteBytes("right.jpg", std::string(jpeg.begin(), jpeg.end()));
+  for (const char* name : {"right.png", "right.jpg"}) {
+    cv::Mat image;
+    EXPECT_TRUE(ReadFrameImage(dir_ + "/" + name, &image).ok()) << name;
+    EXPECT_EQ(image.size(), grey.size()) << name;
+  }
+}
+
 }  // namespace
 }  // namespace raycal
