@@ -47,12 +47,18 @@ Status NotAFrame(const std::string& path, const std::string& kind) {
                                           "remove it or replace it with the image file");
 }
 
-}  // namespace
-
-bool IsImageFileName(const std::string& name) {
+// The file name's extension in lower case, with its dot (".png").
+std::string LowerExtension(const std::string& name) {
   std::string extension = std::filesystem::path(name).extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
+}
+
+}  // namespace
+
+bool IsImageFileName(const std::string& name) {
+  const std::string extension = LowerExtension(name);
   return extension == ".png" || extension == ".jpg" || extension == ".jpeg" || extension == ".pgm";
 }
 
@@ -111,9 +117,7 @@ namespace {
 // Whether the file's first bytes are those of the format its extension names (IsImageFileName):
 // PNG's 8-byte signature, JPEG's FF D8 FF, or a binary or text PGM's "P5" / "P2".
 bool SignatureMatchesName(const std::string& path) {
-  std::string extension = std::filesystem::path(path).extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  const std::string extension = LowerExtension(path);
   unsigned char head[8] = {};
   std::FILE* file = std::fopen(path.c_str(), "rb");
   if (file == nullptr) return false;
