@@ -16,46 +16,14 @@
 #include "acquire/testing/synthetic_corners.h"
 #include "calib/synthetic/analytic_camera.h"
 #include "calib/synthetic/synthetic_rig.h"
-#include "tools/command.h"
+#include "tools/testing/run_raycal.h"
 
 namespace raycal {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Output {
-  int code = -1;
-  std::string out, err;
-};
-
-// Runs a subcommand in this process with `input` as its standard input.
-Output RunRaycal(std::vector<std::string> args, const std::string& input = "") {
-  Output result;
-  for (const Command& command : Commands()) {
-    if (args[0] != command.name) continue;
-    std::vector<char*> argv;
-    for (std::string& arg : args) argv.push_back(arg.data());
-    std::istringstream in(input);
-    std::streambuf* old_in = std::cin.rdbuf(in.rdbuf());
-    ::testing::internal::CaptureStdout();
-    ::testing::internal::CaptureStderr();
-    result.code = command.run(static_cast<int>(argv.size()), argv.data());
-    std::fflush(stdout);
-    result.out = ::testing::internal::GetCapturedStdout();
-    result.err = ::testing::internal::GetCapturedStderr();
-    std::cin.rdbuf(old_in);
-    return result;
-  }
-  ADD_FAILURE() << "no command " << args[0];
-  return result;
-}
-
-std::string Folder(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("raycal_calibrate_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+std::string Folder(const std::string& name) { return TestFolder("calibrate", name); }
 
 std::string ReadText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

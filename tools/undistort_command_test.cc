@@ -23,7 +23,7 @@
 #include "calib/board.h"
 #include "calib/model_io.h"
 #include "calib/synthetic/analytic_camera.h"
-#include "tools/command.h"
+#include "tools/testing/run_raycal.h"
 
 namespace raycal {
 namespace {
@@ -34,35 +34,7 @@ constexpr int kWidth = 320, kHeight = 240;  // pixels
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 
-struct Output {
-  int code = -1;
-  std::string err;
-};
-
-Output RunRaycal(std::vector<std::string> args) {
-  Output result;
-  for (const Command& command : Commands()) {
-    if (args[0] != command.name) continue;
-    std::vector<char*> argv;
-    for (std::string& arg : args) argv.push_back(arg.data());
-    ::testing::internal::CaptureStdout();
-    ::testing::internal::CaptureStderr();
-    result.code = command.run(static_cast<int>(argv.size()), argv.data());
-    std::fflush(stdout);
-    ::testing::internal::GetCapturedStdout();
-    result.err = ::testing::internal::GetCapturedStderr();
-    return result;
-  }
-  ADD_FAILURE() << "no command " << args[0];
-  return result;
-}
-
-std::string Folder(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / ("raycal_undistort_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+std::string Folder(const std::string& name) { return TestFolder("undistort", name); }
 
 std::unique_ptr<AnalyticCamera> Fisheye() {
   std::string error;
