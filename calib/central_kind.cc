@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <limits>
 #include <memory>
 #include <utility>
@@ -187,28 +188,35 @@ class CentralKindSolver : public CameraKindSolver {
           AlignFrames(used, anchor.cam_from_board, cam_from_board);
       std::vector<Eigen::Isometry3d> joint_poses = anchor.cam_from_board;
       for (int g : used) joint_poses[g] = anchor_from_cam * cam_from_board[g];
-      if (!FitInterpolant(all_observations, joint_poses, all_used, /*poses_constant=*/false,
-                          &anchor.camera, &chosen, &problem, &report->spline_adjustment, error)) {
-        return false;
-      }
+      // The two candidates, and below their held-out errors, are independent: each pair runs on
+      // two threads (results identical to running them one after the other).
       Candidate fixed_chosen;
       DirectionSplineProblem fixed_problem;
       BundleAdjustmentSummary fixed_summary;
       std::string fixed_error;
-      const bool fixed_fitted =
-          FitInterpolant(all_observations, anchor.cam_from_board, all_used,
-                         /*poses_constant=*/true, &anchor.camera, &fixed_chosen, &fixed_problem,
-                         &fixed_summary, &fixed_error);
+      std::future<bool> fixed_fitted_future = std::async(std::launch::async, [&] {
+        return FitInterpolant(all_observations, anchor.cam_from_board, all_used,
+                              /*poses_constant=*/true, &anchor.camera, &fixed_chosen,
+                              &fixed_problem, &fixed_summary, &fixed_error);
+      });
+      const bool joint_fitted =
+          FitInterpolant(all_observations, joint_poses, all_used, /*poses_constant=*/false,
+                         &anchor.camera, &chosen, &problem, &report->spline_adjustment, error);
+      const bool fixed_fitted = fixed_fitted_future.get();
+      if (!joint_fitted) return false;
       // On few images the joint refinement fits the noise (its training RMS falls below the
       // anchor's though its poses are worse): there the two are compared on held-out images.
-      const bool fixed_better =
-          fixed_fitted &&
-          (anchor.rms_px <=
-               (1.0 + s_.options.anchor_tolerance) * report->spline_adjustment.final_rms ||
-           (all_used.size() <= kHeldOutDecisionMaxGrids &&
-            HeldOutRms(all_observations, anchor.cam_from_board, all_used, true, anchor.camera,
-                       fixed_chosen) <=
-                HeldOutRms(all_observations, joint_poses, all_used, false, anchor.camera, chosen)));
+      bool fixed_better = fixed_fitted && anchor.rms_px <= (1.0 + s_.options.anchor_tolerance) *
+                                                               report->spline_adjustment.final_rms;
+      if (fixed_fitted && !fixed_better && all_used.size() <= kHeldOutDecisionMaxGrids) {
+        std::future<double> fixed_held_out = std::async(std::launch::async, [&] {
+          return HeldOutRms(all_observations, anchor.cam_from_board, all_used, true, anchor.camera,
+                            fixed_chosen);
+        });
+        const double joint_held_out =
+            HeldOutRms(all_observations, joint_poses, all_used, false, anchor.camera, chosen);
+        fixed_better = fixed_held_out.get() <= joint_held_out;
+      }
       if (fixed_better) {
         chosen = fixed_chosen;
         problem = std::move(fixed_problem);
@@ -567,12 +575,16 @@ class CentralKindSolver : public CameraKindSolver {
   bool FitBestAnchor(const std::vector<PixelObservation>& observations,
                      const std::vector<Eigen::Isometry3d>& cam_from_board,
                      const std::vector<int>& used, AnchorFit* anchor, std::string* error) const {
-    const bool from_poses = FitAnchorCamera(observations, cam_from_board, anchor, error);
+    // The two fits are independent: the bootstrap runs on a second thread.
     AnchorFit bootstrap;
     std::vector<bool> posed;
     std::string bootstrap_error;
-    if (!BootstrapAnchorCamera(observations, static_cast<int>(s_.grids.size()), s_.width, s_.height,
-                               &bootstrap, &posed, &bootstrap_error) ||
+    std::future<bool> bootstrapped = std::async(std::launch::async, [&] {
+      return BootstrapAnchorCamera(observations, static_cast<int>(s_.grids.size()), s_.width,
+                                   s_.height, &bootstrap, &posed, &bootstrap_error);
+    });
+    const bool from_poses = FitAnchorCamera(observations, cam_from_board, anchor, error);
+    if (!bootstrapped.get() ||
         std::any_of(used.begin(), used.end(), [&](int g) { return !posed[g]; })) {
       return from_poses;
     }

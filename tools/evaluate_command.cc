@@ -33,6 +33,10 @@ namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 constexpr char kName[] = "evaluate";
 
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 // Accumulates per-point errors into one RMS over points.
 struct RmsSum {
   double sum_sq = 0.0;
@@ -310,7 +314,7 @@ bool EvaluateSyntheticRun(const CalibratorOptions& calibrator, const AnalyticCam
       run->has_opencv = true;
     }
   }
-  run->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  run->seconds = SecondsSince(start);
   return true;
 }
 
@@ -493,6 +497,7 @@ bool DetectSet(const std::string& dir, const std::string& pattern, const Board& 
 struct MethodRow {
   std::string method;
   std::vector<double> train_rms, held_out_rms;  // per fold
+  double fit_seconds = 0.0;  // wall time of the fits (calibrations) over every fold, seconds
   std::vector<std::string> notes;
   RmsSum all_held_out;
   RmsSum common_held_out;  // over the held-out points raycal projects
@@ -578,7 +583,11 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
       GenericCamera model;
       CalibrationReport report;
       RmsSum held;
-      if (CalibrateMatches(board, width, height, train, calibrator, &model, &report, &error)) {
+      const auto start = std::chrono::steady_clock::now();
+      const bool calibrated =
+          CalibrateMatches(board, width, height, train, calibrator, &model, &report, &error);
+      row.fit_seconds += SecondsSince(start);
+      if (calibrated) {
         for (size_t i = 0; i < held_out.size(); ++i) {
           const ImageMatches& image = held_out[i];
           ImageStatistics stats;
@@ -610,7 +619,11 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
       MethodRow& row = rows[k + 1];
       OpenCvCamera camera;
       RmsSum held, common;
-      if (FitOpenCvCamera(models[k], train, width, height, fit_options, &camera, &error)) {
+      const auto start = std::chrono::steady_clock::now();
+      const bool fitted =
+          FitOpenCvCamera(models[k], train, width, height, fit_options, &camera, &error);
+      row.fit_seconds += SecondsSince(start);
+      if (fitted) {
         for (size_t i = 0; i < held_out.size(); ++i) {
           std::vector<double> errors;
           if (EvaluateOpenCvHeldOut(camera, held_out[i], &errors, &error)) {
@@ -640,13 +653,14 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
   }
   // "common": the held-out points raycal projects (OpenCV's models extrapolate beyond the
   // training boards' union; raycal's calibrated region ends there), the fair comparison.
-  std::printf("\n%-18s %15s %10s %15s %10s\n", "method", "held-out px", "points", "common px",
-              "points");
+  std::printf("\n%-18s %15s %10s %15s %10s %10s\n", "method", "held-out px", "points", "common px",
+              "points", "fit s");
   const MethodRow* best = nullptr;
   for (size_t k = 0; k < rows.size(); ++k) {
     const MethodRow& row = rows[k];
-    std::printf("%-18s %15.4f %10d %15.4f %10d\n", row.method.c_str(), row.all_held_out.Rms(),
-                row.all_held_out.count, row.common_held_out.Rms(), row.common_held_out.count);
+    std::printf("%-18s %15.4f %10d %15.4f %10d %10.3f\n", row.method.c_str(),
+                row.all_held_out.Rms(), row.all_held_out.count, row.common_held_out.Rms(),
+                row.common_held_out.count, row.fit_seconds);
     if (k > 0 && row.common_held_out.count > 0 &&
         (best == nullptr || row.common_held_out.Rms() < best->common_held_out.Rms())) {
       best = &row;
@@ -658,6 +672,9 @@ int RunReal(const CalibratorOptions& calibrator, const std::string& dir, const s
         "its error on all points)\n",
         best->method.c_str(), rows[0].common_held_out.Rms() / best->common_held_out.Rms(),
         rows[0].all_held_out.Rms() / best->all_held_out.Rms());
+    std::printf("fit time, same points, same run: raycal %.3f s, %s %.3f s, raycal / best = %.2f\n",
+                rows[0].fit_seconds, best->method.c_str(), best->fit_seconds,
+                rows[0].fit_seconds / best->fit_seconds);
   }
   for (const MethodRow& row : rows) {
     for (const std::string& note : row.notes) {
