@@ -512,7 +512,8 @@ class CentralKindSolver : public CameraKindSolver {
   }
 
   // The interpolant on `cam_from_board`: stiffness by validation, the linear fit, then the joint
-  // refinement (poses held constant when poses_constant). *problem holds the result and the
+  // refinement (poses held constant when poses_constant; otherwise the stiffness validated again
+  // on the refined poses, below). *problem holds the result and the
   // refined poses; *summary the refinement's. reference_grid: the rotation gauge of the joint
   // refinement (-1: the reference grid). stiffness: the knot spacing and penalty to use instead
   // of validating them (when its lifting is the one the directions admit). With base_camera
@@ -565,7 +566,27 @@ class CentralKindSolver : public CameraKindSolver {
                               : reference_grid >= 0 ? reference_grid
                                                     : reference_;
     problem->observations = observations;
-    return AdjustDirectionSpline(s_.options.spline_adjustment, problem, summary, error);
+    if (!AdjustDirectionSpline(s_.options.spline_adjustment, problem, summary, error)) return false;
+    // The stiffness was validated on the directions of the poses given; a joint refinement moves
+    // them (on sparse overlap they come from the ray adjustment, biased where the interpolant was
+    // too stiff to follow the lens), so it is validated once more on the refined poses and, when
+    // that changes it, the interpolant is fitted and refined again from them. The wavy lens, seed
+    // 3 (12 images): 213 px knots on the first poses, 107 px on the refined ones, and a ray error
+    // of 0.0077 instead of 0.18 degrees (docs/evaluation.md).
+    if (poses_constant || stiffness != nullptr) return true;
+    std::vector<DirectionObservation> refined = Directions(observations, problem->cam_from_board);
+    if (base != nullptr) {
+      for (DirectionObservation& o : refined) o.base = base->Value(o.pixel);
+    }
+    const Candidate again = SelectStiffness(observations, refined, used, chosen->lifting_xi);
+    if (!std::isfinite(again.validation_rms_rad) ||
+        (again.knot_spacing_px == chosen->knot_spacing_px &&
+         again.curvature_penalty == chosen->curvature_penalty)) {
+      return true;
+    }
+    const std::vector<Eigen::Isometry3d> refined_poses = problem->cam_from_board;
+    return FitInterpolant(observations, refined_poses, used, /*poses_constant=*/false, base_camera,
+                          chosen, problem, summary, error, reference_grid, &again);
   }
 
   // The anchor (calib/anchor_camera.h) with the smaller RMS of two fits: from the ray adjustment's

@@ -3,7 +3,8 @@
 set, as one markdown table (docs/evaluation.md, "Real sets, benchmark").
 
 Runs `raycal evaluate real SET --board SPEC --folds K --model-opencv best` on each set below and
-reads its summary ("method held-out px points common px points"). The sets are the single-camera
+reads its summary ("method held-out px points common px points fit s": the fit times of both
+methods over the folds, measured in the same run). The sets are the single-camera
 folders of ../shared/datasets (README.md there); a set that is missing is an error, not a skip.
 
 Usage: tools/bench_real_sets.py [--raycal build/bin/raycal] [--datasets /work/shared/datasets]
@@ -30,7 +31,8 @@ SETS = [
 
 
 def parse_summary(out):
-    """{method: (held_out_px, points, common_px, common_points)} and the set's image count."""
+    """{method: (held_out_px, points, common_px, common_points, fit_seconds)} and the set's image
+    count."""
     rows, images = {}, None
     lines = out.splitlines()
     for line in lines:
@@ -50,7 +52,8 @@ def parse_summary(out):
             method, values = "opencv " + fields[1], fields[2:]
         else:
             break
-        rows[method] = (float(values[0]), int(values[1]), float(values[2]), int(values[3]))
+        rows[method] = (float(values[0]), int(values[1]), float(values[2]), int(values[3]),
+                        float(values[4]))
     return rows, images
 
 
@@ -78,8 +81,8 @@ def main():
 
     print("| set | images | raycal held-out px | raycal points (unprojected) | best OpenCV model "
           "| its px on raycal's points | its px on all points | raycal / best (common) "
-          "| raycal / best (all) | run s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| raycal / best (all) | fit s: raycal, best (ratio) | run s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     failed = False
     for name, folder, glob, board, note in chosen:
         command = [args.raycal, "evaluate", "real", os.path.join(args.datasets, folder), "--glob",
@@ -92,14 +95,14 @@ def main():
             failed = True
             message = (result.stderr.strip() or result.stdout.strip()).splitlines()
             print(f"| {name} | - | failed: {message[-1] if message else 'no output'} "
-                  "| | | | | | | |")
+                  "| | | | | | | | |")
             continue
         raycal = rows["raycal"]
         fitted = {m: r for m, r in rows.items() if m != "raycal" and r[1] > 0}
         label = name + (f" ({note})" if note else "")
         if not fitted:
             print(f"| {label} | {images} | {raycal[0]:.4f} | {raycal[1]} | none fitted "
-                  f"| | | | | {seconds:.1f} |")
+                  f"| | | | | {raycal[4]:.2f} | {seconds:.1f} |")
             continue
         all_points = max(r[1] for r in fitted.values())
         unprojected = 1.0 - raycal[1] / all_points
@@ -110,13 +113,15 @@ def main():
                      if line.startswith("  note (raycal): ")]
             reason = notes[0][:140] + ("..." if len(notes[0]) > 140 else "") if notes else ""
             print(f"| {label} | {images} | none: {reason} | 0 of {all_points} (100%) "
-                  f"| {best[len('opencv '):]} | - | {fitted[best][0]:.4f} | - | - | {seconds:.1f} |")
+                  f"| {best[len('opencv '):]} | - | {fitted[best][0]:.4f} | - | - "
+                  f"| {raycal[4]:.2f}, {fitted[best][4]:.2f} | {seconds:.1f} |")
             continue
         best = min(fitted, key=lambda m: fitted[m][2])
         b = fitted[best]
         print(f"| {label} | {images} | {raycal[0]:.4f} | {raycal[1]} of {all_points} "
               f"({100 * unprojected:.1f}%) | {best[len('opencv '):]} | {b[2]:.4f} | {b[0]:.4f} "
-              f"| {raycal[2] / b[2]:.3f} | {raycal[0] / b[0]:.3f} | {seconds:.1f} |")
+              f"| {raycal[2] / b[2]:.3f} | {raycal[0] / b[0]:.3f} "
+              f"| {raycal[4]:.2f}, {b[4]:.2f} ({raycal[4] / b[4]:.1f}x) | {seconds:.1f} |")
     return 1 if failed else 0
 
 
