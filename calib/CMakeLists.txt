@@ -14,6 +14,7 @@ raycal_add_library(raycal_calib
     parametric_camera.cc
     anchor_camera.cc
     anchor_bootstrap.cc
+    parametric_fit.cc
     calibrator.cc
     central_kind.cc
     model_io.cc
@@ -43,6 +44,7 @@ raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_
 raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS raycal_calib)
 raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
+raycal_add_test(calib parametric_fit SOURCES parametric_fit_test.cc DEPS raycal_synthetic opencv_calib3d)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)

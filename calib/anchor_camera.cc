@@ -55,14 +55,13 @@ Eigen::Vector2d FitLine(const std::vector<double>& feature, const std::vector<do
 }
 
 // Initial fx, fy, cx, cy without distortion, for the family and `xi` (unified only), from the
-// observations' directions; the sum of squared pixel residuals in *sum_squares. False when a
-// direction has no projection.
-bool InitialIntrinsics(AnchorFamily family, double xi,
-                       const std::vector<PixelObservation>& observations,
+// pixels' directions; the sum of squared pixel residuals in *sum_squares. False when a direction
+// has no projection.
+bool InitialIntrinsics(AnchorFamily family, double xi, const std::vector<Eigen::Vector2d>& pixels,
                        const std::vector<Eigen::Vector3d>& directions, AnchorCamera* camera,
                        double* sum_squares) {
   std::vector<double> fu, fv, u, v;
-  for (size_t i = 0; i < observations.size(); ++i) {
+  for (size_t i = 0; i < pixels.size(); ++i) {
     const Eigen::Vector3d& d = directions[i];
     Eigen::Vector2d m;
     if (family == AnchorFamily::kUnified) {
@@ -75,8 +74,8 @@ bool InitialIntrinsics(AnchorFamily family, double xi,
     }
     fu.push_back(m.x());
     fv.push_back(m.y());
-    u.push_back(observations[i].pixel.x());
-    v.push_back(observations[i].pixel.y());
+    u.push_back(pixels[i].x());
+    v.push_back(pixels[i].y());
   }
   *sum_squares = 0.0;
   const Eigen::Vector2d fx_cx = FitLine(fu, u, sum_squares);
@@ -92,6 +91,26 @@ bool InitialIntrinsics(AnchorFamily family, double xi,
 }
 
 }  // namespace
+
+bool InitialAnchorCamera(AnchorFamily family, const std::vector<Eigen::Vector2d>& pixels,
+                         const std::vector<Eigen::Vector3d>& directions, const double* fixed_xi,
+                         AnchorCamera* camera) {
+  double best = std::numeric_limits<double>::infinity();
+  const std::vector<double> xis = family != AnchorFamily::kUnified ? std::vector<double>{0.0}
+                                  : fixed_xi != nullptr
+                                      ? std::vector<double>{*fixed_xi}
+                                      : std::vector<double>{0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0};
+  for (double xi : xis) {
+    AnchorCamera candidate;
+    double sum_squares = 0.0;
+    if (InitialIntrinsics(family, xi, pixels, directions, &candidate, &sum_squares) &&
+        sum_squares < best) {
+      best = sum_squares;
+      *camera = candidate;
+    }
+  }
+  return std::isfinite(best);
+}
 
 bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFit* fit) {
   std::vector<PoseBlock> poses(fit->cam_from_board.size());
@@ -150,33 +169,21 @@ double Bic(const AnchorFit& fit, size_t num_observations) {
 bool FitAnchorCamera(const std::vector<PixelObservation>& observations,
                      const std::vector<Eigen::Isometry3d>& cam_from_board, AnchorFit* fit,
                      std::string* error) {
+  std::vector<Eigen::Vector2d> pixels;
   std::vector<Eigen::Vector3d> directions;
   for (const PixelObservation& obs : observations) {
     if (obs.grid < 0 || static_cast<size_t>(obs.grid) >= cam_from_board.size()) {
       *error = "a pixel observation names a grid that does not exist";
       return false;
     }
+    pixels.push_back(obs.pixel);
     directions.push_back((cam_from_board[obs.grid] * obs.x_in_board).normalized());
   }
   bool any = false;
   double best_criterion = 0.0;
   for (AnchorFamily family : {AnchorFamily::kUnified, AnchorFamily::kKannalaBrandt}) {
-    // The unified model's xi from a few candidates, by the linear fit's residual.
     AnchorFit candidate;
-    double best = std::numeric_limits<double>::infinity();
-    const std::vector<double> xis = family == AnchorFamily::kUnified
-                                        ? std::vector<double>{0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0}
-                                        : std::vector<double>{0.0};
-    for (double xi : xis) {
-      AnchorCamera camera;
-      double sum_squares = 0.0;
-      if (InitialIntrinsics(family, xi, observations, directions, &camera, &sum_squares) &&
-          sum_squares < best) {
-        best = sum_squares;
-        candidate.camera = camera;
-      }
-    }
-    if (!std::isfinite(best)) continue;
+    if (!InitialAnchorCamera(family, pixels, directions, nullptr, &candidate.camera)) continue;
     candidate.cam_from_board = cam_from_board;
     if (!RefineAnchorFit(observations, &candidate)) continue;
     const double criterion = Bic(candidate, observations.size());

@@ -51,6 +51,16 @@ struct AnchorFit {
                                          int num_grids, int width, int height, AnchorFit* fit,
                                          std::vector<bool>* posed, std::string* error);
 
+// Initial intrinsics of `family` without distortion (fx, fy, cx, cy; the unified family's xi) for
+// pixels that see unit `directions` (a camera frame with z near the optical axis), by linear least
+// squares on pixel = f m + c, m the family's undistorted plane point of the direction. The unified
+// family's xi is *fixed_xi, or (null) the best of 0, 0.25, ..., 2 by that fit's residual. False
+// when no candidate can be fitted (a direction without a projection, a focal length not positive).
+[[nodiscard]] bool InitialAnchorCamera(AnchorFamily family,
+                                       const std::vector<Eigen::Vector2d>& pixels,
+                                       const std::vector<Eigen::Vector3d>& directions,
+                                       const double* fixed_xi, AnchorCamera* camera);
+
 // Levenberg-Marquardt on fit's intrinsics and the poses of every grid in `observations` (family
 // kept; the poses of grids new to it must be set in fit->cam_from_board first). False when the
 // solver fails.

@@ -49,13 +49,45 @@ bool ParseAnchorFamily(const std::string& name, AnchorFamily* family);
 // AnchorCamera::Project): params as AnchorCamera::params.
 namespace parametric {
 
-// The unified family's distortion of the plane point m (params as AnchorCamera::params).
+// OpenCV's distortion of the plane point m with its first num_k coefficients k, in OpenCV's order
+// (k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4 tau_x tau_y; num_k 4, 5, 8, 12 or 14, the missing ones 0):
+// radial (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6), tangential (p1, p2),
+// thin prism (s1 r^2 + s2 r^4, s3 r^2 + s4 r^4), then the tilted sensor's projective map of
+// (tau_x, tau_y) (OpenCV's computeTiltProjectionMatrix: R = R_y(tau_y) R_x(tau_x), the point
+// R (xd, yd, 1) projected back along R's z axis onto the plane z = 1).
+template <typename T>
+void DistortOpenCV(const T* k, int num_k, const T& mx, const T& my, T* xd, T* yd) {
+  const T r2 = mx * mx + my * my;
+  T radial = T(1.0) + r2 * (k[0] + r2 * (k[1] + r2 * (num_k >= 5 ? k[4] : T(0.0))));
+  if (num_k >= 8) radial = radial / (T(1.0) + r2 * (k[5] + r2 * (k[6] + r2 * k[7])));
+  *xd = mx * radial + T(2.0) * k[2] * mx * my + k[3] * (r2 + T(2.0) * mx * mx);
+  *yd = my * radial + k[2] * (r2 + T(2.0) * my * my) + T(2.0) * k[3] * mx * my;
+  if (num_k >= 12) {
+    *xd += r2 * (k[8] + r2 * k[9]);
+    *yd += r2 * (k[10] + r2 * k[11]);
+  }
+  if (num_k >= 14) {
+    using std::cos;
+    using std::sin;
+    const T cx = cos(k[12]), sx = sin(k[12]), cy = cos(k[13]), sy = sin(k[13]);
+    // R = R_y R_x with R_x = [1 0 0; 0 cx sx; 0 -sx cx], R_y = [cy 0 -sy; 0 1 0; sy 0 cy].
+    const T r00 = cy, r01 = sy * sx, r02 = -sy * cx;
+    const T r10 = T(0.0), r11 = cx, r12 = sx;
+    const T r20 = sy, r21 = -cy * sx, r22 = cy * cx;
+    // Tilt = [r22 0 -r02; 0 r22 -r12; 0 0 1] * R.
+    const T x = r00 * *xd + r01 * *yd + r02, y = r10 * *xd + r11 * *yd + r12;
+    const T z = r20 * *xd + r21 * *yd + r22;
+    const T tx = r22 * x - r02 * z, ty = r22 * y - r12 * z;
+    *xd = tx / z;
+    *yd = ty / z;
+  }
+}
+
+// The unified family's distortion of the plane point m (params as AnchorCamera::params: its
+// k1 k2 p1 p2 k3 are OpenCV's first five).
 template <typename T>
 void DistortUnified(const T* p, const T& mx, const T& my, T* xd, T* yd) {
-  const T r2 = mx * mx + my * my;
-  const T radial = T(1.0) + r2 * (p[5] + r2 * (p[6] + r2 * p[9]));
-  *xd = mx * radial + T(2.0) * p[7] * mx * my + p[8] * (r2 + T(2.0) * mx * mx);
-  *yd = my * radial + p[7] * (r2 + T(2.0) * my * my) + T(2.0) * p[8] * mx * my;
+  DistortOpenCV(p + 5, 5, mx, my, xd, yd);
 }
 
 // The Kannala-Brandt family's distorted angle theta_d(theta).
