@@ -9,6 +9,7 @@ raycal_add_library(raycal_tools
     devices_command.cc
     eval_detect_command.cc
     evaluate_command.cc
+    export_command.cc
     opencv_baseline.cc
     project_command.cc
     render_command.cc
@@ -31,3 +32,7 @@ raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_
 raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS raycal_tools TIMEOUT 600)
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools opencv_calib3d)
+# The exports read by their consumers (OpenCV's, mrcal's and PyYAML's Python, Debian's /usr/bin/python3).
+raycal_add_test(tools export_command SOURCES export_command_test.cc DEPS raycal_tools raycal_synthetic nlohmann_json::nlohmann_json)
+target_compile_definitions(test_tools_export_command PRIVATE
+  RAYCAL_EXPORT_CONSUMERS_PY="${CMAKE_CURRENT_SOURCE_DIR}/export_command_test.py")

@@ -1,0 +1,306 @@
+// `raycal export` through its Run function, on models whose truth is known: GenericCameras fitted
+// to the directions of the analytic pinhole (Brown-Conrady) and 195-degree equidistant fisheye
+// (calib/synthetic/analytic_camera.h), seen in a frame turned 0.5 degrees off the camera's (as
+// raycal's frame, along the image centre's ray, is off the optical axis). Every export is read by
+// its own tool in Debian's Python (export_command_test.py: OpenCV, mrcal, PyYAML), which must
+// unproject the sampled pixels and project their rays within the fit error `raycal export`
+// reported. The consumers are required (dev.sh installs them): a missing one fails the test.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+#include "calib/atomic_file.h"
+#include "calib/model_io.h"
+#include "calib/parametric_fit.h"
+#include "calib/synthetic/analytic_camera.h"
+#include "tools/testing/run_raycal.h"
+
+namespace raycal {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int kWidth = 320, kHeight = 240;  // pixels
+constexpr int kStep = 8;                    // the sampled pixels' grid step, pixels
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+const std::string kPython = "/usr/bin/python3";
+
+const Eigen::Matrix3d kRaycalFromCamera =
+    Eigen::AngleAxisd(0.5 * kDeg, Eigen::Vector3d(0.3, 1.0, 0.2).normalized()).toRotationMatrix();
+
+// A model of the analytic camera: its directions (turned by kRaycalFromCamera) every 4 pixels
+// fitted by a spline with 16-pixel knots and no parametric base; calibrated in the 8-pixel cells
+// the camera sees whole.
+GenericCamera ModelOf(const AnalyticCamera& truth, double lifting_xi) {
+  GenericCamera camera;
+  camera.width = kWidth;
+  camera.height = kHeight;
+  camera.directions = PixelSpline::Layout(kWidth, kHeight, 16.0);
+  std::vector<DirectionObservation> observations;
+  for (double v = 0; v < kHeight; v += 4) {
+    for (double u = 0; u < kWidth; u += 4) {
+      Ray ray;
+      if (!truth.Unproject({u, v}, &ray)) continue;
+      observations.push_back({{u, v}, kRaycalFromCamera * ray.direction, Eigen::Vector3d::Zero()});
+    }
+  }
+  EXPECT_TRUE(LiftingAdmissible(observations, lifting_xi));
+  std::string error;
+  EXPECT_TRUE(FitDirectionSpline(observations, 1e-6, lifting_xi, &camera.directions, &error))
+      << error;
+  camera.mask.cell_px = 8;
+  camera.mask.cols = kWidth / 8;
+  camera.mask.rows = kHeight / 8;
+  camera.mask.cells.assign(camera.mask.cols * camera.mask.rows, 0);
+  for (int r = 0; r < camera.mask.rows; ++r) {
+    for (int c = 0; c < camera.mask.cols; ++c) {
+      Ray ray;
+      bool seen = true;
+      for (double dv : {-0.5, 7.5}) {
+        for (double du : {-0.5, 7.5})
+          seen = seen && truth.Unproject({c * 8 + du, r * 8 + dv}, &ray);
+      }
+      if (!seen) continue;
+      camera.mask.cells[r * camera.mask.cols + c] = 1;
+      RaySample sample;
+      sample.pixel = {c * 8 + 3.5, r * 8 + 3.5};
+      EXPECT_TRUE(truth.Unproject(sample.pixel, &sample.ray));
+      sample.ray.direction = kRaycalFromCamera * sample.ray.direction;
+      sample.num_points = 1;
+      camera.samples.push_back(sample);
+    }
+  }
+  return camera;
+}
+
+// What `raycal export` printed about the exported fit.
+struct Reported {
+  std::string kind;
+  double held_percent = 0, rms_deg = 0, max_deg = 0, rms_px = 0, max_px = 0;
+  int num_samples = 0;
+};
+
+bool ParseReported(const std::string& out, Reported* reported) {
+  const std::regex sentence(
+      R"(fit error of (\S+) over ([0-9.]+)% of the calibrated region \((\d+) sampled pixels\): )"
+      R"(RMS ([0-9.e-]+) deg, max ([0-9.e-]+) deg; RMS ([0-9.e-]+) px, max ([0-9.e-]+) px)");
+  std::smatch match;
+  if (!std::regex_search(out, match, sentence)) return false;
+  reported->kind = match[1];
+  reported->held_percent = std::stod(match[2]);
+  reported->num_samples = std::stoi(match[3]);
+  reported->rms_deg = std::stod(match[4]);
+  reported->max_deg = std::stod(match[5]);
+  reported->rms_px = std::stod(match[6]);
+  reported->max_px = std::stod(match[7]);
+  return true;
+}
+
+class ExportCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = TestFolder("export", ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::string error;
+    for (const char* name : {"pinhole", "fisheye"}) {
+      auto truth = MakeAnalyticCamera(name, kWidth, kHeight, &error);
+      ASSERT_TRUE(truth) << error;
+      const GenericCamera model = ModelOf(*truth, std::string(name) == "pinhole" ? 0.0 : 2.0);
+      models_[name] = dir_ + "/" + name + ".json";
+      ASSERT_TRUE(WriteModel(models_[name], model, {}, {}, &error)) << error;
+      // raycal's rays of the pixels the export samples, for the consumers.
+      const RaySamples samples = SampleCalibratedRays(model, kStep);
+      std::string rays;
+      for (size_t i = 0; i < samples.pixels.size(); ++i) {
+        char line[160];
+        std::snprintf(line, sizeof(line), "%.17g %.17g %.17g %.17g %.17g\n", samples.pixels[i].x(),
+                      samples.pixels[i].y(), samples.directions[i].x(), samples.directions[i].y(),
+                      samples.directions[i].z());
+        rays += line;
+      }
+      rays_[name] = dir_ + "/" + name + "_rays.txt";
+      ASSERT_TRUE(WriteFileAtomically(rays_[name], rays, &error)) << error;
+    }
+  }
+
+  // One export of `camera` (pinhole or fisheye) to `format` as `kind` ("" = the best).
+  struct Export {
+    std::string camera, format, path;
+    Reported reported;
+  };
+  Export Run(const std::string& camera, const std::string& format, const std::string& kind) {
+    Export e{camera,
+             format,
+             dir_ + "/" + camera + "_" + (kind.empty() ? "best" : kind) + "." + format,
+             {}};
+    std::vector<std::string> args = {"export", models_[camera], "--format", format,
+                                     "-o",     e.path,          "--step",   std::to_string(kStep)};
+    if (!kind.empty()) args.insert(args.end(), {"--model", kind});
+    const Output run = RunRaycal(args);
+    EXPECT_EQ(run.code, 0) << run.err;
+    EXPECT_TRUE(ParseReported(run.out, &e.reported)) << run.out;
+    if (!kind.empty()) {
+      EXPECT_EQ(e.reported.kind, kind);
+    }
+    return e;
+  }
+
+  // Reads every export with its consumer (one Python run) and checks it against the fit error
+  // `raycal export` reported.
+  void CheckInConsumers(const std::vector<Export>& exports) {
+    std::string command = kPython + " " + RAYCAL_EXPORT_CONSUMERS_PY + " " +
+                          std::to_string(kWidth) + " " + std::to_string(kHeight);
+    for (const Export& e : exports)
+      command += " " + e.format + " " + e.path + " " + rays_[e.camera];
+    const std::string json_path = dir_ + "/check.jsonl";
+    command += " > " + json_path;
+    ASSERT_EQ(std::system(command.c_str()), 0) << command;
+    std::string text, error;
+    ASSERT_TRUE(ReadFile(json_path, &text, &error)) << error;
+    std::istringstream lines(text);
+    for (const Export& e : exports) {
+      std::string line;
+      ASSERT_TRUE(std::getline(lines, line)) << text;
+      const nlohmann::json check = nlohmann::json::parse(line, nullptr, false);
+      ASSERT_FALSE(check.is_discarded()) << line;
+      const Reported& reported = e.reported;
+      const std::string what = e.camera + " as " + e.format + " " + reported.kind + ": " + line;
+      // The consumer holds the samples the fit held (every one, or those in front of it).
+      const double held = reported.held_percent / 100.0 * reported.num_samples;
+      EXPECT_NEAR(check["project"]["n"].get<double>(), held, 0.01 * reported.num_samples) << what;
+      // Its rays and pixels are raycal's within the reported error (plus the consumers' iterative
+      // inversions' tolerance); the same errors where it unprojects every sample the fit held.
+      EXPECT_LE(check["project"]["max"].get<double>(), reported.max_px + 1e-4) << what;
+      EXPECT_NEAR(check["project"]["rms"].get<double>(), reported.rms_px, 1e-4) << what;
+      EXPECT_LE(check["unproject"]["max"].get<double>(), reported.max_deg + 1e-5) << what;
+      EXPECT_GT(check["unproject"]["n"].get<double>(), 0.5 * held) << what;
+      if (check["unproject"]["n"] == check["project"]["n"]) {
+        EXPECT_NEAR(check["unproject"]["rms"].get<double>(), reported.rms_deg, 1e-5) << what;
+      } else {  // omnidir beyond 80 degrees
+        EXPECT_EQ(reported.kind, "omnidir") << what;
+      }
+    }
+  }
+
+  std::string dir_;
+  std::map<std::string, std::string> models_, rays_;
+};
+
+TEST_F(ExportCommand, OpenCVLoadsEveryKindInCv2) {
+  std::vector<Export> exports;
+  for (const char* kind :
+       {"opencv5", "opencv8", "opencv12", "opencv14", "kannala-brandt", "omnidir"}) {
+    exports.push_back(Run("pinhole", "opencv", kind));
+  }
+  for (const char* kind : {"kannala-brandt", "omnidir"}) {
+    exports.push_back(Run("fisheye", "opencv", kind));
+  }
+  CheckInConsumers(exports);
+}
+
+// The target (issue 14): at most 0.02 degrees RMS for the family that contains the camera; and the
+// choice: the fewest parameters that fit, among those holding the whole region.
+TEST_F(ExportCommand, TheCamerasFamilyFitsAndIsChosen) {
+  const Export pinhole = Run("pinhole", "opencv", "");
+  EXPECT_EQ(pinhole.reported.kind, "opencv5");
+  EXPECT_LE(pinhole.reported.rms_deg, 0.02);
+  EXPECT_EQ(pinhole.reported.held_percent, 100.0);
+  const Export fisheye = Run("fisheye", "opencv", "kannala-brandt");
+  EXPECT_LE(fisheye.reported.rms_deg, 0.02);
+  // Of the 195 degrees, OpenCV's fisheye holds the rays up to 80 degrees off the axis.
+  EXPECT_LT(fisheye.reported.held_percent, 90.0);
+  // Only omnidir holds the whole fisheye.
+  const Export best = Run("fisheye", "opencv", "");
+  EXPECT_EQ(best.reported.kind, "omnidir");
+  EXPECT_EQ(best.reported.held_percent, 100.0);
+  CheckInConsumers({pinhole, best});
+}
+
+TEST_F(ExportCommand, RosLoadsInYamlAndCv2) {
+  CheckInConsumers({Run("pinhole", "ros", "opencv5"), Run("pinhole", "ros", "opencv8"),
+                    Run("pinhole", "ros", "kannala-brandt"),
+                    Run("fisheye", "ros", "kannala-brandt")});
+}
+
+TEST_F(ExportCommand, MrcalLoadsInMrcal) {
+  const Export best = Run("pinhole", "mrcal", "");
+  EXPECT_EQ(best.reported.kind, "opencv5");
+  CheckInConsumers({Run("pinhole", "mrcal", "opencv4"), best, Run("pinhole", "mrcal", "opencv8"),
+                    Run("pinhole", "mrcal", "opencv12")});
+}
+
+// COLMAP's principal point is 0.5 px off OpenCV's; the consumer undoes it, so an export without
+// it would miss by 0.5 px.
+TEST_F(ExportCommand, ColmapParsesWithItsPixelConvention) {
+  const Export fisheye = Run("fisheye", "colmap", "");
+  EXPECT_EQ(fisheye.reported.kind, "kannala-brandt");
+  CheckInConsumers({Run("pinhole", "colmap", "opencv4"), Run("pinhole", "colmap", "opencv8"),
+                    Run("pinhole", "colmap", "kannala-brandt"), fisheye});
+}
+
+TEST_F(ExportCommand, KalibrLoadsInYamlAndCv2) {
+  const Export fisheye = Run("fisheye", "kalibr", "");
+  EXPECT_EQ(fisheye.reported.kind, "omnidir");
+  CheckInConsumers({Run("pinhole", "kalibr", "opencv4"), Run("pinhole", "kalibr", "kannala-brandt"),
+                    Run("pinhole", "kalibr", "omnidir"), fisheye});
+}
+
+// Bad input: one line naming what is wrong, a non-zero exit, nothing written.
+TEST_F(ExportCommand, RefusesWhatItCannotExport) {
+  const std::string out = dir_ + "/out.yaml";
+  Output run = RunRaycal({"export", models_["pinhole"], "--format", "blender", "-o", out});
+  EXPECT_EQ(run.code, 2);
+  EXPECT_NE(run.err.find("blender"), std::string::npos) << run.err;
+  run = RunRaycal(
+      {"export", models_["pinhole"], "--format", "mrcal", "-o", out, "--model", "omnidir"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--model 'omnidir' is not a kind the mrcal format holds"),
+            std::string::npos)
+      << run.err;
+  run = RunRaycal({"export", models_["pinhole"], "--format", "opencv", "-o", models_["pinhole"]});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("is an input of this command"), std::string::npos) << run.err;
+  run = RunRaycal({"export", dir_ + "/missing.json", "--format", "opencv", "-o", out});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("missing.json"), std::string::npos) << run.err;
+
+  GenericCamera camera;
+  std::string error;
+  ASSERT_TRUE(ReadModel(models_["pinhole"], &camera, nullptr, &error)) << error;
+  GenericCamera axial = camera;
+  axial.kind = CameraKind::kAxial;
+  axial.origins = camera.directions;
+  for (Eigen::Vector3d& c : axial.origins.control) c.setZero();
+  const std::string axial_path = dir_ + "/axial.json";
+  ASSERT_TRUE(WriteModel(axial_path, axial, {}, {}, &error)) << error;
+  run = RunRaycal({"export", axial_path, "--format", "opencv", "-o", out});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("is not a central model (kind axial)"), std::string::npos) << run.err;
+
+  GenericCamera tiny = camera;
+  std::fill(tiny.mask.cells.begin(), tiny.mask.cells.end(), 0);
+  tiny.mask.cells[tiny.mask.cols * 15 + 20] = 1;
+  const std::string tiny_path = dir_ + "/tiny.json";
+  ASSERT_TRUE(WriteModel(tiny_path, tiny, {}, {}, &error)) << error;
+  run = RunRaycal({"export", tiny_path, "--format", "opencv", "-o", out});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("the calibrated region of '" + tiny_path + "' is too small"),
+            std::string::npos)
+      << run.err;
+  EXPECT_FALSE(fs::exists(out));
+
+  run = RunRaycal({"export", "--help"});
+  EXPECT_EQ(run.code, 0);
+  EXPECT_NE(run.out.find("--format"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace raycal
