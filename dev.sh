@@ -20,7 +20,7 @@ PACKAGES=(
   libsuitesparse-dev libaravis-dev libusb-1.0-0-dev aravis-tools libcamera-dev linux-libc-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libspdlog-dev
-  python3-opencv python3-numpy xvfb xauth xdotool imagemagick iproute2 util-linux
+  python3-opencv python3-numpy python3-mrcal python3-yaml xvfb xauth xdotool imagemagick iproute2 util-linux
   # The format check (.clang-format) and the fuzz configuration's libFuzzer (fuzz/README.md).
   clang-format clang libclang-rt-14-dev
   # Real calibration images for the tests: opencv_stereo_chess (left*.jpg, right*.jpg) under
