@@ -17,6 +17,8 @@ raycal_add_library(raycal_calib
     calibrator.cc
     central_kind.cc
     model_io.cc
+    rig_calibrator.cc
+    rig_model_io.cc
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json raycal_cholmod)
 
@@ -44,6 +46,8 @@ raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS r
 raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
+raycal_add_test(calib rig_calibrator SOURCES rig_calibrator_test.cc DEPS raycal_synthetic)
+raycal_add_test(calib rig_model_io SOURCES rig_model_io_test.cc DEPS raycal_calib nlohmann_json::nlohmann_json)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib_testing)

@@ -71,25 +71,30 @@ size_t CountBoth(const CoverageMask& a, const CoverageMask& b) {
 
 // Exact projections of the board points; false when fewer than the options' fraction are seen or
 // some are seen too obliquely (over 80 degrees off the board normal) to be detected.
-bool ProjectBoard(const PlanContext& context, const Eigen::Isometry3d& cam_from_board,
-                  ImageMatches* matches) {
+bool ProjectBoardPoints(const AnalyticCamera& camera, const Board& board,
+                        double min_visible_fraction, const Eigen::Isometry3d& cam_from_board,
+                        ImageMatches* matches) {
   matches->matches.clear();
   const Eigen::Vector3d normal = cam_from_board.linear().col(2);
-  for (int id = 0; id < context.board.NumPoints(); ++id) {
+  for (int id = 0; id < board.NumPoints(); ++id) {
     Match match;
     match.point_id = id;
-    match.x_in_board = context.board.PointInBoard(id);
+    match.x_in_board = board.PointInBoard(id);
     const Eigen::Vector3d x_in_cam = BoardPointInCam(cam_from_board, match.x_in_board);
-    if (!context.camera.Project(x_in_cam, &match.pixel)) continue;
+    if (!camera.Project(x_in_cam, &match.pixel)) continue;
     Ray ray;
-    if (!context.camera.Unproject(match.pixel, &ray) ||
-        ray.direction.dot(normal) < std::cos(80.0 * kDeg)) {
+    if (!camera.Unproject(match.pixel, &ray) || ray.direction.dot(normal) < std::cos(80.0 * kDeg)) {
       return false;
     }
     matches->matches.push_back(match);
   }
-  return matches->matches.size() >=
-         std::ceil(context.options.min_visible_fraction * context.board.NumPoints());
+  return matches->matches.size() >= std::ceil(min_visible_fraction * board.NumPoints());
+}
+
+bool ProjectBoard(const PlanContext& context, const Eigen::Isometry3d& cam_from_board,
+                  ImageMatches* matches) {
+  return ProjectBoardPoints(context.camera, context.board, context.options.min_visible_fraction,
+                            cam_from_board, matches);
 }
 
 // The board facing the ray of `cell` at `distance_scale` times the base distance, its x axis
@@ -320,6 +325,45 @@ bool MakeSyntheticViews(const AnalyticCamera& camera, const Board& board,
     char name[32];
     std::snprintf(name, sizeof(name), "%04zu.png", i);
     (*views)[i].matches.name = name;
+  }
+  return true;
+}
+
+bool MakeSyntheticRigViews(const std::vector<SyntheticRigCamera>& cameras, const Board& board,
+                           const SyntheticRigOptions& options,
+                           std::vector<std::vector<SyntheticView>>* views,
+                           std::vector<SyntheticRigInstant>* instants, std::string* error) {
+  if (cameras.empty()) {
+    *error = "a synthetic rig needs at least one camera";
+    return false;
+  }
+  views->assign(cameras.size(), {});
+  instants->clear();
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    SyntheticRigOptions own = options;
+    own.seed = options.seed + 7919 * c;
+    std::vector<SyntheticView> planned;
+    if (!MakeSyntheticViews(*cameras[c].camera, board, own, &planned, error)) return false;
+    for (const SyntheticView& view : planned) {
+      SyntheticRigInstant instant;
+      char name[32];
+      std::snprintf(name, sizeof(name), "%04zu.png", instants->size());
+      instant.name = name;
+      instant.rig_from_board = cameras[c].rig_from_camera * view.cam_from_board;
+      for (size_t d = 0; d < cameras.size(); ++d) {
+        SyntheticView seen;
+        seen.cam_from_board = cameras[d].rig_from_camera.inverse() * instant.rig_from_board;
+        if (d != c && !ProjectBoardPoints(*cameras[d].camera, board, options.min_visible_fraction,
+                                          seen.cam_from_board, &seen.matches)) {
+          continue;
+        }
+        if (d == c) seen.matches = view.matches;
+        seen.matches.name = instant.name;
+        instant.cameras.push_back(static_cast<int>(d));
+        (*views)[d].push_back(std::move(seen));
+      }
+      instants->push_back(std::move(instant));
+    }
   }
   return true;
 }

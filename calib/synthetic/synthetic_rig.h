@@ -82,6 +82,31 @@ inline Eigen::Vector3d BoardPointInCam(const Eigen::Isometry3d& cam_from_board,
                                       const SyntheticRigOptions& options,
                                       std::vector<SyntheticView>* views, std::string* error);
 
+// A rig of analytic cameras: each camera's pose in the rig frame (the rig frame is usually camera
+// 0's, rig_from_camera = identity).
+struct SyntheticRigCamera {
+  const AnalyticCamera* camera = nullptr;
+  Eigen::Isometry3d rig_from_camera = Eigen::Isometry3d::Identity();
+};
+
+// One instant of a rig plan: the board's pose and which cameras see it.
+struct SyntheticRigInstant {
+  std::string name;  // the image file name in every camera that sees it, "0000.png", ...
+  Eigen::Isometry3d rig_from_board = Eigen::Isometry3d::Identity();
+  std::vector<int> cameras;  // indices into the rig's cameras, increasing
+};
+
+// A pose plan for a rig: MakeSyntheticViews for each camera c in turn (seed options.seed + 7919 c,
+// options.num_images views each), and every such board pose is also a view of each other camera
+// that sees it as MakeSyntheticViews requires (min_visible_fraction of the points, none over 80
+// degrees off the board normal). (*views)[c] holds camera c's views in instant order, their
+// matches named as the instant. False with a sentence when a camera's own plan fails.
+[[nodiscard]] bool MakeSyntheticRigViews(const std::vector<SyntheticRigCamera>& cameras,
+                                         const Board& board, const SyntheticRigOptions& options,
+                                         std::vector<std::vector<SyntheticView>>* views,
+                                         std::vector<SyntheticRigInstant>* instants,
+                                         std::string* error);
+
 }  // namespace raycal
 
 #endif  // RAYCAL_CALIB_SYNTHETIC_SYNTHETIC_RIG_H_

@@ -1,0 +1,119 @@
+// Multi-camera rigs: several generic cameras calibrated together from boards that two or more of
+// them see at the same instant (method: docs/rig-set.md, "Rig calibration").
+//
+// Frames: the rig frame is the first camera's frame (cameras[0]); rig_from_camera maps a point of
+// a camera's frame (calib/generic_camera.h) to the rig frame; an instant's board pose is
+// rig_from_board. Metres, radians, pixels.
+//
+// Pipeline (CalibrateRig):
+//  1. Each camera alone by the IncrementalCalibrator (calib/calibrator.h, central kind): its rays
+//     and a cam_from_board per used image.
+//  2. For every pair of cameras, the instants both used: camera_a_from_camera_b = cam_from_board_a
+//     * cam_from_board_b^-1 per instant, robustly averaged (the medoid of the instants, then the
+//     mean of those within RigCalibratorOptions' angle and distance of it).
+//  3. A spanning tree from camera 0 over the pairs, the pair with most shared instants first, so
+//     cameras linked only through a chain of pairs are placed. A camera no chain reaches is an
+//     error naming it.
+//  4. One rig_from_board per instant (from the first camera of the tree that used it).
+//  5. A joint Ceres adjustment of every rig_from_camera but the first and every instant's pose,
+//     with each camera's rays fixed: residual the point's angle off the ray of its pixel, divided
+//     by the camera's radians per pixel there (a reprojection error in pixels), Huber loss.
+//  6. Each camera's centre in the rig frame: the least-squares point of its calibrated rays
+//     (LeastSquaresRayPoint) and the RMS distance of the rays from it.
+#ifndef RAYCAL_CALIB_RIG_CALIBRATOR_H_
+#define RAYCAL_CALIB_RIG_CALIBRATOR_H_
+
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "calib/board.h"
+#include "calib/calibrator.h"
+#include "calib/generic_camera.h"
+#include "calib/match.h"
+#include "calib/ray.h"
+
+namespace raycal {
+
+// One camera's input: its images' matches, each ImageMatches::name naming the instant (the same
+// name in two cameras = the same board pose).
+struct RigCameraData {
+  std::string name;
+  int width = 0;  // pixels
+  int height = 0;
+  std::vector<ImageMatches> images;
+};
+
+struct RigCalibratorOptions {
+  CalibratorOptions camera;  // each camera's own calibration (central)
+  // A pair's per-instant estimates of camera_a_from_camera_b join its average when within these of
+  // their medoid: an angle (radians) and a distance relative to the medoid's baseline (plus
+  // pair_inlier_distance_floor_m, so that cameras at nearly one place still average).
+  double pair_inlier_angle_rad = 2.0 * 3.14159265358979323846 / 180.0;
+  double pair_inlier_distance_fraction = 0.1;
+  double pair_inlier_distance_floor_m = 0.005;
+  // The joint adjustment: Huber scale of the reprojection residuals (pixels) and its iterations.
+  double huber_px = 1.0;
+  int max_iterations = 100;
+
+  [[nodiscard]] bool IsValid(std::string* error) const;
+};
+
+struct RigCameraResult {
+  std::string name;
+  GenericCamera camera;      // in its own camera frame
+  CalibrationReport report;  // its own calibration (per input image)
+  Eigen::Isometry3d rig_from_camera = Eigen::Isometry3d::Identity();
+  int num_shared_instants = 0;  // instants it used that another camera used too
+  // The least-squares point of its calibrated rays in the rig frame, metres, and the RMS distance
+  // of the rays from it (0 for an exactly central model).
+  Eigen::Vector3d centre_in_rig = Eigen::Vector3d::Zero();
+  double centre_spread_m = 0.0;
+  // After the joint adjustment: reprojection RMS of its points with the rig's poses
+  // (camera_from_rig * rig_from_board), over the points its model projects.
+  double rig_rms_px = 0.0;
+  int rig_num_points = 0;
+};
+
+struct RigInstant {
+  std::string name;
+  int num_cameras = 0;  // cameras that used it
+  bool posed = false;   // some camera used it
+  Eigen::Isometry3d rig_from_board = Eigen::Isometry3d::Identity();
+};
+
+struct RigCalibration {
+  std::vector<RigCameraResult> cameras;  // in input order; cameras[0] defines the rig frame
+  std::vector<RigInstant> instants;  // every image name of any camera, in order of first appearance
+                                     // (camera 0's images, then new names of camera 1, ...)
+  // The spanning tree: for every camera but the first, the camera it was placed from and the
+  // instants the two share.
+  std::vector<int> tree_parent;  // -1 for camera 0
+  std::vector<int> tree_shared_instants;
+  // The joint adjustment's RMS reprojection error over all cameras, pixels, before and after.
+  double initial_rms_px = 0.0;
+  double final_rms_px = 0.0;
+  int iterations = 0;
+};
+
+// Calibrates the rig. False with a sentence for fewer than two cameras, duplicate or empty camera
+// names, two images of one camera with the same name, invalid options, a camera whose own
+// calibration fails (naming it), or a camera that shares no board with the others (naming it:
+// checked first on the image names, before any calibration, then on the images the cameras'
+// calibrations used).
+[[nodiscard]] bool CalibrateRig(const Board& board, const std::vector<RigCameraData>& cameras,
+                                const RigCalibratorOptions& options, RigCalibration* rig,
+                                std::string* error);
+
+// The point p minimising the sum of squared distances to the rays' lines, and the RMS of those
+// distances, metres. False when fewer than two rays or all are parallel (no unique point).
+[[nodiscard]] bool LeastSquaresRayPoint(const std::vector<Ray>& rays, Eigen::Vector3d* point,
+                                        double* rms_distance_m);
+
+// The rotation and translation averages used for pairs: the chordal mean of the rotations
+// (projected back onto SO(3)) and the mean translation. `poses` must not be empty.
+Eigen::Isometry3d AveragePoses(const std::vector<Eigen::Isometry3d>& poses);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_RIG_CALIBRATOR_H_

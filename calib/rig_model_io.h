@@ -1,0 +1,64 @@
+// The rig model file: one versioned JSON file holding every camera of a rig, each with its name,
+// rig_from_camera, its centre in the rig frame and its model as a single-camera model file holds it
+// (calib/model_io.h), under "model". Format: docs/model-file.md, "Rig model". The rig frame is the
+// first camera's frame.
+#ifndef RAYCAL_CALIB_RIG_MODEL_IO_H_
+#define RAYCAL_CALIB_RIG_MODEL_IO_H_
+
+#include <Eigen/Geometry>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "calib/generic_camera.h"
+#include "calib/model_io.h"
+#include "calib/statistics.h"
+
+namespace raycal {
+
+inline constexpr int kRigModelFileVersion = 1;
+
+struct RigModelCamera {
+  std::string name;
+  Eigen::Isometry3d rig_from_camera = Eigen::Isometry3d::Identity();  // metres
+  GenericCamera camera;
+  // Its own calibration's statistics and inputs (written; ReadRigModel leaves statistics empty, as
+  // ReadModel does).
+  CalibrationStatistics statistics;
+  ModelProvenance provenance;
+  // The least-squares point of its rays in the rig frame and the RMS distance of the rays from it,
+  // metres (calib/rig_calibrator.h).
+  Eigen::Vector3d centre_in_rig = Eigen::Vector3d::Zero();
+  double centre_spread_m = 0.0;
+  // Reprojection RMS with the rig's shared poses, pixels, over rig_num_points points; NaN unknown.
+  double rig_rms_px = std::numeric_limits<double>::quiet_NaN();
+  int rig_num_points = 0;
+};
+
+struct RigModel {
+  std::vector<RigModelCamera> cameras;  // cameras[0] defines the rig frame
+  std::string rig_dir;                  // what it was calibrated from
+  std::string board_spec;
+  std::string raycal_version;
+  int num_instants = 0;         // instants with a board pose
+  int num_shared_instants = 0;  // of those, seen by two cameras or more
+  double rms_reprojection_px = std::numeric_limits<double>::quiet_NaN();  // all cameras
+
+  // The camera named `name`, or null.
+  const RigModelCamera* Find(const std::string& name) const;
+  // The cameras' names, comma separated, for messages.
+  std::string Names() const;
+};
+
+std::string RigModelToJson(const RigModel& rig);
+// Atomically (calib/atomic_file.h). False with a sentence naming the file.
+[[nodiscard]] bool WriteRigModel(const std::string& path, const RigModel& rig, std::string* error);
+// False with a sentence naming the file and the field (e.g. "cameras[1].rig_from_camera.rotation is
+// not a rotation"; a camera's model errors as ModelFromJson's, prefixed with "cameras[i].model").
+// A single-camera model file is refused, saying so.
+[[nodiscard]] bool ReadRigModel(const std::string& path, RigModel* rig, std::string* error);
+[[nodiscard]] bool RigModelFromJson(const std::string& text, RigModel* rig, std::string* error);
+
+}  // namespace raycal
+
+#endif  // RAYCAL_CALIB_RIG_MODEL_IO_H_
