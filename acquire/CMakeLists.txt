@@ -10,12 +10,15 @@ raycal_add_library(raycal_acquire
     capture_view.cc
     coverage.cc
     corners_vnl.cc
+    rig_calibration_job.cc
+    rig_set.cc
     detection.cc
     detection_corrections.cc
     render/board_pattern.cc
     render/renderer.cc
     render/ground_truth.cc
     render/render_set.cc
+    render/render_rig.cc
     detect/asymmetric_grower.cc
     detect/charuco_detector.cc
     detect/checkerboard_detector.cc
@@ -45,5 +48,6 @@ raycal_add_test(acquire partial_checkerboard SOURCES detect/partial_checkerboard
 raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS raycal_acquire TIMEOUT 600)
 raycal_add_test(acquire calibration_job SOURCES calibration_job_test.cc DEPS raycal_acquire
   TIMEOUT 600)
+raycal_add_test(acquire rig_set SOURCES rig_set_test.cc DEPS raycal_acquire TIMEOUT 600)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)

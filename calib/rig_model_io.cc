@@ -220,4 +220,17 @@ bool ReadRigModel(const std::string& path, RigModel* rig, std::string* error) {
   return true;
 }
 
+bool ReadRigModelCamera(const std::string& path, const std::string& name, RigModelCamera* camera,
+                        std::string* error) {
+  RigModel rig;
+  if (!ReadRigModel(path, &rig, error)) return false;
+  const RigModelCamera* found = rig.Find(name);
+  if (found == nullptr) {
+    *error = "rig model " + path + " has no camera '" + name + "'; its cameras are " + rig.Names();
+    return false;
+  }
+  *camera = *found;
+  return true;
+}
+
 }  // namespace raycal

@@ -58,6 +58,10 @@ std::string RigModelToJson(const RigModel& rig);
 // A single-camera model file is refused, saying so.
 [[nodiscard]] bool ReadRigModel(const std::string& path, RigModel* rig, std::string* error);
 [[nodiscard]] bool RigModelFromJson(const std::string& text, RigModel* rig, std::string* error);
+// ReadRigModel, then the camera named `name`; false with a sentence listing the rig's cameras when
+// it has no such camera.
+[[nodiscard]] bool ReadRigModelCamera(const std::string& path, const std::string& name,
+                                      RigModelCamera* camera, std::string* error);
 
 }  // namespace raycal
 

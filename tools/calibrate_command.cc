@@ -1,12 +1,48 @@
 // raycal calibrate SET_DIR | --corners CORNERS.vnl -o MODEL: the calibration job
 // (acquire/calibration_job.h) from the command line.
+#include <filesystem>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "acquire/calibration_job.h"
+#include "acquire/rig_calibration_job.h"
+#include "acquire/rig_set.h"
 #include "tools/command.h"
 
 namespace raycal {
+namespace {
+
+void Log(const std::string& line) { std::cerr << "raycal calibrate: " << line << "\n"; }
+
+// A rig set or one corners file per camera (docs/rig-set.md): the rig model file.
+int CalibrateRigInput(RigCalibrationInput input, const std::vector<std::string>& corners,
+                      const std::string& output) {
+  std::string error;
+  for (const std::string& value : corners) {
+    std::string name, file;
+    if (!ParseNamedCorners(value, &name, &file, &error)) return Fail("calibrate", error);
+    input.corners.emplace_back(name, file);
+  }
+  RigCalibrationJob job;
+  std::string model_path;
+  if (!job.Open(input, &error) ||
+      !CheckOutputPath("-o", output, false, job.input_files(), &model_path, &error) ||
+      !job.Detect(Log, &error)) {
+    return Fail("calibrate", error);
+  }
+  Log("calibrating a rig of " + std::to_string(job.camera_names().size()) + " cameras with " +
+      job.board().ToSpec());
+  RigModel model;
+  if (!job.Calibrate(RigCalibratorOptions{}, &model, nullptr, &error))
+    return Fail("calibrate", error);
+  std::cout << RigTable(model);
+  if (!WriteRigModel(model_path, model, &error)) return Fail("calibrate", error);
+  Log("wrote " + model_path);
+  return 0;
+}
+
+}  // namespace
 
 int RunCalibrate(int argc, char** argv) {
   auto app = MakeApp(
@@ -15,12 +51,16 @@ int RunCalibrate(int argc, char** argv) {
       "images (SET_DIR), or from detections in mrcal's corners.vnl format (--corners), writes the "
       "model file and prints the statistics table. Detections stored in a captured set for the "
       "same board are reused, the other images detected; an unreadable image or one of another "
-      "size is refused. Method and rules: docs/calibration.md; model file: docs/model-file.md.");
+      "size is refused. A rig set (a folder of camera folders, docs/rig-set.md) or --corners "
+      "NAME=FILE for each camera calibrates a rig into one rig model. Method and rules: "
+      "docs/calibration.md; model file: docs/model-file.md.");
   CalibrationInput input;
   std::string output, model = "central", image_size;
+  std::vector<std::string> corners;
   int holdout = 0;
   app->add_option("SET_DIR", input.set_dir,
-                  "captured set, or a folder of grid images (then --board)");
+                  "captured set, or a folder of grid images (then --board), or a rig set (one "
+                  "sub-folder per camera)");
   app->add_option("--board", input.board_spec,
                   "board SPEC, e.g. checkerboard:9x6:0.025 (default: the one SET_DIR records)");
   app->add_option("-o,--output", output,
@@ -30,8 +70,9 @@ int RunCalibrate(int argc, char** argv) {
   app->add_option("--model", model,
                   "central, noncentral, axial or auto (only central is available)")
       ->capture_default_str();
-  app->add_option("--corners", input.corners_path,
-                  "detections in mrcal's corners.vnl format instead of SET_DIR");
+  app->add_option("--corners", corners,
+                  "detections in mrcal's corners.vnl format instead of SET_DIR; for a rig, "
+                  "NAME=FILE once per camera (the first defines the rig frame)");
   app->add_option("--image-size", image_size, "WxH in pixels, with --corners (e.g. 1280x1024)");
   app->add_option("--corrections", input.corrections_path,
                   "corrections by hand applied to the detections (docs/corrections.md)");
@@ -56,6 +97,25 @@ int RunCalibrate(int argc, char** argv) {
   if (kind != CameraKind::kCentral) {
     return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
   }
+  const bool rig_corners =
+      corners.size() > 1 || (corners.size() == 1 && corners[0].find('=') != std::string::npos &&
+                             !std::filesystem::exists(corners[0]));
+  if (rig_corners || (corners.empty() && IsRigSetFolder(input.set_dir))) {
+    if (!corners.empty() && !input.set_dir.empty())
+      return Fail("calibrate", "give either RIG_DIR or --corners NAME=FILE per camera, not both");
+    if (holdout != 0 || !input.corrections_path.empty())
+      return Fail("calibrate", "--holdout and --corrections are not available for rigs yet");
+    RigCalibrationInput rig;
+    rig.rig_dir = input.set_dir;
+    rig.board_spec = input.board_spec;
+    rig.redetect = input.redetect;
+    std::string error;
+    if (!image_size.empty() &&
+        !ParseImageSize("--image-size", image_size, &rig.width, &rig.height, &error))
+      return Fail("calibrate", error);
+    return CalibrateRigInput(rig, rig_corners ? corners : std::vector<std::string>{}, output);
+  }
+  if (!corners.empty()) input.corners_path = corners[0];
   if (input.corners_path.empty() == input.set_dir.empty()) {
     return Fail("calibrate", "give either SET_DIR or --corners CORNERS.vnl");
   }

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "acquire/calibration_job.h"
+#include "acquire/render/render_rig.h"
 #include "acquire/render/renderer.h"
 #include "tools/command.h"
 
@@ -12,10 +13,45 @@ namespace {
 // A checkerboard whose squares stay large enough to detect in each camera's default image: wide
 // cameras squeeze a board of the same angular size into fewer pixels.
 std::string DefaultBoard(const std::string& camera) {
-  if (camera == "pinhole" || camera == "wavy" || camera == "window" || camera == "rig3") {
+  if (camera == "pinhole" || camera == "wavy" || camera == "window" || camera == "rig3" ||
+      camera == "rig") {
     return "checkerboard:9x6:0.03";
   }
   return "checkerboard:7x5:0.04";
+}
+
+// raycal render rig OUT_DIR: the rig of MakeRenderRig as a rig set.
+int RenderRig(const std::string& out_dir, const std::string& board_spec, int images, uint64_t seed,
+              const RenderSetOptions& options) {
+  std::string error;
+  Board board;
+  if (!ParseBoardSpec(board_spec, &board, &error)) return Fail("render", error);
+  const std::vector<RenderRigCamera> rig = MakeRenderRig();
+  SyntheticRigOptions plan;
+  plan.num_images = images;
+  plan.seed = seed;
+  std::vector<std::vector<SyntheticView>> views;
+  std::vector<SyntheticRigInstant> instants;
+  if (!MakeSyntheticRigViews(SyntheticRigCameras(rig), board, plan, &views, &instants, &error))
+    return Fail("render", error);
+  const auto start = std::chrono::steady_clock::now();
+  if (!RenderRigSet(rig, board, instants, options, out_dir, &error)) {
+    std::cerr << "\n";
+    return Fail("render", error);
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  int shared = 0;
+  for (const SyntheticRigInstant& instant : instants) shared += instant.cameras.size() > 1;
+  std::cerr << "\rraycal render: rig of " << rig.size() << " cameras, " << instants.size()
+            << " instants (" << shared << " planned for two cameras or more) of " << board.ToSpec()
+            << " in " << seconds << " s\n";
+  std::cout << "rig set: " << out_dir << " (";
+  for (size_t c = 0; c < rig.size(); ++c)
+    std::cout << (c ? ", " : "") << rig[c].name << "/ " << rig[c].camera->Name();
+  std::cout << "; " << instants.size() << " frames each)\n"
+            << "ground truth: " << out_dir << "/gt/rig.json and each camera's gt/\n";
+  return 0;
 }
 
 }  // namespace
@@ -31,18 +67,22 @@ int RunRender(int argc, char** argv) {
   uint64_t seed = 1;
   double noise = 0.5, blur = 0.5, vignetting = 0.0;
   bool no_rays = false;
-  app->add_option("CAMERA", camera_name,
-                  "pinhole (Brown-Conrady distortion), wavy (the pinhole with a non-radial wavy "
-                  "ripple, docs/evaluation.md), window (the pinhole behind a tilted flat window, "
-                  "slightly non-central), fisheye (equidistant, 195 degrees), "
-                  "hypercata (central catadioptric, 210 degrees), spherecata (non-central "
-                  "spherical mirror, 230 degrees) or rig3 (three pinholes side by side)")
+  app->add_option(
+         "CAMERA", camera_name,
+         "pinhole (Brown-Conrady distortion), wavy (the pinhole with a non-radial wavy "
+         "ripple, docs/evaluation.md), window (the pinhole behind a tilted flat window, "
+         "slightly non-central), fisheye (equidistant, 195 degrees), "
+         "hypercata (central catadioptric, 210 degrees), spherecata (non-central "
+         "spherical mirror, 230 degrees), rig3 (three pinholes side by side in one image) or rig "
+         "(a rig set of three cameras, two pinholes and a fisheye, with boards seen by "
+         "two or three at once: docs/rig-set.md)")
       ->required();
   app->add_option("OUT_DIR", out_dir, "new or empty folder for the set")->required();
   app->add_option("--board", board_spec,
                   "board SPEC (default: checkerboard:9x6:0.03 for pinhole, wavy, window and rig3, "
                   "checkerboard:7x5:0.04 for the wide cameras)");
-  app->add_option("--images", images, "number of images")->capture_default_str();
+  app->add_option("--images", images, "number of images (rig: board poses planned per camera)")
+      ->capture_default_str();
   app->add_option("--seed", seed, "seed of the pose plan and the noise")->capture_default_str();
   app->add_option("--noise-grey,--noise", noise,
                   "Gaussian noise sigma added to the images, grey levels of 0..255")
@@ -61,8 +101,24 @@ int RunRender(int argc, char** argv) {
   app->add_flag("--no-rays", no_rays, "skip gt/rays.npy (W x H x 48 bytes)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
+  RenderSetOptions options;
+  options.render.supersample = supersample;
+  options.render.noise_sigma = noise;
+  options.render.blur_sigma_px = blur;
+  options.render.vignetting = vignetting;
+  options.render.seed = seed;
+  options.write_rays = !no_rays;
+  options.progress = [](int done, int all) {
+    std::cerr << "\rraycal render: image " << done << "/" << all << std::flush;
+  };
   int width = 0, height = 0;
   std::string error;
+  if (camera_name == "rig") {
+    if (!size.empty() || plan != "chains")
+      return Fail("render", "rig: --image-size and --plan are fixed by the rig (docs/rig-set.md)");
+    return RenderRig(out_dir, board_spec.empty() ? DefaultBoard("rig") : board_spec, images, seed,
+                     options);
+  }
   if (!size.empty() && !ParseImageSize("--image-size", size, &width, &height, &error))
     return Fail("render", error);
   const std::unique_ptr<AnalyticCamera> camera =
@@ -80,16 +136,6 @@ int RunRender(int argc, char** argv) {
   const auto start = std::chrono::steady_clock::now();
   if (!MakeSyntheticViews(*camera, board, rig, &views, &error)) return Fail("render", error);
 
-  RenderSetOptions options;
-  options.render.supersample = supersample;
-  options.render.noise_sigma = noise;
-  options.render.blur_sigma_px = blur;
-  options.render.vignetting = vignetting;
-  options.render.seed = seed;
-  options.write_rays = !no_rays;
-  options.progress = [](int done, int all) {
-    std::cerr << "\rraycal render: image " << done << "/" << all << std::flush;
-  };
   if (!RenderCapturedSet(*camera, board, views, options, out_dir, &error)) {
     std::cerr << "\n";
     return Fail("render", error);

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "calib/model_io.h"
+#include "calib/rig_model_io.h"
 #include "tools/command.h"
 
 namespace raycal {
@@ -19,13 +20,28 @@ int RunUnproject(int argc, char** argv) {
               "--calibrated-only answers only inside the calibrated region.");
   std::string model_path;
   bool calibrated_only = false;
+  std::string camera_name;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
   app->add_flag("--calibrated-only", calibrated_only,
                 "nan outside the calibrated region (only measured rays)");
+  app->add_option(
+      "--camera", camera_name,
+      "for a rig model: the camera NAME; rays are in the rig frame (docs/model-file.md, "
+      "\"Rig model\")");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
   GenericCamera camera;
+  // rig_from_camera for --camera; identity otherwise.
+  Eigen::Isometry3d rig_from_camera = Eigen::Isometry3d::Identity();
   std::string error;
-  if (!ReadModel(model_path, &camera, nullptr, &error)) return Fail("unproject", error);
+  if (!camera_name.empty()) {
+    RigModelCamera found;
+    if (!ReadRigModelCamera(model_path, camera_name, &found, &error))
+      return Fail("unproject", error);
+    camera = std::move(found.camera);
+    rig_from_camera = found.rig_from_camera;
+  } else if (!ReadModel(model_path, &camera, nullptr, &error)) {
+    return Fail("unproject", error);
+  }
   std::string line;
   while (std::getline(std::cin, line)) {
     std::istringstream in(line);
@@ -36,6 +52,8 @@ int RunUnproject(int argc, char** argv) {
       std::printf("nan nan nan nan nan nan\n");
       continue;
     }
+    ray.origin = rig_from_camera * ray.origin;
+    ray.direction = rig_from_camera.linear() * ray.direction;
     std::printf("%.9g %.9g %.9g %.12g %.12g %.12g\n", ray.origin.x(), ray.origin.y(),
                 ray.origin.z(), ray.direction.x(), ray.direction.y(), ray.direction.z());
   }
