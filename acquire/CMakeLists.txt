@@ -48,6 +48,9 @@ raycal_add_test(acquire partial_checkerboard SOURCES detect/partial_checkerboard
 raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS raycal_acquire TIMEOUT 600)
 raycal_add_test(acquire calibration_job SOURCES calibration_job_test.cc DEPS raycal_acquire
   TIMEOUT 600)
-raycal_add_test(acquire rig_set SOURCES rig_set_test.cc DEPS raycal_acquire TIMEOUT 600)
+raycal_add_test(acquire rig_set SOURCES rig_set_test.cc DEPS raycal_acquire)
+# Renders, detects and calibrates a small rig: about 10 s in Release.
+raycal_add_test(acquire rig_calibration_job SOURCES rig_calibration_job_test.cc DEPS raycal_acquire
+  TIMEOUT 900)
 raycal_add_test(acquire corners_vnl SOURCES corners_vnl_test.cc DEPS raycal_acquire)
 raycal_add_test(acquire detection_corrections SOURCES detection_corrections_test.cc DEPS raycal_acquire)

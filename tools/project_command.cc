@@ -39,6 +39,11 @@ int RunProject(int argc, char** argv) {
     camera = std::move(found.camera);
     rig_from_camera = found.rig_from_camera;
   } else if (!ReadModel(model_path, &camera, nullptr, &error)) {
+    RigModel rig;
+    std::string rig_error;
+    if (ReadRigModel(model_path, &rig, &rig_error)) {
+      error = model_path + " is a rig model: give --camera NAME, one of " + rig.Names();
+    }
     return Fail("project", error);
   }
   GenericCamera::ProjectOptions options;

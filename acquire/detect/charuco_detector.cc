@@ -1,6 +1,8 @@
 // ChArUco boards through OpenCV 4.6's contrib aruco module. Everything that names the aruco API is
 // in this file, so a newer OpenCV (objdetect's cv::aruco::CharucoDetector) replaces only it.
 // Markers number the corners absolutely: partial views are detected and never relabelled.
+// Inverted boards (white squares and markers on black, e.g. caliscope's): when the image gives no
+// marker, its negative is searched too; the negative of an inverted board is an ordinary one.
 #include <algorithm>
 #include <opencv2/aruco/charuco.hpp>
 #include <opencv2/imgproc.hpp>
@@ -31,7 +33,13 @@ class CharucoDetector : public Detector {
     std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
     std::vector<int> marker_ids;
     cv::aruco::detectMarkers(gray, dictionary_, marker_corners, marker_ids, parameters_, rejected);
-    if (marker_ids.empty()) return true;
+    if (marker_ids.empty()) {
+      cv::Mat negative = 255 - gray;
+      cv::aruco::detectMarkers(negative, dictionary_, marker_corners, marker_ids, parameters_,
+                               rejected);
+      if (marker_ids.empty()) return true;
+      gray = negative;  // corners are interpolated and refined on the board's ordinary polarity
+    }
     std::vector<cv::Point2f> corners;
     std::vector<int> ids;
     cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, gray, charuco_, corners, ids);

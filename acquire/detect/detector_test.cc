@@ -392,6 +392,24 @@ TEST(Detector, CharucoPartialView) {
   }
 }
 
+// An inverted board (white squares and markers on black) is found at the same corners.
+TEST(Detector, CharucoInvertedBoard) {
+  const Board board = MakeBoard("charuco:5x7:0.04:0.03:DICT_4X4_1000");
+  const auto dictionary = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_1000);
+  const auto charuco = cv::aruco::CharucoBoard::create(5, 7, 0.04f, 0.03f, dictionary);
+  cv::Mat image;
+  charuco->draw(cv::Size(500, 700), image, 0, 1);  // 100 px per square
+  cv::Mat padded(800, 600, CV_8UC1, cv::Scalar(255));
+  image.copyTo(padded(cv::Rect(50, 50, 500, 700)));
+  const Detection detection = Detect(board, 255 - padded);
+  ASSERT_EQ(static_cast<int>(detection.points.size()), board.NumPoints());
+  for (const DetectedPoint& p : detection.points) {
+    const int row = p.point_id / 4, col = p.point_id % 4;
+    EXPECT_NEAR(p.pixel.x(), 50 + 100 * (col + 1) - 0.5, 0.6) << p.point_id;
+    EXPECT_NEAR(p.pixel.y(), 50 + 100 * (row + 1) - 0.5, 0.6) << p.point_id;
+  }
+}
+
 TEST(Detector, LiveModeTracksAMovingBoard) {
   const Board board = MakeBoard("checkerboard:9x6:0.04");
   const auto camera = Camera("pinhole");
