@@ -12,6 +12,7 @@ raycal_add_library(raycal_acquire
     corners_vnl.cc
     rig_calibration_job.cc
     rig_set.cc
+    rig_video.cc
     detection.cc
     detection_corrections.cc
     render/board_pattern.cc
@@ -49,6 +50,7 @@ raycal_add_test(acquire circle_grid SOURCES detect/circle_grid_test.cc DEPS rayc
 raycal_add_test(acquire calibration_job SOURCES calibration_job_test.cc DEPS raycal_acquire
   TIMEOUT 600)
 raycal_add_test(acquire rig_set SOURCES rig_set_test.cc DEPS raycal_acquire)
+raycal_add_test(acquire rig_video SOURCES rig_video_test.cc DEPS raycal_acquire opencv_videoio)
 # Renders, detects and calibrates a small rig: about 10 s in Release.
 raycal_add_test(acquire rig_calibration_job SOURCES rig_calibration_job_test.cc DEPS raycal_acquire
   TIMEOUT 900)

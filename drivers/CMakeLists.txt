@@ -8,8 +8,9 @@ raycal_add_library(raycal_drivers
     status.cc
     replay/image_folder.cc
     replay/replay_source.cc
+    replay/video_file.cc
   PUBLIC_DEPS opencv_core Threads::Threads
-  PRIVATE_DEPS opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS opencv_imgcodecs opencv_imgproc opencv_videoio)
 
 raycal_add_test(drivers pixel_conversion SOURCES pixel_conversion_test.cc
   DEPS raycal_drivers opencv_imgcodecs opencv_imgproc)
@@ -17,6 +18,8 @@ raycal_add_test(drivers image_folder SOURCES replay/image_folder_test.cc
   DEPS raycal_drivers opencv_imgcodecs)
 raycal_add_test(drivers replay SOURCES replay/replay_source_test.cc
   DEPS raycal_drivers opencv_imgcodecs)
+raycal_add_test(drivers video_file SOURCES replay/video_file_test.cc
+  DEPS raycal_drivers opencv_videoio)
 
 if(RAYCAL_WITH_ARAVIS)
   add_subdirectory(aravis)

@@ -8,6 +8,7 @@
 #include "acquire/calibration_job.h"
 #include "acquire/rig_calibration_job.h"
 #include "acquire/rig_set.h"
+#include "acquire/rig_video.h"
 #include "tools/command.h"
 
 namespace raycal {
@@ -57,6 +58,7 @@ int RunCalibrate(int argc, char** argv) {
   CalibrationInput input;
   std::string output, model = "central", image_size;
   std::vector<std::string> corners;
+  std::string frames_to;
   int holdout = 0;
   app->add_option("SET_DIR", input.set_dir,
                   "captured set, or a folder of grid images (then --board), or a rig set (one "
@@ -73,6 +75,10 @@ int RunCalibrate(int argc, char** argv) {
   app->add_option("--corners", corners,
                   "detections in mrcal's corners.vnl format instead of SET_DIR; for a rig, "
                   "NAME=FILE once per camera (the first defines the rig frame)");
+  app->add_option("--frames-to", frames_to,
+                  "with a video rig as SET_DIR (cam_N.mp4 and timestamps.csv, docs/rig-set.md): "
+                  "the new folder where its paired frames are written as a rig set, then "
+                  "calibrated");
   app->add_option("--image-size", image_size, "WxH in pixels, with --corners (e.g. 1280x1024)");
   app->add_option("--corrections", input.corrections_path,
                   "corrections by hand applied to the detections (docs/corrections.md)");
@@ -96,6 +102,19 @@ int RunCalibrate(int argc, char** argv) {
   }
   if (kind != CameraKind::kCentral) {
     return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
+  }
+  if (!input.set_dir.empty() && IsVideoRigFolder(input.set_dir)) {
+    if (frames_to.empty()) {
+      return Fail("calibrate", "'" + input.set_dir +
+                                   "' is a video rig: give --frames-to DIR, a new folder for its "
+                                   "paired frames");
+    }
+    std::string error;
+    if (!WriteRigSetFromVideos(input.set_dir, frames_to, Log, &error))
+      return Fail("calibrate", error);
+    input.set_dir = frames_to;
+  } else if (!frames_to.empty()) {
+    return Fail("calibrate", "--frames-to goes with a video rig (cam_N.mp4 and timestamps.csv)");
   }
   const bool rig_corners =
       corners.size() > 1 || (corners.size() == 1 && corners[0].find('=') != std::string::npos &&

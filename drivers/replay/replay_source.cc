@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "drivers/replay/image_folder.h"
+#include "drivers/replay/video_file.h"
 #include "drivers/source_lifecycle.h"
 
 namespace raycal {
@@ -34,6 +35,34 @@ std::string SizeText(int width, int height) {
   return std::to_string(width) + "x" + std::to_string(height);
 }
 
+}  // namespace
+
+Status ConfigureReplay(const SourceInfo& info, const StreamConfig& config, double* fps) {
+  const bool size_given = config.width != 0 || config.height != 0;
+  if (size_given && (config.width != info.width || config.height != info.height)) {
+    return Status(StatusCode::kUnsupported,
+                  "the replay of '" + info.device_id + "' cannot deliver " +
+                      SizeText(config.width, config.height) + ": its frames are " +
+                      SizeText(info.width, info.height));
+  }
+  if (!config.pixel_format.empty() && config.pixel_format != info.pixel_format) {
+    return Status(StatusCode::kUnsupported,
+                  "the replay of '" + info.device_id + "' cannot deliver pixel format " +
+                      config.pixel_format + ": its frames are " + info.pixel_format);
+  }
+  if (!std::isnan(config.exposure_us) || !std::isnan(config.gain_db)) {
+    return Status(StatusCode::kUnsupported,
+                  "a replay cannot set exposure or gain: its frames are recorded");
+  }
+  if (!(config.frames_per_second >= 0.0) || !std::isfinite(config.frames_per_second)) {
+    return Status(StatusCode::kInvalidArgument, "frames per second must be 0 or more");
+  }
+  if (config.frames_per_second > 0.0) *fps = config.frames_per_second;
+  return Status::Ok();
+}
+
+namespace {
+
 class ReplaySource final : public LifecycleSource {
  public:
   ReplaySource(std::vector<std::string> files, double fps, bool loop, SourceInfo info, int type)
@@ -49,27 +78,7 @@ class ReplaySource final : public LifecycleSource {
 
  private:
   Status DoConfigure(const StreamConfig& config) override {
-    const bool size_given = config.width != 0 || config.height != 0;
-    if (size_given && (config.width != info_.width || config.height != info_.height)) {
-      return Status(StatusCode::kUnsupported,
-                    "the replay of '" + info_.device_id + "' cannot deliver " +
-                        SizeText(config.width, config.height) + ": its frames are " +
-                        SizeText(info_.width, info_.height));
-    }
-    if (!config.pixel_format.empty() && config.pixel_format != info_.pixel_format) {
-      return Status(StatusCode::kUnsupported,
-                    "the replay of '" + info_.device_id + "' cannot deliver pixel format " +
-                        config.pixel_format + ": its frames are " + info_.pixel_format);
-    }
-    if (!std::isnan(config.exposure_us) || !std::isnan(config.gain_db)) {
-      return Status(StatusCode::kUnsupported,
-                    "a replay cannot set exposure or gain: its frames are recorded");
-    }
-    if (!(config.frames_per_second >= 0.0) || !std::isfinite(config.frames_per_second)) {
-      return Status(StatusCode::kInvalidArgument, "frames per second must be 0 or more");
-    }
-    if (config.frames_per_second > 0.0) fps_ = config.frames_per_second;
-    return Status::Ok();
+    return ConfigureReplay(info_, config, &fps_);
   }
 
   Status DoStart() override {
@@ -169,6 +178,7 @@ Status OpenReplaySource(const SourceUri& uri, std::unique_ptr<FrameSource>* sour
   bool loop = false;
   if (Status status = ParseParams(uri, &fps, &loop); !status.ok()) return status;
 
+  if (IsVideoFileName(uri.path)) return OpenVideoReplaySource(uri, fps, loop, source);
   std::vector<std::string> files;
   if (Status status = ListImageFiles(uri.path, &files); !status.ok()) {
     return Status(status.code(), "cannot replay: " + status.message());
