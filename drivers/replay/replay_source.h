@@ -1,4 +1,5 @@
-// The replay backend: a captured set, or any folder of images, served as a camera.
+// The replay backend: a captured set, or any folder of images, served as a camera; a PATH with a
+// video file name (drivers/replay/video_file.h) is replayed from the video instead.
 //
 // URI: replay:PATH[?fps=N&loop=1]
 //   PATH  a folder; its images (PNG, JPEG, PGM; not recursive, so gt/ and other subfolders are
