@@ -117,7 +117,10 @@ std::string ManifestText(const CapturedSet& set) {
                                    {"height", s.height},
                                    {"pixel_format", s.pixel_format},
                                    {"exposure_us", NumberOrNull(s.exposure_us)},
-                                   {"gain_db", NumberOrNull(s.gain_db)}});
+                                   {"gain_db", NumberOrNull(s.gain_db)},
+                                   {"frames_per_second", NumberOrNull(s.frames_per_second)},
+                                   {"exposure_mode", s.exposure_mode},
+                                   {"trigger", s.trigger}});
   }
   const std::pair<const char*, ordered_json> fields[] = {
       {"format", kFormatName},
@@ -158,7 +161,26 @@ class ManifestReader {
            in_.Int(*value, "source", "height", 0, kMax, &source->height) &&
            in_.String(*value, "source", "pixel_format", &source->pixel_format) &&
            in_.NumberOrNull(*value, "source", "exposure_us", &source->exposure_us) &&
-           in_.NumberOrNull(*value, "source", "gain_db", &source->gain_db);
+           in_.NumberOrNull(*value, "source", "gain_db", &source->gain_db) &&
+           OptionalControls(*value, source);
+  }
+
+  // Fields added to version 1 later (sets written before them lack them and stay readable).
+  bool OptionalControls(const json& source_json, SourceInfo* source) {
+    if (source_json.contains("frames_per_second") &&
+        !in_.NumberOrNull(source_json, "source", "frames_per_second", &source->frames_per_second))
+      return false;
+    if (source_json.contains("exposure_mode")) {
+      if (!in_.String(source_json, "source", "exposure_mode", &source->exposure_mode)) return false;
+      const std::string& mode = source->exposure_mode;
+      if (!mode.empty() && mode != kExposureManual && mode != kExposureAuto &&
+          mode != kExposureLocked)
+        return in_.Fail("source.exposure_mode", "is '" + mode +
+                                                    "', expected \"manual\", \"auto\", "
+                                                    "\"locked\" or \"\"");
+    }
+    return !source_json.contains("trigger") ||
+           in_.String(source_json, "source", "trigger", &source->trigger);
   }
 
   bool Detection(const json& frame, const std::string& where, const Board* board, int width,

@@ -1,5 +1,7 @@
 #include "drivers/frame_source.h"
 
+#include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "drivers/replay/replay_source.h"
@@ -108,6 +110,39 @@ Status OpenFrameSource(const std::string& uri, std::unique_ptr<FrameSource>* sou
   return Status(StatusCode::kInvalidArgument, "unknown source scheme '" + parsed.scheme + "' in '" +
                                                   uri +
                                                   "': use replay:, v4l2:, libcamera: or aravis:");
+}
+
+namespace {
+
+std::string RangeText(const char* name, const ControlRange& range, bool lockable) {
+  std::string line = name;
+  if (!range.available) return line + (range.has_auto ? " auto only" : " -");
+  char text[96];
+  if (std::isnan(range.min) || std::isnan(range.max))
+    std::snprintf(text, sizeof text, " (range not reported)");
+  else
+    std::snprintf(text, sizeof text, " %g..%g", range.min, range.max);
+  line += text;
+  if (range.has_auto) line += lockable ? " (auto, lock)" : " (auto)";
+  return line;
+}
+
+}  // namespace
+
+std::vector<std::string> SourceControls::Lines() const {
+  std::vector<std::string> lines;
+  for (const std::string& format : formats) lines.push_back("format " + format);
+  if (max_region_width > 0 && max_region_height > 0)
+    lines.push_back("region up to " + std::to_string(max_region_width) + "x" +
+                    std::to_string(max_region_height) + " (centred)");
+  lines.push_back(RangeText("fps", frames_per_second, false));
+  lines.push_back(RangeText("exposure_us", exposure_us, auto_exposure_lock));
+  lines.push_back(RangeText("gain_db", gain_db, auto_exposure_lock));
+  std::string trigger = "trigger";
+  if (software_trigger) trigger += " software";
+  for (const std::string& line : trigger_lines) trigger += " " + line;
+  lines.push_back(trigger == "trigger" ? "trigger - (free-running)" : trigger);
+  return lines;
 }
 
 std::vector<DeviceInfo> ListDevices(std::vector<std::string>* warnings,

@@ -62,7 +62,15 @@ struct StreamConfig {
   double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN: unchanged; < 0: auto
   double gain_db = std::numeric_limits<double>::quiet_NaN();      // NaN: unchanged; < 0: auto
   bool software_trigger = false;                                  // frames only on Trigger()
+  // Hardware trigger: the input line ("Line0", as SourceControls::trigger_lines names it) whose
+  // pulses start frames; empty: none. Refused (kUnsupported) by sources without such a line.
+  std::string trigger_line;
 };
+
+// How the exposure of a source is controlled, as recorded in session.json.
+inline constexpr const char* kExposureManual = "manual";  // a fixed exposure time
+inline constexpr const char* kExposureAuto = "auto";      // the camera adjusts it continuously
+inline constexpr const char* kExposureLocked = "locked";  // automatic until locked, then fixed
 
 // What the source is, as recorded in a captured set's session.json.
 struct SourceInfo {
@@ -74,6 +82,36 @@ struct SourceInfo {
   std::string pixel_format;                                       // native format on the wire
   double exposure_us = std::numeric_limits<double>::quiet_NaN();  // NaN where unknown
   double gain_db = std::numeric_limits<double>::quiet_NaN();
+  // The frame rate the source runs at, frames/s; NaN where unknown.
+  double frames_per_second = std::numeric_limits<double>::quiet_NaN();
+  std::string exposure_mode;  // kExposureManual, kExposureAuto, kExposureLocked; "" unknown
+  std::string trigger;        // "" free-running, "software", or the hardware line ("Line0")
+};
+
+// One numeric control as the device reports it.
+struct ControlRange {
+  bool available = false;  // the device has it and Configure sets it
+  double min = std::numeric_limits<double>::quiet_NaN();
+  double max = std::numeric_limits<double>::quiet_NaN();
+  bool has_auto = false;  // the device can also run it automatically (a negative value asks)
+};
+
+// What Configure can set on a source, with the device's ranges: for `raycal devices`.
+struct SourceControls {
+  // "FORMAT WxH [WxH...]" per pixel format Configure takes (the names of StreamConfig).
+  std::vector<std::string> formats;
+  // Any width x height region up to these (pixels) is taken, else only the sizes of `formats`.
+  int max_region_width = 0;
+  int max_region_height = 0;
+  ControlRange frames_per_second;   // frames/s
+  ControlRange exposure_us;         // microseconds
+  ControlRange gain_db;             // dB (a camera without a unit for gain: its raw number)
+  bool auto_exposure_lock = false;  // LockAutoExposure freezes a running automatic exposure
+  bool software_trigger = false;
+  std::vector<std::string> trigger_lines;  // hardware trigger inputs ("Line0")
+
+  // One line per control, e.g. "exposure_us 10..10000000 (auto, lock)".
+  std::vector<std::string> Lines() const;
 };
 
 // Counters since Start().
@@ -98,8 +136,16 @@ class FrameSource {
   virtual Status Trigger() {
     return Status(StatusCode::kUnsupported, "this source has no trigger");
   }
+  // While streaming with automatic exposure (and gain): fixes them at the values they have reached,
+  // for the rest of the stream, so that a calibration set does not change exposure mid-way.
+  // Info() then reports those values and exposure_mode kExposureLocked. kUnsupported on sources
+  // that cannot (SourceControls::auto_exposure_lock false).
+  virtual Status LockAutoExposure() {
+    return Status(StatusCode::kUnsupported, "this source cannot lock its exposure");
+  }
 
   virtual SourceInfo Info() const = 0;
+  virtual SourceControls Controls() const { return {}; }
   virtual SourceStats Stats() const { return {}; }
 };
 

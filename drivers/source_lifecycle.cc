@@ -1,5 +1,6 @@
 #include "drivers/source_lifecycle.h"
 
+#include <algorithm>
 #include <utility>
 
 namespace raycal {
@@ -18,6 +19,16 @@ Status LifecycleSource::Configure(const StreamConfig& config) {
   if (config.software_trigger && !has_software_trigger_) {
     return Status(StatusCode::kUnsupported,
                   name_ + " has no software trigger: it free-runs, so configure it without one");
+  }
+  if (!config.trigger_line.empty()) {
+    const std::vector<std::string> lines = Controls().trigger_lines;
+    if (std::find(lines.begin(), lines.end(), config.trigger_line) == lines.end()) {
+      std::string offered;
+      for (const std::string& line : lines) offered += (offered.empty() ? "" : ", ") + line;
+      return Status(StatusCode::kUnsupported,
+                    name_ + " has no hardware trigger input '" + config.trigger_line + "'" +
+                        (offered.empty() ? std::string(": it has none") : "; it has " + offered));
+    }
   }
   state_ = State::kOpened;
   Status status = DoConfigure(config);
@@ -59,6 +70,18 @@ Status LifecycleSource::Trigger() {
     return WrongState("Trigger() on a free-running stream; configure software_trigger to use it");
   }
   return DoTrigger();
+}
+
+Status LifecycleSource::LockAutoExposure() {
+  if (!Controls().auto_exposure_lock) {
+    return Status(StatusCode::kUnsupported, name_ + " cannot lock an automatic exposure");
+  }
+  if (state_ != State::kStreaming) return WrongState("LockAutoExposure() before Start()");
+  return DoLockAutoExposure();
+}
+
+Status LifecycleSource::DoLockAutoExposure() {
+  return Status(StatusCode::kUnsupported, name_ + " cannot lock an automatic exposure");
 }
 
 Status LifecycleSource::DoTrigger() {

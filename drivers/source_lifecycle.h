@@ -13,7 +13,9 @@
 // - Stop while streaming only; afterwards the source is configured, whatever the step answered.
 // - Trigger: kUnsupported on a source built without a software trigger; kWrongState unless
 //   streaming with StreamConfig::software_trigger. Configure with software_trigger on a source
-//   without one is kUnsupported.
+//   without one is kUnsupported, as is Configure with a trigger_line that Controls() does not list.
+// - LockAutoExposure: kUnsupported unless Controls().auto_exposure_lock; kWrongState unless
+//   streaming.
 //
 // All calls come from the consumer's thread (frame_source.h), so the state needs no lock. The
 // destructor of a backend must release a streaming device itself (streaming() tells).
@@ -34,6 +36,7 @@ class LifecycleSource : public FrameSource {
   Status NextFrame(Frame* frame, std::chrono::milliseconds timeout) final;
   Status Stop() final;
   Status Trigger() final;
+  Status LockAutoExposure() final;
 
  protected:
   // `name` says which source a wrong-state message is about ("/dev/video0", "camera
@@ -46,6 +49,8 @@ class LifecycleSource : public FrameSource {
   virtual Status DoStop() = 0;                                                      // streaming
   // Streaming with a software-triggered configuration; only on sources that have a trigger.
   virtual Status DoTrigger();
+  // Streaming; only on sources whose Controls() say auto_exposure_lock.
+  virtual Status DoLockAutoExposure();
 
   bool streaming() const { return state_ == State::kStreaming; }
   // The configuration of the last Configure that succeeded.

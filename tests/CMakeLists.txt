@@ -18,7 +18,7 @@ add_dependencies(test_tests_capture_gui raycal)
 if(RAYCAL_WITH_ARAVIS)
   # serve-gige in its own process as the peer of the aravis: backend (private network namespace).
   raycal_add_test(tests gige_replay SOURCES gige_replay_test.cc
-    DEPS raycal_drivers opencv_imgcodecs TIMEOUT 180)
+    DEPS raycal_drivers raycal_capture_test_scene opencv_imgcodecs TIMEOUT 180)
   add_dependencies(test_tests_gige_replay raycal)
 endif()
 raycal_add_benchmark(capture SOURCES capture_bench.cc DEPS raycal_capture_test_scene)

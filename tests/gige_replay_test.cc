@@ -17,8 +17,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
+#include "acquire/captured_set.h"
 #include "drivers/aravis/private_network.h"
 #include "drivers/frame_source.h"
+#include "tests/capture_test_scene.h"
 
 namespace raycal {
 namespace {
@@ -27,14 +29,15 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
-// A serve-gige process, ended by its PID when the test is done with it. Its standard error comes
-// through a pipe, so that tests wait for what it says (the "serving" line) instead of sleeping.
-class ServerProcess {
+// A raycal process (serve-gige, or capture as its client), ended by its PID when the test is done
+// with it. Its standard error comes through a pipe, so that tests wait for what it says (the
+// "serving" line) instead of sleeping.
+class RaycalProcess {
  public:
-  ServerProcess(const std::string& set_dir, const std::vector<std::string>& extra) {
+  explicit RaycalProcess(const std::vector<std::string>& raycal_args) {
     const std::string raycal = std::string(std::getenv("RAYCAL_BINARY_DIR")) + "/bin/raycal";
-    std::vector<std::string> args = {raycal, "serve-gige", set_dir, "--address", "127.0.0.1"};
-    args.insert(args.end(), extra.begin(), extra.end());
+    std::vector<std::string> args = {raycal};
+    args.insert(args.end(), raycal_args.begin(), raycal_args.end());
     int pipe_fds[2];
     if (pipe2(pipe_fds, O_CLOEXEC) != 0) return;
     pid_ = fork();
@@ -49,7 +52,7 @@ class ServerProcess {
     close(pipe_fds[1]);
     stderr_fd_ = pipe_fds[0];
   }
-  ~ServerProcess() {
+  ~RaycalProcess() {
     Kill(SIGKILL);
     if (stderr_fd_ >= 0) close(stderr_fd_);
   }
@@ -108,6 +111,21 @@ class ServerProcess {
   pid_t pid_ = -1;
   int stderr_fd_ = -1;
   std::string stderr_;
+};
+
+// serve-gige on `set_dir` at 127.0.0.1 with `extra` options.
+class ServerProcess : public RaycalProcess {
+ public:
+  ServerProcess(const std::string& set_dir, const std::vector<std::string>& extra)
+      : RaycalProcess(Args(set_dir, extra)) {}
+
+ private:
+  static std::vector<std::string> Args(const std::string& set_dir,
+                                       const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {"serve-gige", set_dir, "--address", "127.0.0.1"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  }
 };
 
 class GigeReplayTest : public ::testing::Test {
@@ -203,7 +221,7 @@ class GigeReplayTest : public ::testing::Test {
 
 TEST_F(GigeReplayTest, RecordedMono8SetArrivesPixelExact) {
   WriteSet(5, 640, 480, CV_8UC1);
-  auto source = ServeAndStart({"--fps", "50"});
+  auto source = ServeAndStart({"--fps", "50", "--loop"});
   ASSERT_NE(source, nullptr);
   ExpectWholeSetTwice(source.get());
   EXPECT_EQ(source->Stats().failed, 0u);
@@ -216,11 +234,26 @@ TEST_F(GigeReplayTest, RecordedMono8SetArrivesPixelExact) {
 
 TEST_F(GigeReplayTest, RecordedMono16SetLargerThanTheSimulatorsSensorArrivesPixelExact) {
   WriteSet(2, 2592, 1944, CV_16UC1);
-  auto source = ServeAndStart({"--fps", "10"});
+  auto source = ServeAndStart({"--fps", "10", "--loop"});
   ASSERT_NE(source, nullptr);
   EXPECT_EQ(source->Info().pixel_format, "Mono16");
   EXPECT_EQ(source->Info().width, 2592);
   ExpectWholeSetTwice(source.get());
+}
+
+TEST_F(GigeReplayTest, WithoutLoopEachFrameIsServedOnceThenNoMore) {
+  WriteSet(3, 320, 240, CV_8UC1);
+  auto source = ServeAndStart({"--fps", "50"});
+  ASSERT_NE(source, nullptr);
+  for (int i = 0; i < 3; ++i) {
+    Frame frame;
+    const Status status = source->NextFrame(&frame, milliseconds(5000));
+    ASSERT_TRUE(status.ok()) << status.ToString();
+    EXPECT_EQ(PngIndex(frame.image), i);
+  }
+  // At 50 frames/s a fourth frame would come within 20 ms; none comes in a second.
+  Frame frame;
+  EXPECT_EQ(source->NextFrame(&frame, milliseconds(1000)).code(), StatusCode::kTimeout);
 }
 
 TEST_F(GigeReplayTest, KilledServerIsDeviceLostWithinTheHeartbeatBound) {
@@ -287,7 +320,7 @@ TEST_F(GigeReplayTest, AFifoAmongTheFramesIsRefusedNamingIt) {
 
 TEST_F(GigeReplayTest, ASecondServerOnABusyPortIsRefusedAndTheFirstServesOn) {
   WriteSet(2, 64, 48, CV_8UC1);
-  auto source = ServeAndStart({"--fps", "50"});
+  auto source = ServeAndStart({"--fps", "50", "--loop"});
   ASSERT_NE(source, nullptr);
   ServerProcess second(set_dir_.string(), {});
   const int status = second.WaitForExit(std::chrono::seconds(30));
@@ -299,6 +332,49 @@ TEST_F(GigeReplayTest, ASecondServerOnABusyPortIsRefusedAndTheFirstServesOn) {
   const Status next = source->NextFrame(&frame, milliseconds(5000));
   EXPECT_TRUE(next.ok()) << next.ToString();
   EXPECT_GE(PngIndex(frame.image), 0);
+}
+
+// The brief's scripted session: `raycal capture` of a GigE camera with a fixed exposure and gain
+// records them as the camera reports them after applying them (the simulator keeps exposure in
+// whole microseconds and its gain as a raw integer, which SFNC cameras give in dB).
+TEST_F(GigeReplayTest, CaptureRecordsTheExposureAndGainTheCameraApplied) {
+  // A board held still at nine poses, three frames each, looped by the server.
+  const testing::PinholeScene scene = testing::DefaultScene();
+  int index = 0;
+  for (size_t i = 0; i < 9; ++i) {
+    const auto& p = testing::VariedPoses()[i];
+    const cv::Mat frame = scene.Render(scene.Pose(p[0], p[1], p[2], p[3], p[4]));
+    for (int k = 0; k < 3; ++k) {
+      char name[16];
+      std::snprintf(name, sizeof name, "%04d.png", index++);
+      ASSERT_TRUE(cv::imwrite((set_dir_ / name).string(), frame));
+    }
+  }
+  server_ = std::make_unique<ServerProcess>(set_dir_.string(),
+                                            std::vector<std::string>{"--fps", "30", "--loop"});
+  ASSERT_TRUE(server_->WaitForText("serving", std::chrono::seconds(30))) << server_->stderr_text();
+  const std::string output = set_dir_.string() + "_capture";
+  RaycalProcess capture({"capture", "--source", "aravis:127.0.0.1", "--board", scene.board.ToSpec(),
+                         "-o", output, "--headless", "--exposure-us", "5000", "--gain-db", "3",
+                         "--max-frames", "60"});
+  const int status = capture.WaitForExit(std::chrono::seconds(120));
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "wait status " << status << ": " << capture.stderr_text();
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
+  fs::remove_all(output);
+  EXPECT_EQ(set.source.driver, "aravis");
+  EXPECT_EQ(set.source.exposure_us, 5000.0);
+  EXPECT_EQ(set.source.gain_db, 3.0);
+  EXPECT_EQ(set.source.exposure_mode, kExposureManual);
+  EXPECT_NEAR(set.source.frames_per_second, 30.0, 0.01);
+  EXPECT_EQ(set.source.trigger, "");
+  EXPECT_EQ(set.width, 640);
+  // Every pose is held long enough to be accepted; at least most of them are in 60 frames.
+  EXPECT_GE(set.frames.size(), 6u) << capture.stderr_text();
+  EXPECT_NE(capture.stderr_text().find("ended after --max-frames 60"), std::string::npos)
+      << capture.stderr_text();
 }
 
 }  // namespace

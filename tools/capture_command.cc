@@ -3,7 +3,9 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 
@@ -82,6 +84,75 @@ class ProgressLine {
   std::chrono::steady_clock::time_point last_{};
 };
 
+// What the operator asked of the camera (--size ... --trigger), before it is applied.
+struct CameraRequest {
+  std::string size;  // "WxH", "" to leave it
+  StreamConfig config;
+  std::string auto_exposure;  // "", "on", "off" or "lock"
+  double settle_s = 2.0;      // seconds of automatic exposure before --auto-exposure lock locks it
+  std::string trigger;        // "", "software" or a hardware input line
+};
+
+// The StreamConfig of `request` for `source` (whose Controls() say which automatic modes exist);
+// false with a sentence naming the option.
+bool ConfigFor(const CameraRequest& request, const FrameSource& source, StreamConfig* config,
+               std::string* error) {
+  *config = request.config;
+  if (!request.size.empty()) {
+    int width = 0, height = 0;
+    char x = 0, rest = 0;
+    if (std::sscanf(request.size.c_str(), "%d%c%d%c", &width, &x, &height, &rest) != 3 ||
+        (x != 'x' && x != 'X') || width <= 0 || height <= 0) {
+      *error = "--size '" + request.size + "' is not WIDTHxHEIGHT in pixels, e.g. 1280x1024";
+      return false;
+    }
+    config->width = width;
+    config->height = height;
+  }
+  const std::string& mode = request.auto_exposure;
+  if (mode == "on" || mode == "lock") {
+    if (!std::isnan(config->exposure_us)) {
+      *error = "--exposure-us fixes the exposure, --auto-exposure " + mode +
+               " makes it automatic: give one of them";
+      return false;
+    }
+    const SourceControls controls = source.Controls();
+    if (!controls.exposure_us.has_auto && !controls.gain_db.has_auto) {
+      *error = "--auto-exposure " + mode + ": " + source.Info().uri +
+               " has neither automatic exposure nor automatic gain";
+      return false;
+    }
+    if (controls.exposure_us.has_auto) config->exposure_us = -1.0;
+    if (controls.gain_db.has_auto && std::isnan(config->gain_db)) config->gain_db = -1.0;
+  }
+  if (request.trigger == "software")
+    config->software_trigger = true;
+  else
+    config->trigger_line = request.trigger;
+  return true;
+}
+
+// Runs the source's automatic exposure for `settle_s`, discarding frames, then locks it.
+Status SettleAndLock(FrameSource* source, double settle_s) {
+  const auto until = std::chrono::steady_clock::now() +
+                     std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                         std::chrono::duration<double>(settle_s));
+  while (std::chrono::steady_clock::now() < until) {
+    Frame frame;
+    const Status status = source->NextFrame(&frame, std::chrono::milliseconds(200));
+    if (status.code() == StatusCode::kDeviceLost || status.code() == StatusCode::kEndOfStream)
+      return status;
+  }
+  return source->LockAutoExposure();
+}
+
+std::string NumberText(double value, const char* unit) {
+  if (std::isnan(value)) return std::string("unknown ") + unit;
+  char text[64];
+  std::snprintf(text, sizeof text, "%g %s", value, unit);
+  return text;
+}
+
 }  // namespace
 
 int RunCapture(int argc, char** argv) {
@@ -120,6 +191,40 @@ int RunCapture(int argc, char** argv) {
   app->add_option("--min-points", options.coverage.min_overlap_points,
                   "points a board must share with the first grid or the calibrated region to join")
       ->capture_default_str();
+  CameraRequest camera;
+  app->add_option("--size", camera.size,
+                  "image size WxH in pixels (a centred region on GigE cameras; default: the "
+                  "camera's)");
+  app->add_option("--pixel-format", camera.config.pixel_format,
+                  "the camera's pixel format as its backend names it (Mono8, YUYV, R8, ...; "
+                  "`raycal devices` lists them)");
+  app->add_option("--fps", camera.config.frames_per_second, "frame rate, frames/s")
+      ->check(CLI::PositiveNumber);
+  app->add_option("--exposure-us", camera.config.exposure_us,
+                  "fixed exposure time, microseconds (automatic exposure off)")
+      ->check(CLI::PositiveNumber);
+  app->add_option("--gain-db", camera.config.gain_db, "fixed gain, dB (automatic gain off)")
+      ->check(CLI::NonNegativeNumber);
+  app->add_option("--auto-exposure", camera.auto_exposure,
+                  "on: automatic exposure and gain during the capture; lock: automatic for "
+                  "--settle seconds, then fixed where they got to, so the set keeps one "
+                  "exposure; off: fixed at the camera's current values (default: as the camera "
+                  "is)")
+      ->check(CLI::IsMember({"on", "off", "lock"}));
+  app->add_option("--settle", camera.settle_s,
+                  "seconds automatic exposure runs before --auto-exposure lock fixes it")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app->add_option("--trigger", camera.trigger,
+                  "software: one frame per request, as fast as the session takes them; or a "
+                  "hardware input line (e.g. Line0) whose pulses start frames");
+  uint64_t max_frames = 0;
+  double duration_s = 0.0;
+  app->add_option("--max-frames", max_frames,
+                  "end the session after this many frames (for scripted sessions)")
+      ->check(CLI::PositiveNumber);
+  app->add_option("--duration", duration_s, "end the session after this many seconds")
+      ->check(CLI::PositiveNumber);
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   std::string error;
@@ -142,10 +247,33 @@ int RunCapture(int argc, char** argv) {
         "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
   std::unique_ptr<FrameSource> source;
   Status status = OpenFrameSource(uri, &source);
-  if (status.ok()) status = source->Configure(StreamConfig());
+  if (!status.ok())
+    return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
+  StreamConfig config;
+  if (!ConfigFor(camera, *source, &config, &error)) return Fail("capture", error);
+  status = source->Configure(config);
   if (status.ok()) status = source->Start();
   if (!status.ok())
     return Fail("capture", "cannot open the source " + uri + ": " + status.ToString());
+  // A set keeps one exposure: "lock" lets the automatic one settle first, "off" fixes it now.
+  const bool lock =
+      camera.auto_exposure == "lock" ||
+      (camera.auto_exposure == "off" && source->Info().exposure_mode == kExposureAuto);
+  if (lock) {
+    const double settle_s = camera.auto_exposure == "lock" ? camera.settle_s : 0.0;
+    if (settle_s > 0.0)
+      std::cerr << "raycal capture: automatic exposure settles for " << settle_s << " s\n";
+    if (Status locked = SettleAndLock(source.get(), settle_s); !locked.ok())
+      return Fail("capture", "cannot lock the exposure of " + uri + ": " + locked.ToString());
+  }
+  {
+    const SourceInfo info = source->Info();
+    std::cerr << "raycal capture: " << uri << " runs at " << info.width << "x" << info.height << " "
+              << info.pixel_format << ", " << NumberText(info.frames_per_second, "frames/s")
+              << ", exposure " << NumberText(info.exposure_us, "us")
+              << (info.exposure_mode.empty() ? "" : " (" + info.exposure_mode + ")") << ", gain "
+              << NumberText(info.gain_db, "dB") << "\n";
+  }
   std::unique_ptr<CaptureView> view;
   if (!headless) {
     view = CaptureView::Open("raycal capture", &error);
@@ -165,10 +293,28 @@ int RunCapture(int argc, char** argv) {
   bool failed = false;
   // The handlers end the capture loop; the calibration after it can be cut short by a second
   // Ctrl-C, which leaves the set as valid as ever.
+  const auto started = std::chrono::steady_clock::now();
   for (StopSignals signals;;) {
     if (signals.received() != 0) {
       ended_by = signals.received() == SIGINT ? "interrupted (SIGINT)" : "stopped (SIGTERM)";
       break;
+    }
+    if (max_frames > 0 && session->Progress().frames_seen >= max_frames) {
+      ended_by = "ended after --max-frames " + std::to_string(max_frames);
+      break;
+    }
+    if (duration_s > 0.0 &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count() >=
+            duration_s) {
+      ended_by = "ended after --duration " + NumberText(duration_s, "s");
+      break;
+    }
+    if (config.software_trigger) {
+      if (Status triggered = source->Trigger(); !triggered.ok()) {
+        error = "the software trigger failed (" + triggered.ToString() + ")";
+        failed = true;
+        break;
+      }
     }
     FrameDecision decision;
     const StepResult step = session->Step(&decision, &error);

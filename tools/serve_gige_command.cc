@@ -45,8 +45,9 @@ int RunServeGige(int argc, char** argv) {
       "serve-gige",
       "Serves a recorded set (a captured set or a folder of images) as a GigE Vision camera, so "
       "that rig software can be tested without the camera. Frames are held in memory and served "
-      "in order, looped, in the pixel format and region the client selects. Answers discovery on "
-      "the interface it listens on. Ends on Ctrl-C or SIGTERM. Format: docs/gige.md.");
+      "in order (once, or looped with --loop), in the pixel format and region the client "
+      "selects. Answers discovery on the interface it listens on. Ends on Ctrl-C or SIGTERM. "
+      "Format: docs/gige.md.");
   std::string set_dir;
   GigeServerOptions options;
   app->add_option("SET_DIR", set_dir, "the recorded set")->required();
@@ -61,7 +62,12 @@ int RunServeGige(int argc, char** argv) {
   app->add_option("--fps", options.frames_per_second, "initial frame rate, 0.1..1000 (default 25)");
   app->add_option("--lost-ratio", options.lost_packet_ratio,
                   "fraction of stream packets to drop, to test loss handling (default 0)");
+  bool loop = false;
+  app->add_flag("--loop", loop,
+                "serve the set again after its last frame, until stopped (default: each frame "
+                "once, then the camera stops acquiring)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+  options.loop = loop;
   // Refused before the set is loaded; Start checks again, as the port may be taken meanwhile.
   if (Status status = CheckGigeServerOptions(options); !status.ok())
     return Fail("serve-gige", status.message());
@@ -86,7 +92,7 @@ int RunServeGige(int argc, char** argv) {
   }
   std::cerr << "raycal serve-gige: serving " << set_dir << " (" << first.cols << "x" << first.rows
             << ") as GigE Vision camera " << options.serial_number << " on " << options.address
-            << "; Ctrl-C to stop" << std::endl;
+            << (loop ? ", looped" : ", each frame once") << "; Ctrl-C to stop" << std::endl;
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
   const uint64_t sent = server->frames_sent();

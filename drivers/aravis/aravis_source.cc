@@ -73,6 +73,22 @@ std::vector<std::string> AvailablePixelFormats(ArvCamera* camera, GError** error
   return result;
 }
 
+// "Mono8 2592x1944" for every pixel format of `camera` that raycal converts.
+std::vector<std::string> FormatLines(ArvCamera* camera) {
+  gint width = 0, height = 0;
+  arv_camera_get_sensor_size(camera, &width, &height, nullptr);
+  std::vector<std::string> lines;
+  for (const std::string& format : AvailablePixelFormats(camera, nullptr)) {
+    WireFormat wire;
+    if (ParseWireFormat(format, &wire))
+      lines.push_back(format + " " + std::to_string(width) + "x" + std::to_string(height));
+  }
+  return lines;
+}
+
+// Auto modes that mean "the camera adjusts it".
+bool IsAutomatic(ArvAuto mode) { return mode == ARV_AUTO_CONTINUOUS || mode == ARV_AUTO_ONCE; }
+
 struct Params {
   long long packet_size = 0;    // 0: auto
   long long socket_buffer = 0;  // 0: from the payload
@@ -100,6 +116,7 @@ class AravisSource final : public LifecycleSource {
   Status Connect();
   SourceInfo Info() const override { return info_; }
   SourceStats Stats() const override;
+  SourceControls Controls() const override;
 
  private:
   Status DoConfigure(const StreamConfig& config) override;
@@ -107,7 +124,11 @@ class AravisSource final : public LifecycleSource {
   Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override;
   Status DoStop() override;
   Status DoTrigger() override;
+  Status DoLockAutoExposure() override;
 
+  // Reads what the camera applied (region, format, frame rate, exposure, gain, trigger) into
+  // info_.
+  Status ReadApplied(const StreamConfig& config);
   Status ApplyConfig(const StreamConfig& config);
   Status ApplyPixelFormat(const std::string& requested);
   Status StartStream();
@@ -313,6 +334,8 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
     if (!arv_camera_is_software_trigger_supported(camera_, nullptr))
       return Status(StatusCode::kUnsupported, Name() + " has no software trigger");
     arv_camera_set_trigger(camera_, "Software", &error);
+  } else if (!config.trigger_line.empty()) {
+    arv_camera_set_trigger(camera_, config.trigger_line.c_str(), &error);
   } else {
     arv_camera_clear_triggers(camera_, &error);
   }
@@ -321,6 +344,12 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
       !status.ok())
     return status;
 
+  return ReadApplied(config);
+}
+
+Status AravisSource::ReadApplied(const StreamConfig& config) {
+  constexpr double kUnknown = std::numeric_limits<double>::quiet_NaN();
+  GError* error = nullptr;
   gint x = 0, y = 0;
   arv_camera_get_region(camera_, &x, &y, &info_.width, &info_.height, &error);
   if (Status status =
@@ -330,10 +359,21 @@ Status AravisSource::ApplyConfig(const StreamConfig& config) {
   info_.pixel_format = WireFormatName(format_);
   info_.exposure_us = arv_camera_is_exposure_time_available(camera_, nullptr)
                           ? arv_camera_get_exposure_time(camera_, nullptr)
-                          : std::numeric_limits<double>::quiet_NaN();
+                          : kUnknown;
   info_.gain_db = arv_camera_is_gain_available(camera_, nullptr)
                       ? arv_camera_get_gain(camera_, nullptr)
-                      : std::numeric_limits<double>::quiet_NaN();
+                      : kUnknown;
+  info_.frames_per_second = arv_camera_is_frame_rate_available(camera_, nullptr)
+                                ? arv_camera_get_frame_rate(camera_, nullptr)
+                                : kUnknown;
+  const bool exposure_auto = arv_camera_is_exposure_auto_available(camera_, nullptr) &&
+                             IsAutomatic(arv_camera_get_exposure_time_auto(camera_, nullptr));
+  const bool gain_auto = arv_camera_is_gain_auto_available(camera_, nullptr) &&
+                         IsAutomatic(arv_camera_get_gain_auto(camera_, nullptr));
+  info_.exposure_mode = exposure_auto || gain_auto      ? kExposureAuto
+                        : std::isnan(info_.exposure_us) ? ""
+                                                        : kExposureManual;
+  info_.trigger = config.software_trigger ? "software" : config.trigger_line;
   return Status::Ok();
 }
 
@@ -493,6 +533,69 @@ Status AravisSource::DoTrigger() {
   return status;
 }
 
+SourceControls AravisSource::Controls() const {
+  SourceControls controls;
+  if (camera_ == nullptr) return controls;
+  controls.formats = FormatLines(camera_);
+  gint width = 0, height = 0;
+  arv_camera_get_sensor_size(camera_, &width, &height, nullptr);
+  controls.max_region_width = width;
+  controls.max_region_height = height;
+  const auto range = [](bool available, void (*bounds)(ArvCamera*, double*, double*, GError**),
+                        ArvCamera* camera, ControlRange* out) {
+    out->available = available;
+    if (!available) return;
+    GError* error = nullptr;
+    bounds(camera, &out->min, &out->max, &error);
+    if (error != nullptr) {
+      out->min = out->max = std::numeric_limits<double>::quiet_NaN();
+      g_clear_error(&error);
+    }
+  };
+  range(arv_camera_is_frame_rate_available(camera_, nullptr), arv_camera_get_frame_rate_bounds,
+        camera_, &controls.frames_per_second);
+  range(arv_camera_is_exposure_time_available(camera_, nullptr),
+        arv_camera_get_exposure_time_bounds, camera_, &controls.exposure_us);
+  range(arv_camera_is_gain_available(camera_, nullptr), arv_camera_get_gain_bounds, camera_,
+        &controls.gain_db);
+  controls.exposure_us.has_auto = arv_camera_is_exposure_auto_available(camera_, nullptr);
+  controls.gain_db.has_auto = arv_camera_is_gain_auto_available(camera_, nullptr);
+  controls.auto_exposure_lock = controls.exposure_us.has_auto || controls.gain_db.has_auto;
+  controls.software_trigger = arv_camera_is_software_trigger_supported(camera_, nullptr);
+  guint n = 0;
+  const char** sources = arv_camera_dup_available_trigger_sources(camera_, &n, nullptr);
+  for (guint i = 0; sources != nullptr && i < n; ++i)
+    if (std::strcmp(sources[i], "Software") != 0) controls.trigger_lines.push_back(sources[i]);
+  g_free(sources);
+  return controls;
+}
+
+Status AravisSource::DoLockAutoExposure() {
+  if (lost_)
+    return Status(StatusCode::kDeviceLost, lost_reason_ + "; call Stop and Start to reopen it");
+  GError* error = nullptr;
+  // Each automatic control is read where it has got to and set to that value by hand.
+  if (arv_camera_is_exposure_auto_available(camera_, nullptr) &&
+      IsAutomatic(arv_camera_get_exposure_time_auto(camera_, &error)) && error == nullptr) {
+    const double exposure_us = arv_camera_get_exposure_time(camera_, &error);
+    if (error == nullptr) arv_camera_set_exposure_time_auto(camera_, ARV_AUTO_OFF, &error);
+    if (error == nullptr) arv_camera_set_exposure_time(camera_, exposure_us, &error);
+  }
+  if (error == nullptr && arv_camera_is_gain_auto_available(camera_, nullptr) &&
+      IsAutomatic(arv_camera_get_gain_auto(camera_, &error)) && error == nullptr) {
+    const double gain = arv_camera_get_gain(camera_, &error);
+    if (error == nullptr) arv_camera_set_gain_auto(camera_, ARV_AUTO_OFF, &error);
+    if (error == nullptr) arv_camera_set_gain(camera_, gain, &error);
+  }
+  Status status =
+      TakeError(&error, StatusCode::kUnsupported, Name() + " refuses to lock its exposure");
+  if (status.code() == StatusCode::kDeviceLost) return MarkLost(status.message());
+  if (!status.ok()) return status;
+  if (status = ReadApplied(config()); !status.ok()) return status;
+  info_.exposure_mode = kExposureLocked;
+  return Status::Ok();
+}
+
 void AravisSource::StopAcquisition() {
   GError* error = nullptr;
   arv_camera_stop_acquisition(camera_, &error);
@@ -605,14 +708,7 @@ Status ListAravisDevices(std::vector<DeviceInfo>* devices) {
     GError* error = nullptr;
     ArvCamera* camera = arv_camera_new(name.c_str(), &error);
     if (camera != nullptr) {
-      gint width = 0, height = 0;
-      arv_camera_get_sensor_size(camera, &width, &height, nullptr);
-      for (const std::string& format : AvailablePixelFormats(camera, nullptr)) {
-        WireFormat wire;
-        if (ParseWireFormat(format, &wire))
-          info.formats.push_back(format + " " + std::to_string(width) + "x" +
-                                 std::to_string(height));
-      }
+      info.formats = FormatLines(camera);
       g_object_unref(camera);
     } else {
       info.description += "; cannot open it to read its formats: " + std::string(error->message);

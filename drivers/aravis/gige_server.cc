@@ -22,6 +22,7 @@ struct GigeServer::Impl {
   ArvGvFakeCamera* gv_camera = nullptr;
   ArvFakeCamera* camera = nullptr;  // owned by gv_camera
   std::atomic<uint64_t> frames_sent{0};
+  bool loop = true;
 
   ~Impl() {
     // Joins the simulator's thread, the only caller of Fill, before the frames go.
@@ -42,7 +43,17 @@ struct GigeServer::Impl {
     // Aravis exposes it as const, and reports its received size (zero here), not its capacity.
     void* data = const_cast<void*>(arv_buffer_get_data(buffer, nullptr));
     const size_t size = arv_fake_camera_get_payload(impl->camera);
-    const cv::Mat& frame = impl->frames[impl->frames_sent.fetch_add(1) % impl->frames.size()];
+    const uint64_t index = impl->frames_sent.fetch_add(1);
+    if (!impl->loop && index + 1 >= impl->frames.size()) {
+      // The last frame (or, after a restart, a black one) is sent; then the acquisition stops,
+      // which the simulator's thread reads before its next frame.
+      arv_fake_camera_write_register(impl->camera, ARV_FAKE_CAMERA_REGISTER_ACQUISITION, 0);
+      if (index >= impl->frames.size()) {
+        std::memset(data, 0, size);
+        return;
+      }
+    }
+    const cv::Mat& frame = impl->frames[index % impl->frames.size()];
     const cv::Rect roi(static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_X_OFFSET)),
                        static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_Y_OFFSET)),
                        static_cast<int>(impl->Register(ARV_FAKE_CAMERA_REGISTER_WIDTH)),
@@ -163,6 +174,7 @@ Status GigeServer::Start(std::vector<cv::Mat> frames, const GigeServerOptions& o
 
   auto impl = std::make_unique<Impl>();
   impl->frames = std::move(frames);
+  impl->loop = options.loop;
   impl->gv_camera = ARV_GV_FAKE_CAMERA(g_object_new(
       ARV_TYPE_GV_FAKE_CAMERA, "interface-name", options.address.c_str(), "serial-number",
       options.serial_number.c_str(), "gvsp-lost-ratio", options.lost_packet_ratio, nullptr));

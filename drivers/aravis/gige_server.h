@@ -3,11 +3,12 @@
 // client, raycal's aravis: backend included, can open it by address, set its region, pixel
 // format, exposure, gain, frame rate and trigger, and stream. It backs `raycal serve-gige`.
 //
-// Frames are served in order and looped: each outgoing GigE Vision frame is the next frame of the
-// sequence, converted to the pixel format the client selected (drivers/pixel_conversion.h)
-// and cut to the region it selected. The sensor size registers are set to the frames' size, so
-// any size is served (the simulator's own limit is 2048x2048), and the full frame is the default
-// region. Exposure and gain are accepted but do not change the pixels: the frames are recordings.
+// Frames are served in order, looped or once (GigeServerOptions::loop): each outgoing GigE Vision
+// frame is the next frame of the sequence, converted to the pixel format the client selected
+// (drivers/pixel_conversion.h) and cut to the region it selected. The sensor size registers are set
+// to the frames' size, so any size is served (the simulator's own limit is 2048x2048), and the full
+// frame is the default region. Exposure and gain are accepted but do not change the pixels: the
+// frames are recordings.
 //
 // Safety: the server answers discovery broadcasts on the interface it listens on. Tests run it in
 // a private network namespace (drivers/aravis/private_network.h) on 127.0.0.1.
@@ -42,6 +43,10 @@ struct GigeServerOptions {
   // How often the simulator looks for a software trigger: the upper bound of trigger latency is
   // its inverse. Its default (25 Hz) would make triggered capture slow.
   double trigger_poll_hz = 1000.0;
+  // true: after the last frame the first follows again. false: each frame is sent once, then the
+  // camera stops acquiring (it stays on the network and answers control; a client that starts
+  // acquisition again gets one black frame and nothing more), as a camera whose scene ended.
+  bool loop = true;
 };
 
 // Checks `options` without the frames, so that a program can refuse them before loading any:

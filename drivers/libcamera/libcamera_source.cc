@@ -74,6 +74,10 @@ class LibcameraSource final : public LifecycleSource {
     info.pixel_format = format_.drm_fourcc ? LibcameraFormatName(format_.drm_fourcc) : "";
     if (controls_.exposure_us) info.exposure_us = *controls_.exposure_us;
     if (controls_.analogue_gain) info.gain_db = 20.0 * std::log10(*controls_.analogue_gain);
+    if (controls_.frame_duration_us && *controls_.frame_duration_us > 0)
+      info.frames_per_second = 1e6 / static_cast<double>(*controls_.frame_duration_us);
+    if (controls_.auto_exposure)
+      info.exposure_mode = *controls_.auto_exposure ? kExposureAuto : kExposureManual;
     return info;
   }
 

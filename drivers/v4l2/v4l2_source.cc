@@ -170,7 +170,49 @@ class V4l2Source final : public LifecycleSource {
     info.height = static_cast<int>(format_.height);
     info.pixel_format = format_.pixelformat ? FourccName(format_.pixelformat) : "";
     info.exposure_us = exposure_us_;
+    // What the device reports now, where it says.
+    v4l2_streamparm parm{};
+    parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    if (fd_ >= 0 && io_.Ioctl(fd_, VIDIOC_G_PARM, &parm) == 0 &&
+        parm.parm.capture.timeperframe.numerator > 0)
+      info.frames_per_second = static_cast<double>(parm.parm.capture.timeperframe.denominator) /
+                               parm.parm.capture.timeperframe.numerator;
+    int32_t mode = 0, units = 0;
+    if (GetControl(V4L2_CID_EXPOSURE_AUTO, &mode)) {
+      const bool manual = mode == V4L2_EXPOSURE_MANUAL;
+      info.exposure_mode = !manual            ? kExposureAuto
+                           : exposure_locked_ ? kExposureLocked
+                                              : kExposureManual;
+      if (manual && GetControl(V4L2_CID_EXPOSURE_ABSOLUTE, &units))
+        info.exposure_us = static_cast<double>(units) * 100.0;
+    } else if (!std::isnan(exposure_us_)) {
+      info.exposure_mode = kExposureManual;
+    }
     return info;
+  }
+
+  SourceControls Controls() const override {
+    SourceControls controls;
+    if (fd_ < 0) return controls;
+    for (uint32_t fourcc : EnumerateFourccs(io_, fd_))
+      if (IsConvertibleFourcc(fourcc))
+        controls.formats.push_back(FourccName(fourcc) + " " + FrameSizesText(io_, fd_, fourcc));
+    v4l2_streamparm parm{};
+    parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    // V4L2 lists frame intervals per format and size; the range is not summarised here.
+    controls.frames_per_second.available = io_.Ioctl(fd_, VIDIOC_G_PARM, &parm) == 0 &&
+                                           (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME);
+    v4l2_queryctrl query;
+    if (QueryControl(V4L2_CID_EXPOSURE_ABSOLUTE, &query)) {
+      controls.exposure_us.available = true;
+      controls.exposure_us.min = query.minimum * 100.0;  // V4L2 counts 100 us
+      controls.exposure_us.max = query.maximum * 100.0;
+    }
+    controls.exposure_us.has_auto = QueryControl(V4L2_CID_EXPOSURE_AUTO, &query);
+    controls.auto_exposure_lock = controls.exposure_us.has_auto && controls.exposure_us.available;
+    // V4L2 gain has no unit: only its automatic mode is a StreamConfig::gain_db (?gain=N sets it).
+    controls.gain_db.has_auto = QueryControl(V4L2_CID_AUTOGAIN, &query);
+    return controls;
   }
 
   SourceStats Stats() const override { return stats_; }
@@ -313,6 +355,7 @@ class V4l2Source final : public LifecycleSource {
   }
 
   Status ApplyConfig(const StreamConfig& config) {
+    exposure_locked_ = false;
     Status status;
     const uint32_t fourcc = ChooseFourcc(config, EnumerateFourccs(io_, fd_), &status);
     if (!status.ok()) return status;
@@ -414,8 +457,44 @@ class V4l2Source final : public LifecycleSource {
     return Status::Ok();
   }
 
+  // Automatic exposure (and gain) fixed where they are: the exposure the device reached, read
+  // back, is set by hand; automatic gain is switched off at its current value.
+  Status DoLockAutoExposure() override {
+    if (lost_) {
+      return Status(
+          StatusCode::kDeviceLost,
+          "the camera " + uri_.path + " went away (unplugged?); plug it in and Start again");
+    }
+    int32_t mode = 0, units = 0;
+    if (GetControl(V4L2_CID_EXPOSURE_AUTO, &mode) && mode != V4L2_EXPOSURE_MANUAL) {
+      if (!GetControl(V4L2_CID_EXPOSURE_ABSOLUTE, &units))
+        return Status(StatusCode::kUnsupported,
+                      uri_.path + " does not report the exposure its automatic mode chose");
+      if (Status s = SetControl(V4L2_CID_EXPOSURE_AUTO, "auto exposure", V4L2_EXPOSURE_MANUAL);
+          !s.ok())
+        return s;
+      if (Status s = SetControl(V4L2_CID_EXPOSURE_ABSOLUTE, "exposure", units); !s.ok()) return s;
+      exposure_us_ = static_cast<double>(units) * 100.0;
+    }
+    int32_t auto_gain = 0;
+    if (GetControl(V4L2_CID_AUTOGAIN, &auto_gain) && auto_gain != 0) {
+      if (Status s = SetControl(V4L2_CID_AUTOGAIN, "auto gain", 0); !s.ok()) return s;
+    }
+    exposure_locked_ = true;
+    return Status::Ok();
+  }
+
+  bool GetControl(uint32_t id, int32_t* value) const {
+    v4l2_queryctrl query;
+    if (fd_ < 0 || !QueryControl(id, &query)) return false;
+    v4l2_control control{id, 0};
+    if (io_.Ioctl(fd_, VIDIOC_G_CTRL, &control) < 0) return false;
+    *value = control.value;
+    return true;
+  }
+
   // False when the device has no such control, or has it disabled.
-  bool QueryControl(uint32_t id, v4l2_queryctrl* query) {
+  bool QueryControl(uint32_t id, v4l2_queryctrl* query) const {
     *query = {};
     query->id = id;
     return io_.Ioctl(fd_, VIDIOC_QUERYCTRL, query) == 0 &&
@@ -553,6 +632,7 @@ class V4l2Source final : public LifecycleSource {
   bool lost_ = false;
   v4l2_pix_format format_{};
   double exposure_us_ = std::numeric_limits<double>::quiet_NaN();
+  bool exposure_locked_ = false;  // LockAutoExposure ran since the last Configure
   std::vector<MappedBuffer> buffers_;
   std::optional<uint32_t> last_sequence_;
   SourceStats stats_;
