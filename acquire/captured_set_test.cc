@@ -45,6 +45,8 @@ class CapturedSetTest : public testing::Test {
     source.height = 30;
     source.pixel_format = "GREY";
     source.exposure_us = 8000.0;  // gain stays unknown (NaN)
+    source.frames_per_second = 30.0;
+    source.exposure_mode = kExposureLocked;
     return source;
   }
 
@@ -94,6 +96,27 @@ bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
 #define EXPECT_MENTIONS(text, part) \
   EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
 
+// Sets written before the frame rate, exposure mode and trigger were recorded stay readable.
+TEST_F(CapturedSetTest, ASetWithoutTheLaterSourceFieldsReadsThemAsUnknown) {
+  WriteSet(1);
+  nlohmann::json manifest = Manifest();
+  for (const char* key : {"frames_per_second", "exposure_mode", "trigger"}) {
+    ASSERT_TRUE(manifest["source"].contains(key)) << key;
+    manifest["source"].erase(key);
+  }
+  WriteManifest(manifest);
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(dir_, &set, &error)) << error;
+  EXPECT_TRUE(std::isnan(set.source.frames_per_second));
+  EXPECT_EQ(set.source.exposure_mode, "");
+  EXPECT_EQ(set.source.exposure_us, 8000.0);
+
+  manifest["source"]["exposure_mode"] = "sometimes";
+  WriteManifest(manifest);
+  EXPECT_MENTIONS(ReadError(dir_), "source.exposure_mode is 'sometimes', expected \"manual\"");
+}
+
 TEST_F(CapturedSetTest, WritesAndReadsBackEveryField) {
   const std::vector<cv::Mat> images = WriteSet(3);
   CapturedSet set;
@@ -111,6 +134,9 @@ TEST_F(CapturedSetTest, WritesAndReadsBackEveryField) {
   EXPECT_EQ(set.source.width, 40);
   EXPECT_EQ(set.source.exposure_us, 8000.0);
   EXPECT_TRUE(std::isnan(set.source.gain_db));
+  EXPECT_EQ(set.source.frames_per_second, 30.0);
+  EXPECT_EQ(set.source.exposure_mode, kExposureLocked);
+  EXPECT_EQ(set.source.trigger, "");
   ASSERT_EQ(set.frames.size(), 3u);
   for (size_t i = 0; i < 3; ++i) {
     EXPECT_EQ(set.frames[i].file, "000" + std::to_string(i) + ".png");

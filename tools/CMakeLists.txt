@@ -26,7 +26,7 @@ target_link_libraries(raycal_tools PRIVATE opencv_ccalib opencv_calib3d)
 add_executable(raycal raycal_main.cc)
 target_link_libraries(raycal PRIVATE raycal_tools)
 
-raycal_add_test(tools devices_command SOURCES devices_command_test.cc DEPS raycal_tools)
+raycal_add_test(tools devices_command SOURCES devices_command_test.cc DEPS raycal_tools opencv_imgcodecs)
 raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS raycal_tools TIMEOUT 600)
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)

@@ -1,21 +1,51 @@
 #include <cstdlib>
 #include <iostream>
+#include <memory>
 
 #include "drivers/frame_source.h"
 #include "tools/command.h"
 
 namespace raycal {
+namespace {
+
+// Opens `uri` and prints what `raycal capture` can set on it, with the device's ranges. False with
+// the reason in *error when it cannot be opened (busy, gone).
+bool PrintControls(const std::string& uri, std::string* error) {
+  std::unique_ptr<FrameSource> source;
+  if (Status status = OpenFrameSource(uri, &source); !status.ok()) {
+    *error = status.ToString();
+    return false;
+  }
+  std::cout << "    controls:\n";
+  for (const std::string& line : source->Controls().Lines()) std::cout << "      " << line << "\n";
+  return true;
+}
+
+}  // namespace
 
 int RunDevices(int argc, char** argv) {
   auto app = MakeApp("devices",
                      "Lists the cameras of every capture backend built in, with the source URI to "
-                     "pass to 'raycal capture --source' and their pixel formats and sizes. Sends "
-                     "nothing on the network unless --gige is given.");
+                     "pass to 'raycal capture --source', their pixel formats and sizes, and the "
+                     "controls 'raycal capture' can set (frame rate, exposure in us, gain in dB, "
+                     "automatic exposure and its lock, triggers) with their ranges. Sends nothing "
+                     "on the network unless --gige is given.");
   bool gige = false;
+  std::string only;
   app->add_flag("--gige", gige,
                 "also run GigE Vision discovery, which BROADCASTS discovery packets on every "
                 "network interface; use it only on a camera network you may probe");
+  app->add_option("--source", only,
+                  "list only this camera, opened by its URI (e.g. aravis:192.168.1.20, which "
+                  "sends packets to that address only)");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
+
+  std::string error;
+  if (!only.empty()) {
+    std::cout << only << "\n";
+    if (!PrintControls(only, &error)) return Fail("devices", "cannot open " + only + ": " + error);
+    return 0;
+  }
 
   ListDevicesOptions options;
   options.network_discovery = gige;
@@ -30,6 +60,8 @@ int RunDevices(int argc, char** argv) {
   for (const DeviceInfo& device : devices) {
     std::cout << device.uri << "  " << device.description << "\n";
     for (const std::string& format : device.formats) std::cout << "    " << format << "\n";
+    if (!PrintControls(device.uri, &error))
+      std::cout << "    controls: cannot open it to read them (" << error << ")\n";
   }
   std::string searched, not_searched;
   for (const BackendSearch& search : searches) {

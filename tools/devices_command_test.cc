@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
@@ -60,6 +64,27 @@ TEST(DevicesCommand, SaysWhatItSearchedAndThatGigeNeedsTheFlag) {
   EXPECT_NE(summary.find("v4l2"), std::string::npos) << summary;
   EXPECT_NE(summary.find("aravis ("), std::string::npos) << summary;
   EXPECT_NE(summary.find("--gige"), std::string::npos) << summary;
+}
+
+TEST(DevicesCommand, OneSourceIsOpenedAndItsControlsListed) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("raycal_devices_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(cv::imwrite((dir / "0000.png").string(), cv::Mat(48, 64, CV_8UC1, cv::Scalar(9))));
+  std::string out;
+  const int code = RunDevicesCommand({"devices", "--source", "replay:" + dir.string()}, &out);
+  std::filesystem::remove_all(dir);
+  ASSERT_EQ(code, 0) << out;
+  EXPECT_NE(out.find("    controls:\n      format Mono8 64x48\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("      exposure_us -\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("      trigger - (free-running)\n"), std::string::npos) << out;
+
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(RunDevicesCommand({"devices", "--source", "replay:" + dir.string()}, &out), 1);
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("raycal devices: error: cannot open replay:" + dir.string()),
+            std::string::npos)
+      << err;
 }
 
 TEST(DevicesCommand, HelpWarnsThatGigeBroadcasts) {

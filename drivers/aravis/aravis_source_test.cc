@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <opencv2/core.hpp>
 #include <thread>
@@ -178,6 +179,64 @@ TEST_F(AravisSourceTest, SoftwareTriggerGivesOneFramePerTrigger) {
     EXPECT_GE(MatchIndex(frames_, frame.image), 0);
   }
   EXPECT_EQ(source->NextFrame(&frame, milliseconds(300)).code(), StatusCode::kTimeout);
+}
+
+// The simulator's GenICam description: ExposureTimeAbs 10..10000000 us without automatic mode,
+// GainRaw 0..10 with GainAuto, AcquisitionFrameRate from its 1000..10000000 us frame period,
+// trigger sources Line0 and Software.
+TEST_F(AravisSourceTest, ControlsAreTheCamerasFeaturesWithTheirRanges) {
+  Serve(RandomFrames(2, 320, 240, CV_8UC1), Fast());
+  auto source = Open();
+  ASSERT_NE(source, nullptr);
+  const SourceControls controls = source->Controls();
+  EXPECT_EQ(controls.max_region_width, 320);
+  EXPECT_EQ(controls.max_region_height, 240);
+  EXPECT_NE(std::find(controls.formats.begin(), controls.formats.end(), "Mono8 320x240"),
+            controls.formats.end());
+  EXPECT_TRUE(controls.exposure_us.available);
+  EXPECT_EQ(controls.exposure_us.min, 10.0);
+  EXPECT_EQ(controls.exposure_us.max, 1e7);
+  EXPECT_FALSE(controls.exposure_us.has_auto);
+  EXPECT_TRUE(controls.gain_db.available);
+  EXPECT_EQ(controls.gain_db.min, 0.0);
+  EXPECT_EQ(controls.gain_db.max, 10.0);
+  EXPECT_TRUE(controls.gain_db.has_auto);
+  EXPECT_TRUE(controls.auto_exposure_lock);
+  EXPECT_NEAR(controls.frames_per_second.min, 0.1, 1e-9);
+  EXPECT_NEAR(controls.frames_per_second.max, 1000.0, 1e-9);
+  EXPECT_TRUE(controls.software_trigger);
+  EXPECT_EQ(controls.trigger_lines, std::vector<std::string>{"Line0"});
+
+  StreamConfig config;
+  config.trigger_line = "Line7";
+  const Status refused = source->Configure(config);
+  EXPECT_EQ(refused.code(), StatusCode::kUnsupported);
+  EXPECT_NE(refused.message().find("has Line0"), std::string::npos) << refused.message();
+  config.trigger_line = "Line0";
+  ASSERT_TRUE(source->Configure(config).ok());
+  EXPECT_EQ(source->Info().trigger, "Line0");
+}
+
+TEST_F(AravisSourceTest, LockKeepsTheGainTheAutomaticModeReached) {
+  StreamConfig config;
+  config.exposure_us = 5000;
+  config.gain_db = -1;  // GainAuto Continuous
+  auto source = ServeAndStart(RandomFrames(2, 64, 48, CV_8UC1), config);
+  ASSERT_NE(source, nullptr);
+  EXPECT_EQ(source->Info().exposure_mode, kExposureAuto);
+  const double gain = source->Info().gain_db;
+  ASSERT_TRUE(source->LockAutoExposure().ok());
+  const SourceInfo locked = source->Info();
+  EXPECT_EQ(locked.exposure_mode, kExposureLocked);
+  EXPECT_EQ(locked.gain_db, gain);
+  EXPECT_EQ(locked.exposure_us, 5000.0);
+  // The camera itself says its automatic gain is off now: reopened, it reports manual.
+  ASSERT_TRUE(source->Stop().ok());
+  source.reset();
+  auto reopened = Open();
+  ASSERT_NE(reopened, nullptr);
+  ASSERT_TRUE(reopened->Configure({}).ok());
+  EXPECT_EQ(reopened->Info().exposure_mode, kExposureManual);
 }
 
 TEST_F(AravisSourceTest, LostPacketsGiveCountedIncompleteFramesAndNoDamagedOnes) {

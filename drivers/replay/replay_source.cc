@@ -44,8 +44,18 @@ class ReplaySource final : public LifecycleSource {
         info_(std::move(info)),
         type_(type) {}
 
-  SourceInfo Info() const override { return info_; }
+  SourceInfo Info() const override {
+    SourceInfo info = info_;
+    if (fps_ > 0.0) info.frames_per_second = fps_;
+    return info;
+  }
   SourceStats Stats() const override { return stats_; }
+  SourceControls Controls() const override {
+    SourceControls controls;  // a recording: its one format and size, paced at any rate
+    controls.formats = {info_.pixel_format + " " + SizeText(info_.width, info_.height)};
+    controls.frames_per_second.available = true;
+    return controls;
+  }
 
  private:
   Status DoConfigure(const StreamConfig& config) override {

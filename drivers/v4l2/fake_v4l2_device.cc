@@ -163,6 +163,9 @@ void FakeV4l2Device::DropFrames(uint32_t count, size_t index) {
 void FakeV4l2Device::FlagNextFrameError(size_t index) { nodes_.at(index)->error_next = true; }
 void FakeV4l2Device::TruncateNextFrame(size_t index) { nodes_.at(index)->truncate_next = true; }
 
+void FakeV4l2Device::ChangeControl(uint32_t id, int32_t value, size_t index) {
+  nodes_.at(index)->controls.at(id) = value;
+}
 int32_t FakeV4l2Device::ControlValue(uint32_t id, size_t index) const {
   return nodes_.at(index)->controls.at(id);
 }

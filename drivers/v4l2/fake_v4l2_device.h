@@ -85,6 +85,8 @@ class FakeV4l2Device : public V4l2Io {
   void DropFrames(uint32_t count, size_t index = 0);  // the next `count` sequence numbers are lost
   void FlagNextFrameError(size_t index = 0);          // the next buffer has V4L2_BUF_FLAG_ERROR
   void TruncateNextFrame(size_t index = 0);           // the next buffer holds half its bytes
+  // A control changed by the camera itself, as an automatic exposure moves its exposure time.
+  void ChangeControl(uint32_t id, int32_t value, size_t index = 0);
 
   // Inspection for tests.
   int32_t ControlValue(uint32_t id, size_t index = 0) const;

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -321,6 +322,54 @@ TEST(V4l2Source, ExposureGainAndFrameRateReachTheControls) {
   status = automatic->Configure(config);
   EXPECT_EQ(status.code(), StatusCode::kUnsupported);
   EXPECT_NE(status.message().find("outside the range"), std::string::npos);
+}
+
+TEST(V4l2Source, ControlsListTheDevicesRangesInMicroseconds) {
+  FakeV4l2Device device(Camera(V4L2_PIX_FMT_YUYV, 32, 16));
+  auto source = Open(device, "v4l2:/dev/video0");
+  const SourceControls controls = source->Controls();
+  ASSERT_EQ(controls.formats.size(), 1u);
+  EXPECT_EQ(controls.formats[0].rfind("YUYV 32x16", 0), 0u) << controls.formats[0];
+  EXPECT_TRUE(controls.frames_per_second.available);
+  EXPECT_TRUE(controls.exposure_us.available);
+  EXPECT_EQ(controls.exposure_us.min, 100.0);  // the fake's 1..10000 in 100 us units
+  EXPECT_EQ(controls.exposure_us.max, 1e6);
+  EXPECT_TRUE(controls.exposure_us.has_auto);
+  EXPECT_TRUE(controls.auto_exposure_lock);
+  EXPECT_FALSE(controls.gain_db.available);  // V4L2 gain has no unit
+  EXPECT_TRUE(controls.gain_db.has_auto);
+  EXPECT_FALSE(controls.software_trigger);
+  EXPECT_TRUE(controls.trigger_lines.empty());
+  StreamConfig config;
+  config.trigger_line = "Line0";
+  EXPECT_EQ(source->Configure(config).code(), StatusCode::kUnsupported);
+}
+
+TEST(V4l2Source, LockFixesTheExposureTheAutomaticModeReached) {
+  FakeV4l2Device device(Camera(V4L2_PIX_FMT_GREY, 16, 16));
+  auto source = Open(device, "v4l2:/dev/video0");
+  StreamConfig config;
+  config.exposure_us = -1;
+  config.gain_db = -1;
+  ASSERT_TRUE(source->Configure(config).ok());
+  EXPECT_EQ(source->LockAutoExposure().code(), StatusCode::kWrongState);  // not streaming
+  ASSERT_TRUE(source->Start().ok());
+  EXPECT_EQ(source->Info().exposure_mode, kExposureAuto);
+  device.ChangeControl(V4L2_CID_EXPOSURE_ABSOLUTE, 123);  // where the automatic mode got to
+  ASSERT_TRUE(source->LockAutoExposure().ok());
+  EXPECT_EQ(device.ControlValue(V4L2_CID_EXPOSURE_AUTO), V4L2_EXPOSURE_MANUAL);
+  EXPECT_EQ(device.ControlValue(V4L2_CID_EXPOSURE_ABSOLUTE), 123);
+  EXPECT_EQ(device.ControlValue(V4L2_CID_AUTOGAIN), 0);
+  const SourceInfo info = source->Info();
+  EXPECT_EQ(info.exposure_us, 12300.0);
+  EXPECT_EQ(info.exposure_mode, kExposureLocked);
+  EXPECT_TRUE(source->Stop().ok());
+  // A new configuration ends the lock.
+  config.exposure_us = 5000;
+  config.gain_db = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_TRUE(source->Configure(config).ok());
+  EXPECT_EQ(source->Info().exposure_mode, kExposureManual);
+  EXPECT_EQ(source->Info().exposure_us, 5000.0);
 }
 
 TEST(V4l2Source, OpenFailuresNameTheProblem) {
