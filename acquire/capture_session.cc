@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -135,6 +136,160 @@ class BackgroundCalibration {
   std::thread worker_;  // last: starts once everything above exists
 };
 
+// The captured set's writer on a thread of its own, so that the preview never waits for the
+// disk: the preview queues each accepted frame (Add returns at once); the worker re-detects it at
+// full accuracy when given a full detector (the preview's detection is the live one), writes it
+// (CapturedSetWriter::AddFrame: PNG, fsync, manifest), then hands its detection to the background
+// calibration. Drain() waits until every queued frame is on disk; the destructor drains as well,
+// so an ordinary end loses nothing accepted. After a failed write nothing more is written, and the
+// error is reported by Failed() and Drain(). No exception leaves the worker.
+class SetWriterThread {
+ public:
+  SetWriterThread(std::unique_ptr<CapturedSetWriter> writer,
+                  std::unique_ptr<Detector> full_detector, const Board& board)
+      : writer_(std::move(writer)),
+        full_detector_(std::move(full_detector)),
+        board_(board),
+        worker_([this] { Run(); }) {}
+
+  ~SetWriterThread() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    worker_.join();  // the worker empties the queue before it ends
+  }
+
+  // Where written frames go next: their detections join the calibration in set order.
+  void SetCalibration(BackgroundCalibration* calibration) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    calibration_ = calibration;
+  }
+
+  void Add(cv::Mat image, FrameRecord record) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      queue_.push_back({std::move(image), std::move(record)});
+    }
+    wake_.notify_all();
+  }
+
+  // Waits until every queued frame is written. False with the write error after a failure.
+  bool Drain(std::string* error) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
+    if (error_.empty()) return true;
+    *error = error_;
+    return false;
+  }
+
+  bool Failed(std::string* error) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (error_.empty()) return false;
+    *error = error_;
+    return true;
+  }
+
+  int written() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<int>(files_.size());
+  }
+  int pending() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<int>(queue_.size()) + (busy_ ? 1 : 0);
+  }
+  // The written frames' files, in set order.
+  std::vector<std::string> files() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return files_;
+  }
+
+  // Undo: drains, then removes the last frame from the set.
+  bool RemoveLast(std::string* error) {
+    if (!Drain(error)) return false;
+    if (!writer_->RemoveLastFrame(error)) return false;
+    std::lock_guard<std::mutex> lock(mutex_);
+    files_.pop_back();
+    return true;
+  }
+
+ private:
+  struct Job {
+    cv::Mat image;
+    FrameRecord record;
+  };
+
+  // Off the lock: re-detects and writes one frame. False with a sentence.
+  bool Write(Job& job, std::optional<ImageMatches>* matches, std::string* error) {
+    FrameRecord& record = job.record;
+    if (full_detector_ && record.detection.has_value()) {
+      Detection full;
+      std::string detect_error;
+      bool found = false;
+      try {
+        found = full_detector_->Detect(job.image, &full, &detect_error) && full.found();
+      } catch (const std::exception&) {
+        found = false;
+      }
+      if (found)
+        record.detection = std::move(full);
+      else
+        record.accept_reason += " (the full detector found no board; the live detection is kept)";
+    }
+    if (!writer_->AddFrame(job.image, record, error)) return false;
+    const FrameRecord& written = writer_->set().frames.back();
+    if (written.detection) *matches = ToImageMatches(board_, *written.detection, written.file);
+    return true;
+  }
+
+  void Run() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopping, and every frame is written
+      Job job = std::move(queue_.front());
+      queue_.pop_front();
+      busy_ = true;
+      const bool failed_before = !error_.empty();
+      lock.unlock();
+      std::optional<ImageMatches> matches;
+      std::string write_error;
+      bool ok = false;
+      if (!failed_before) {
+        try {
+          ok = Write(job, &matches, &write_error);
+        } catch (const std::exception& e) {
+          write_error = std::string("the frame writer failed: ") + e.what();
+        }
+      }
+      lock.lock();
+      if (ok) {
+        files_.push_back(writer_->set().frames.back().file);
+        if (calibration_ != nullptr && matches) calibration_->Add(std::move(*matches));
+      } else if (!failed_before) {
+        error_ = write_error;
+      }
+      busy_ = false;
+      idle_.notify_all();
+    }
+  }
+
+  const std::unique_ptr<CapturedSetWriter> writer_;  // the worker's, and the preview's when idle
+  const std::unique_ptr<Detector> full_detector_;    // the worker's; null: keep the detection
+  const Board board_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::condition_variable idle_;
+  std::deque<Job> queue_;
+  std::vector<std::string> files_;
+  BackgroundCalibration* calibration_ = nullptr;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::string error_;
+  std::thread worker_;  // last: starts once everything above exists
+};
+
 }  // namespace
 
 bool CaptureOptions::IsValid(std::string* error) const {
@@ -228,6 +383,7 @@ std::string CaptureProgress::OneLine() const {
   std::string line = "frames " + std::to_string(frames_seen) + " | accepted " +
                      std::to_string(accepted) +
                      Format(" | coverage %.0f%%", 100.0 * coverage_fraction);
+  if (saving > 0) line += " | saving " + std::to_string(saving);
   if (!calibrator_available) return line + " | calibration not available";
   line += Format(" | calibrated %.0f%%", 100.0 * calibrated_fraction);
   line += rms_px >= 0.0 ? Format(" | rms %.2f px", rms_px) : std::string(" | rms -");
@@ -282,14 +438,34 @@ cv::Mat RenderCoverage(const CoverageMap& coverage, const cv::Mat& frame_bgr) {
   return RenderCoverage(layer, frame_bgr);
 }
 
+constexpr char kCoverageImageName[] = "coverage.png";
+constexpr char kSummaryName[] = "capture.json";
+
+std::string ReportPath(const std::string& set_dir, const char* name) {
+  return set_dir + "/" + kCaptureReportFolder + "/" + name;
+}
+
+bool MakeReportFolder(const std::string& set_dir, std::string* error) {
+  const std::string folder = set_dir + "/" + kCaptureReportFolder;
+  std::error_code ec;
+  std::filesystem::create_directories(folder, ec);
+  if (ec) {
+    *error = "cannot create the folder '" + folder + "': " + ec.message();
+    return false;
+  }
+  return true;
+}
+
 struct CaptureSession::Impl {
   FrameSource* source = nullptr;
   Board board;
   CaptureOptions options;
   std::unique_ptr<Detector> detector;
-  std::unique_ptr<CapturedSetWriter> writer;
+  std::string set_dir;
   std::optional<CoverageMap> coverage;
+  // Declared before the writer, which feeds it until the writer's destructor has drained.
   std::unique_ptr<BackgroundCalibration> calibration;
+  std::unique_ptr<SetWriterThread> writer;
   cv::Mat frame;
   int64_t frame_timestamp_ns = 0;
   FrameDecision decision;
@@ -303,7 +479,12 @@ struct CaptureSession::Impl {
     return calibration ? calibration->Mask(coverage->width(), coverage->height()) : ValidityMask();
   }
   bool Decide(FrameDecision* out);
-  bool Accept(const std::string& reason, std::string* error);
+  void Accept(const std::string& reason);
+  // "the captured set DIR is valid and holds the N frames saved so far"
+  std::string SetState() const {
+    return "the captured set " + set_dir + " is valid and holds the " +
+           std::to_string(writer->written()) + " frames saved so far";
+  }
 };
 
 std::unique_ptr<CaptureSession> CaptureSession::Create(FrameSource* source, const Board& board,
@@ -325,8 +506,18 @@ std::unique_ptr<CaptureSession> CaptureSession::Create(FrameSource* source, cons
     impl->detector = MakeDetector(board, detector_options, error);
     if (!impl->detector) return nullptr;
   }
-  impl->writer = CapturedSetWriter::Create(set_dir, source->Info(), board.ToSpec(), error);
-  if (!impl->writer) return nullptr;
+  // Live detections of accepted frames are replaced by full-accuracy ones before they are stored.
+  std::unique_ptr<Detector> full_detector;
+  if (!options.independent_frames) {
+    full_detector = MakeDetector(board, DetectorOptions(), error);
+    if (!full_detector) return nullptr;
+  }
+  std::unique_ptr<CapturedSetWriter> writer =
+      CapturedSetWriter::Create(set_dir, source->Info(), board.ToSpec(), error);
+  if (!writer) return nullptr;
+  impl->set_dir = writer->set().dir;
+  impl->writer =
+      std::make_unique<SetWriterThread>(std::move(writer), std::move(full_detector), board);
   return std::unique_ptr<CaptureSession>(new CaptureSession(std::move(impl)));
 }
 
@@ -335,6 +526,11 @@ CaptureSession::~CaptureSession() = default;
 
 StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
   Impl& s = *impl_;
+  std::string write_error;
+  if (s.writer->Failed(&write_error)) {
+    *error = "could not save a frame (" + write_error + "); " + s.SetState();
+    return StepResult::kError;
+  }
   Frame frame;
   const Status status = s.source->NextFrame(&frame, s.options.frame_timeout);
   switch (status.code()) {
@@ -350,11 +546,11 @@ StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
     case StatusCode::kEndOfStream:
       return StepResult::kEndOfStream;
     default:
+      // The session ends here: what was accepted is saved first, so that the count is final.
+      (void)s.writer->Drain(&write_error);
       *error = (status.code() == StatusCode::kDeviceLost ? "the camera was lost ("
                                                          : "the source failed (") +
-               status.ToString() + "); the captured set " + s.writer->set().dir +
-               " is valid and holds the " + std::to_string(s.writer->set().frames.size()) +
-               " frames accepted so far";
+               status.ToString() + "); " + s.SetState();
       return StepResult::kError;
   }
   if (frame.image.empty()) {
@@ -365,6 +561,7 @@ StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
     s.coverage.emplace(s.board, frame.image.cols, frame.image.rows, s.options.coverage);
     s.calibration = std::make_unique<BackgroundCalibration>(
         s.board, frame.image.cols, frame.image.rows, s.options.calibrated_cell_px);
+    s.writer->SetCalibration(s.calibration.get());
   }
   if (frame.image.cols != s.coverage->width() || frame.image.rows != s.coverage->height()) {
     ++s.counts.frames_failed;
@@ -383,7 +580,7 @@ StepResult CaptureSession::Step(FrameDecision* decision, std::string* error) {
   }
   const bool acceptable = s.Decide(&d);
   if (acceptable && s.auto_accept) {
-    if (!s.Accept("auto: " + d.reason, error)) return StepResult::kError;
+    s.Accept("auto: " + d.reason);
   } else {
     ++s.counts.rejected[FrameVerdictName(d.verdict)];
   }
@@ -447,26 +644,18 @@ bool CaptureSession::Impl::Decide(FrameDecision* d) {
   return true;
 }
 
-bool CaptureSession::Impl::Accept(const std::string& reason, std::string* error) {
+void CaptureSession::Impl::Accept(const std::string& reason) {
   FrameRecord record;
   record.timestamp_ns = frame_timestamp_ns;
   record.accept_reason = reason;
   record.detection = decision.detection;
-  std::string write_error;
-  if (!writer->AddFrame(frame, record, &write_error)) {
-    *error = "could not save the frame (" + write_error + "); the captured set " +
-             writer->set().dir + " is valid and holds the " +
-             std::to_string(writer->set().frames.size()) + " frames accepted before";
-    return false;
-  }
-  const int index = static_cast<int>(writer->set().frames.size()) - 1;
+  // The writer thread re-detects, saves and feeds the calibrator; the coverage guides at once.
+  writer->Add(frame, std::move(record));
   coverage->Add(decision.detection);
-  calibration->Add(ToImageMatches(board, decision.detection, writer->set().frames.back().file));
   decision.verdict = FrameVerdict::kAccepted;
-  decision.accepted_index = index;
+  decision.accepted_index = counts.accepted;
   decision.reason = reason;
   ++counts.accepted;
-  return true;
 }
 
 bool CaptureSession::AcceptNow(std::string* error) {
@@ -484,7 +673,8 @@ bool CaptureSession::AcceptNow(std::string* error) {
   const std::string rule = d.verdict == FrameVerdict::kAcceptable ? std::string("passes every rule")
                                                                   : FrameVerdictName(d.verdict);
   const FrameVerdict overridden = d.verdict;
-  if (!s.Accept("key: " + rule + " (" + d.reason + ")", error)) return false;
+  if (s.writer->Failed(error)) return false;
+  s.Accept("key: " + rule + " (" + d.reason + ")");
   // The frame was counted as rejected when Step decided about it.
   auto counted = s.counts.rejected.find(FrameVerdictName(overridden));
   if (counted != s.counts.rejected.end() && --counted->second == 0)
@@ -494,18 +684,27 @@ bool CaptureSession::AcceptNow(std::string* error) {
 
 bool CaptureSession::UndoLast(std::string* error) {
   Impl& s = *impl_;
-  if (s.writer->set().frames.empty()) {
+  if (s.counts.accepted == 0) {
     *error = "there is no accepted frame to undo";
     return false;
   }
-  if (!s.writer->RemoveLastFrame(error)) return false;
+  // Waits for the frame's write (undo is rare; the preview may stall for it).
+  if (!s.writer->RemoveLast(error)) return false;
   s.coverage->RemoveLast();
   s.calibration->RemoveLast();
   --s.counts.accepted;
   if (s.decision.verdict == FrameVerdict::kAccepted &&
-      s.decision.accepted_index == static_cast<int>(s.writer->set().frames.size()))
+      s.decision.accepted_index == s.counts.accepted)
     s.decision.verdict = FrameVerdict::kAcceptable;
   return true;
+}
+
+bool CaptureSession::WaitSaved(std::string* error) {
+  Impl& s = *impl_;
+  std::string write_error;
+  if (s.writer->Drain(&write_error)) return true;
+  *error = "could not save a frame (" + write_error + "); " + s.SetState();
+  return false;
 }
 
 void CaptureSession::SetAutoAccept(bool on) { impl_->auto_accept = on; }
@@ -514,6 +713,7 @@ bool CaptureSession::auto_accept() const { return impl_->auto_accept; }
 CaptureProgress CaptureSession::Progress() const {
   const Impl& s = *impl_;
   CaptureProgress progress = s.counts;
+  progress.saving = s.writer->pending();
   if (!s.coverage) return progress;
   progress.coverage_fraction = s.coverage->CoveredFraction(s.options.coverage.target_count);
   progress.calibrator_available = true;
@@ -531,7 +731,7 @@ const CoverageMap* CaptureSession::coverage() const {
 ValidityMask CaptureSession::CalibratedRegion() const { return impl_->CalibratedMask(); }
 const cv::Mat& CaptureSession::last_frame() const { return impl_->frame; }
 const FrameDecision& CaptureSession::last_decision() const { return impl_->decision; }
-const std::string& CaptureSession::set_dir() const { return impl_->writer->set().dir; }
+const std::string& CaptureSession::set_dir() const { return impl_->set_dir; }
 
 bool CaptureSession::WriteCoverageImage(std::string* error) const {
   const Impl& s = *impl_;
@@ -541,9 +741,10 @@ bool CaptureSession::WriteCoverageImage(std::string* error) const {
     *error = "could not encode the coverage image";
     return false;
   }
-  return WriteFileAtomically(
-      s.writer->set().dir + "/coverage.png",
-      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), error);
+  return MakeReportFolder(s.set_dir, error) &&
+         WriteFileAtomically(
+             ReportPath(s.set_dir, kCoverageImageName),
+             std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), error);
 }
 
 bool CaptureSession::WriteSummary(std::string* error) const {
@@ -571,10 +772,10 @@ bool CaptureSession::WriteSummary(std::string* error) const {
         {"min_new_scale_ratio", s.options.coverage.min_new_scale_ratio},
         {"min_overlap_points", s.options.coverage.min_overlap_points}}}};
   nlohmann::json boards = nlohmann::json::array();
-  const std::vector<FrameRecord>& frames = s.writer->set().frames;
-  for (size_t i = 0; s.coverage && i < s.coverage->boards().size() && i < frames.size(); ++i) {
+  const std::vector<std::string> files = s.writer->files();
+  for (size_t i = 0; s.coverage && i < s.coverage->boards().size() && i < files.size(); ++i) {
     const AcceptedBoard& board = s.coverage->boards()[i];
-    boards.push_back({{"file", frames[i].file},
+    boards.push_back({{"file", files[i]},
                       {"region_px", board.region.area_px},
                       {"tilt_deg", board.pose.tilt_rad * 180.0 / kPi},
                       {"tilt_azimuth_deg", board.pose.tilt_azimuth_rad * 180.0 / kPi},
@@ -582,16 +783,19 @@ bool CaptureSession::WriteSummary(std::string* error) const {
   }
   summary["boards"] = boards;
   if (progress.rms_px >= 0.0) summary["rms_px"] = progress.rms_px;
-  return WriteFileAtomically(s.writer->set().dir + "/capture.json", summary.dump(2) + "\n", error);
+  return MakeReportFolder(s.set_dir, error) &&
+         WriteFileAtomically(ReportPath(s.set_dir, kSummaryName), summary.dump(2) + "\n", error);
 }
 
 bool CaptureSession::Finish(CaptureResult* result, std::string* error) {
   Impl& s = *impl_;
   *result = CaptureResult();
-  result->set_dir = s.writer->set().dir;
-  result->frames = static_cast<int>(s.writer->set().frames.size());
-  result->coverage_path = result->set_dir + "/coverage.png";
-  result->summary_path = result->set_dir + "/capture.json";
+  // Every accepted frame is saved first.
+  if (!WaitSaved(error)) return false;
+  result->set_dir = s.set_dir;
+  result->frames = s.writer->written();
+  result->coverage_path = ReportPath(s.set_dir, kCoverageImageName);
+  result->summary_path = ReportPath(s.set_dir, kSummaryName);
   // The summary records the background calibration once it has taken every accepted frame.
   std::string background_error;
   const bool background_ok = !s.calibration || s.calibration->WaitIdle(&background_error);

@@ -20,13 +20,18 @@
 // region) is reported and recorded, not required: a board off the calibrated region may join
 // later through others.
 //
-// Interruption safety: a frame counts as accepted only once CapturedSetWriter::AddFrame returned,
-// so the set on disk is valid at every moment and holds every accepted frame. A failed write (disk
-// full) or a lost camera stops the session with an error; what was accepted stays.
+// Saving: an accepted frame is queued for a writer thread, so the preview never waits for the disk.
+// The writer re-detects it with the full-accuracy detector (for video; independent frames already
+// are), stores that detection with the frame (CapturedSetWriter::AddFrame: the set on disk is
+// valid at every moment), then feeds it to the calibrator. The coverage takes the live detection
+// at once. Nothing accepted is lost on an ordinary end: Finish, UndoLast and the destructor wait
+// for the queue to drain; a process killed outright loses only the frames still queued (about one
+// frame's PNG encode and fsync). A failed write (disk full) or a lost camera stops the session with
+// an error at the next Step; what was saved stays.
 //
-// Threads: every method is called from one thread (the preview's). The calibrator runs on a
-// background thread fed through a queue, so AddImage never stalls the preview; Progress() reads the
-// calibrator's concurrent-safe progress.
+// Threads: every method is called from one thread (the preview's). The writer and the calibrator
+// run on background threads fed through queues, so neither saving nor AddImage stalls the preview;
+// Progress() reads their concurrent-safe progress.
 #ifndef RAYCAL_ACQUIRE_CAPTURE_SESSION_H_
 #define RAYCAL_ACQUIRE_CAPTURE_SESSION_H_
 
@@ -104,6 +109,7 @@ struct CaptureProgress {
   std::map<std::string, int> rejected;  // verdict name -> frames
   double coverage_fraction = 0.0;       // of visible pixels, covered target_count times
   bool calibrator_available = false;
+  int saving = 0;                    // accepted frames the writer thread has not saved yet
   int calibration_pending = 0;       // accepted frames not yet taken by the calibrator
   double calibrated_fraction = 0.0;  // of the image
   double rms_px = -1.0;              // current residual; < 0 while unknown
@@ -126,8 +132,8 @@ struct CaptureResult {
   bool calibrated = false;
   std::string model_path;        // when calibrated
   std::string statistics;        // the calibration's report, when calibrated
-  std::string coverage_path;     // SET_DIR/coverage.png
-  std::string summary_path;      // SET_DIR/capture.json
+  std::string coverage_path;     // SET_DIR/capture/coverage.png
+  std::string summary_path;      // SET_DIR/capture/capture.json
   std::string calibration_note;  // why not calibrated, when not
 };
 
@@ -153,6 +159,9 @@ class CaptureSession {
   [[nodiscard]] bool AcceptNow(std::string* error);
   // Undo: removes the last accepted frame from the set, the coverage and the calibrator.
   [[nodiscard]] bool UndoLast(std::string* error);
+  // Waits until the writer thread has saved every accepted frame. False with a sentence when a
+  // write failed (the set holds the frames saved before it).
+  [[nodiscard]] bool WaitSaved(std::string* error);
   void SetAutoAccept(bool on);
   bool auto_accept() const;
 
@@ -165,12 +174,14 @@ class CaptureSession {
   const FrameDecision& last_decision() const;
   const std::string& set_dir() const;
 
-  // Writes SET_DIR/coverage.png (atomically): the frame-sized coverage picture of WriteCoverage.
+  // Writes SET_DIR/capture/coverage.png (atomically; the folder kCaptureReportFolder, which set
+  // readers and replays ignore): the frame-sized coverage picture of RenderCoverage.
   [[nodiscard]] bool WriteCoverageImage(std::string* error) const;
-  // Writes SET_DIR/capture.json (atomically): options, counts, rejections by reason.
+  // Writes SET_DIR/capture/capture.json (atomically): options, counts, rejections by reason.
   [[nodiscard]] bool WriteSummary(std::string* error) const;
 
-  // Ends the capture and hands off: waits for the background calibrator to take every accepted
+  // Ends the capture and hands off: waits for the writer to save every accepted frame and the
+  // background calibrator to take every accepted
   // frame (its region and RMS go into the summary), writes the summary and the coverage image,
   // then runs the calibration job (acquire/calibration_job.h) on the set as written and writes
   // SET_DIR/model.json: the model `raycal calibrate SET_DIR` makes of the same set. A failed

@@ -25,6 +25,9 @@
 namespace raycal {
 
 inline constexpr int kCapturedSetVersion = 1;
+// The sub-folder of a set where `raycal capture` writes its report (coverage.png, capture.json):
+// no reader of sets or image folders looks into sub-folders, so it is never taken for frames.
+inline constexpr char kCaptureReportFolder[] = "capture";
 // The largest session.json ReadCapturedSet reads: 64 MiB (1,000 frames of 100 detected points
 // take about 5 MB).
 inline constexpr size_t kMaxManifestBytes = size_t{64} << 20;

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -14,6 +15,7 @@
 #include <thread>
 
 #include "acquire/captured_set.h"
+#include "drivers/replay/image_folder.h"
 #include "tests/capture_test_scene.h"
 #include "tools/command.h"
 
@@ -72,11 +74,23 @@ TEST(CaptureCommandTest, HeadlessReplayHandsOffToCalibration) {
   EXPECT_EQ(set.frames.size(), 9u);
   for (const FrameRecord& frame : set.frames)
     EXPECT_EQ(frame.accept_reason.rfind("auto: still shot", 0), 0u);
-  EXPECT_TRUE(std::filesystem::exists(output + "/coverage.png"));
+  EXPECT_TRUE(std::filesystem::exists(output + "/capture/coverage.png"));
+  // The set's folder holds only the set (and its model): a replay of it serves its frames alone.
+  for (const auto& entry : std::filesystem::directory_iterator(output)) {
+    const std::string name = entry.path().filename().string();
+    const bool listed = std::any_of(set.frames.begin(), set.frames.end(),
+                                    [&](const FrameRecord& f) { return f.file == name; });
+    EXPECT_TRUE(listed || name == "session.json" || name == "model.json" ||
+                (name == "capture" && entry.is_directory()))
+        << name;
+  }
+  std::vector<std::string> replayed;
+  ASSERT_TRUE(ListImageFiles(output, &replayed).ok());
+  EXPECT_EQ(replayed.size(), set.frames.size());
   // The background calibration, as the summary records it once it took every frame: the nine
   // boards calibrate a third of the image (the union of their regions), to a few hundredths of a
   // pixel (exact renders of an ideal pinhole).
-  const nlohmann::json summary = nlohmann::json::parse(ReadText(output + "/capture.json"));
+  const nlohmann::json summary = nlohmann::json::parse(ReadText(output + "/capture/capture.json"));
   ASSERT_TRUE(summary.contains("rms_px")) << summary.dump();
   // Measured: calibrated 0.319 of the image, RMS 0.023 px; allowed 0.27 and 0.07 px.
   EXPECT_GT(summary["calibrated_fraction"].get<double>(), 0.27) << summary.dump();
@@ -156,6 +170,54 @@ TEST(CaptureCommandTest, ClearErrors) {
   std::filesystem::remove_all(plain);
 }
 
+// The camera options reach the source, which refuses what it cannot do, before any set is made.
+TEST(CaptureCommandTest, CameraOptionsTheSourceCannotHonourAreRefusedNamingThem) {
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "options_input");
+  const std::string output = TemporaryPath("options_output");
+  const auto refused = [&](std::vector<std::string> extra, const std::string& expected) {
+    std::vector<std::string> args = {"capture", "--source", "replay:" + input,
+                                     "-o",      output,     "--headless"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    ::testing::internal::CaptureStderr();
+    const int code = RunCommand(args);
+    const std::string err = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(code, 1) << err;
+    EXPECT_NE(err.find(expected), std::string::npos) << err;
+    EXPECT_FALSE(std::filesystem::exists(output)) << "a refused start made the set folder";
+  };
+  refused({"--exposure-us", "5000"}, "a replay cannot set exposure or gain");
+  refused({"--size", "320x"}, "--size '320x' is not WIDTHxHEIGHT in pixels");
+  refused({"--size", "320x240"}, "cannot deliver 320x240: its frames are 640x480");
+  refused({"--auto-exposure", "lock"}, "has neither automatic exposure nor automatic gain");
+  refused({"--trigger", "software"}, "has no software trigger");
+  refused({"--trigger", "Line0"}, "has no hardware trigger input 'Line0': it has none");
+  EXPECT_EQ(RunCommand({"capture", "--source", "replay:" + input, "-o", output, "--auto-exposure",
+                        "sometimes"}),
+            2);  // usage
+  std::filesystem::remove_all(input);
+}
+
+TEST(CaptureCommandTest, MaxFramesEndsAScriptedSessionOnANeverEndingSource) {
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "max_frames_input");
+  const std::string output = TemporaryPath("max_frames_output");
+  ::testing::internal::CaptureStderr();
+  const int code = RunCommand({"capture", "--source", "replay:" + input + "?loop=1", "-o", output,
+                               "--headless", "--max-frames", "12", "--fps", "200"});
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(code, 0) << err;
+  EXPECT_NE(err.find("ended after --max-frames 12"), std::string::npos) << err;
+  EXPECT_NE(err.find("frames 12 |"), std::string::npos) << err;
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
+  EXPECT_EQ(set.frames.size(), 9u);  // every pose once; the loop's repeats add nothing
+  EXPECT_EQ(set.source.frames_per_second, 200.0);
+  std::filesystem::remove_all(input);
+  std::filesystem::remove_all(output);
+}
+
 TEST(CaptureCommandTest, SigintLeavesAValidSetAndHandsOff) {
   const char* binary_dir = std::getenv("RAYCAL_BINARY_DIR");
   if (binary_dir == nullptr) GTEST_SKIP() << "RAYCAL_BINARY_DIR is not set (run through ctest)";
@@ -188,7 +250,7 @@ TEST(CaptureCommandTest, SigintLeavesAValidSetAndHandsOff) {
   // Interrupted is a normal end: the session hands off; the calibration may or may not succeed on
   // the frames taken by then, but the set stays valid either way.
   EXPECT_TRUE(WEXITSTATUS(status) == 0 || WEXITSTATUS(status) == 1) << WEXITSTATUS(status);
-  EXPECT_TRUE(std::filesystem::exists(output + "/capture.json"));
+  EXPECT_TRUE(std::filesystem::exists(output + "/capture/capture.json"));
   std::filesystem::remove_all(input);
   std::filesystem::remove_all(output);
 }

@@ -211,7 +211,7 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
       << "Q did not finish the session";
   capture_ = -1;
   ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_TRUE(std::filesystem::exists(output_ + "/capture.json"));
+  EXPECT_TRUE(std::filesystem::exists(output_ + "/capture/capture.json"));
   EXPECT_EQ(Accepted(), 2u);
 }
 

@@ -34,7 +34,12 @@ SessionRun StepToEnd(CaptureSession* session) {
     FrameDecision decision;
     run.last = session->Step(&decision, &run.error);
     if (run.last == StepResult::kFrame) run.decisions.push_back(decision);
-    if (run.last == StepResult::kEndOfStream || run.last == StepResult::kError) return run;
+    if (run.last == StepResult::kEndOfStream) {
+      // The frames accepted are saved by the writer thread: on disk once it has drained.
+      if (!session->WaitSaved(&run.error)) run.last = StepResult::kError;
+      return run;
+    }
+    if (run.last == StepResult::kError) return run;
   }
 }
 
@@ -49,11 +54,16 @@ class CaptureSessionTest : public ::testing::Test {
     auto session =
         CaptureSession::Create(source_.get(), scene_.board, set_dir_, options, nullptr, &error);
     EXPECT_NE(session, nullptr) << error;
+    session_ = session.get();
     return session;
   }
+  // The set on disk, once the session (alive) has saved every frame it accepted.
   CapturedSet ReadSet() {
     CapturedSet set;
     std::string error;
+    if (session_ != nullptr) {
+      EXPECT_TRUE(session_->WaitSaved(&error)) << error;
+    }
     EXPECT_TRUE(ReadCapturedSet(set_dir_, &set, &error)) << error;
     return set;
   }
@@ -63,6 +73,7 @@ class CaptureSessionTest : public ::testing::Test {
   std::string set_dir_ =
       TemporaryPath(::testing::UnitTest::GetInstance()->current_test_info()->name());
   std::unique_ptr<VectorSource> source_;
+  CaptureSession* session_ = nullptr;  // the last one Start made; tests keep it alive
 };
 
 TEST_F(CaptureSessionTest, StillBoardInVideoIsAcceptedOnce) {
@@ -94,6 +105,19 @@ TEST_F(CaptureSessionTest, StillBoardInVideoIsAcceptedOnce) {
   ASSERT_TRUE(set.frames[0].detection.has_value());
   EXPECT_EQ(set.frames[0].detection->points.size(), 54u);
   EXPECT_EQ(set.board_spec, "checkerboard:9x6:0.03");
+  // The stored detection is the full detector's on the saved frame, not the live one.
+  std::string error;
+  auto full = MakeDetector(scene_.board, DetectorOptions(), &error);
+  ASSERT_NE(full, nullptr) << error;
+  cv::Mat saved;
+  ASSERT_TRUE(LoadFrame(set, 0, &saved, &error)) << error;
+  Detection expected;
+  ASSERT_TRUE(full->Detect(saved, &expected, &error)) << error;
+  ASSERT_EQ(expected.points.size(), set.frames[0].detection->points.size());
+  for (size_t i = 0; i < expected.points.size(); ++i) {
+    EXPECT_EQ(set.frames[0].detection->points[i].point_id, expected.points[i].point_id);
+    EXPECT_EQ(set.frames[0].detection->points[i].pixel, expected.points[i].pixel) << i;
+  }
   const CaptureProgress progress = session->Progress();
   EXPECT_EQ(progress.rejected.at("moving"), 5);
   EXPECT_EQ(progress.rejected.at("not new"), 3);
@@ -257,6 +281,7 @@ TEST_F(CaptureSessionTest, FailedWriteKeepsEveryFrameAcceptedBefore) {
   std::string error;
   ASSERT_EQ(session->Step(&decision, &error), StepResult::kFrame) << error;
   ASSERT_EQ(decision.verdict, FrameVerdict::kAccepted) << decision.reason;
+  ASSERT_TRUE(session->WaitSaved(&error));  // the first frame is on disk before the disk is full
   // A full disk, as the process sees it: every write beyond 1 KiB fails (EFBIG, not a signal).
   std::signal(SIGXFSZ, SIG_IGN);
   rlimit old_limit{};
@@ -264,14 +289,22 @@ TEST_F(CaptureSessionTest, FailedWriteKeepsEveryFrameAcceptedBefore) {
   rlimit small = old_limit;
   small.rlim_cur = 1024;
   setrlimit(RLIMIT_FSIZE, &small);
+  // The second frame is accepted at once (the preview does not wait for the disk); its write
+  // fails on the writer thread, which the session reports when waited for and at the next Step.
   const StepResult step = session->Step(&decision, &error);
+  EXPECT_EQ(step, StepResult::kFrame) << error;
+  EXPECT_EQ(decision.verdict, FrameVerdict::kAccepted) << decision.reason;
+  const bool saved = session->WaitSaved(&error);
   setrlimit(RLIMIT_FSIZE, &old_limit);
-  EXPECT_EQ(step, StepResult::kError);
-  EXPECT_NE(error.find("could not save the frame"), std::string::npos) << error;
-  EXPECT_NE(error.find("holds the 1 frames accepted before"), std::string::npos) << error;
+  EXPECT_FALSE(saved);
+  EXPECT_NE(error.find("could not save a frame"), std::string::npos) << error;
+  EXPECT_NE(error.find("holds the 1 frames saved so far"), std::string::npos) << error;
+  std::string step_error;
+  EXPECT_EQ(session->Step(&decision, &step_error), StepResult::kError);
+  EXPECT_EQ(step_error, error);
+  session_ = nullptr;  // the set is read as it is, without waiting for saves
   const CapturedSet set = ReadSet();
   EXPECT_EQ(set.frames.size(), 1u);
-  EXPECT_EQ(session->Progress().accepted, 1);
 }
 
 TEST_F(CaptureSessionTest, FinishCalibratesAndWritesModelCoverageAndSummary) {

@@ -176,7 +176,7 @@ int RunCapture(int argc, char** argv) {
       ->required();
   app->add_flag("--headless", headless,
                 "no window: accept automatically, progress on stderr, "
-                "SET_DIR/coverage.png rewritten as the capture goes");
+                "SET_DIR/capture/coverage.png rewritten as the capture goes");
   app->add_flag("--video", video,
                 "a replay is a recorded video: judge stillness by motion between "
                 "frames (default for replays: each frame is an independent still)");
