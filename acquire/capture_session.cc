@@ -722,6 +722,9 @@ CaptureProgress CaptureSession::Progress() const {
   progress.calibrated_fraction = calibration.calibrated_fraction;
   progress.rms_px = calibration.initialized ? calibration.rms_px : -1.0;
   progress.calibrator_state = calibration.message;
+  progress.diversity = s.coverage->Diversity();
+  progress.enough = progress.diversity.full() && progress.coverage_fraction >= kEnoughCoverage &&
+                    progress.rms_px >= 0.0;
   return progress;
 }
 
@@ -732,6 +735,7 @@ ValidityMask CaptureSession::CalibratedRegion() const { return impl_->Calibrated
 const cv::Mat& CaptureSession::last_frame() const { return impl_->frame; }
 const FrameDecision& CaptureSession::last_decision() const { return impl_->decision; }
 const std::string& CaptureSession::set_dir() const { return impl_->set_dir; }
+const Board& CaptureSession::board() const { return impl_->board; }
 
 bool CaptureSession::WriteCoverageImage(std::string* error) const {
   const Impl& s = *impl_;

@@ -102,6 +102,9 @@ struct FrameDecision {
   int accepted_index = -1;  // index in the set when accepted
 };
 
+// The covered fraction of the visible pixels that "enough" asks for.
+inline constexpr double kEnoughCoverage = 0.8;
+
 struct CaptureProgress {
   uint64_t frames_seen = 0;
   uint64_t frames_failed = 0;  // damaged or unreadable frames the source reported
@@ -114,6 +117,10 @@ struct CaptureProgress {
   double calibrated_fraction = 0.0;  // of the image
   double rms_px = -1.0;              // current residual; < 0 while unknown
   std::string calibrator_state;      // the calibrator's last note, e.g. a rejected image
+  PoseDiversity diversity;           // of the accepted boards (acquire/coverage.h)
+  // Enough for a calibration: every diversity bar full, at least kEnoughCoverage of the visible
+  // pixels covered target_count times, and the background calibrator has a residual.
+  bool enough = false;
 
   // "frames 120 | accepted 7 | coverage 43% | calibrated 31% | rms 0.21 px"
   std::string OneLine() const;
@@ -173,6 +180,7 @@ class CaptureSession {
   const cv::Mat& last_frame() const;
   const FrameDecision& last_decision() const;
   const std::string& set_dir() const;
+  const Board& board() const;
 
   // Writes SET_DIR/capture/coverage.png (atomically; the folder kCaptureReportFolder, which set
   // readers and replays ignore): the frame-sized coverage picture of RenderCoverage.

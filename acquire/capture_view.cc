@@ -52,6 +52,84 @@ std::string Fixed(const char* format, double value) {
   return text;
 }
 
+const cv::Scalar kPanel(30, 30, 30);
+const cv::Scalar kBarFill(200, 160, 0);
+const cv::Scalar kBarFull(60, 200, 40);
+const cv::Scalar kBarFrame(120, 120, 120);
+
+// The next placement as a board-shaped outline inside the hint's disk: the board's aspect, a
+// trapezoid (one side foreshortened) when tilts are what the set lacks most.
+void DrawPlacement(const Board& board, const CoverageHint& hint, const PoseDiversity& diversity,
+                   cv::Mat* picture) {
+  const double aspect = board.cols > 1 && board.rows > 1
+                            ? static_cast<double>(board.rows - 1) / (board.cols - 1)
+                            : 0.7;
+  const double radius = std::min(hint.radius_px, picture->cols / 4.0) * 0.9;
+  const double half_w = radius / std::sqrt(1.0 + aspect * aspect);
+  const double half_h = half_w * aspect;
+  const bool tilt = diversity.tilt < std::min({diversity.x, diversity.y, diversity.size});
+  const double top = tilt ? 0.65 : 1.0;  // the far side of a tilted board looks shorter
+  const cv::Point2d c(hint.centre.x(), hint.centre.y());
+  std::vector<cv::Point> quad = {cv::Point(c + cv::Point2d(-half_w * top, -half_h)),
+                                 cv::Point(c + cv::Point2d(half_w * top, -half_h)),
+                                 cv::Point(c + cv::Point2d(half_w, half_h)),
+                                 cv::Point(c + cv::Point2d(-half_w, half_h))};
+  cv::polylines(*picture, quad, true, kHint, 2, cv::LINE_AA);
+}
+
+// What to change next, from the emptiest bar.
+std::string Advice(const PoseDiversity& d) {
+  const double lowest = std::min({d.x, d.y, d.size, d.tilt});
+  if (lowest >= 1.0) return "poses: varied enough";
+  if (lowest == d.tilt) return "next: tilt the board more";
+  if (lowest == d.size) return "next: nearer or farther";
+  if (lowest == d.x) return "next: further left or right";
+  return "next: further up or down";
+}
+
+// The bars beside the picture: position (x, y), size (distance) and tilt diversity, as ROS's
+// calibrator shows them, and the "enough" indicator.
+void DrawGuidance(const CaptureProgress& progress, double font, int line_px, cv::Mat panel) {
+  panel.setTo(kPanel);
+  const std::pair<const char*, double> bars[] = {{"X", progress.diversity.x},
+                                                 {"Y", progress.diversity.y},
+                                                 {"Size", progress.diversity.size},
+                                                 {"Tilt", progress.diversity.tilt}};
+  const int label_px = 50;
+  const int bar_w = panel.cols - label_px - 12;
+  int y = line_px;
+  cv::putText(panel, "pose diversity", cv::Point(8, y), cv::FONT_HERSHEY_SIMPLEX, font, kText, 1,
+              cv::LINE_AA);
+  for (const auto& [name, value] : bars) {
+    y += line_px + 4;
+    cv::putText(panel, name, cv::Point(8, y), cv::FONT_HERSHEY_SIMPLEX, font, kText, 1,
+                cv::LINE_AA);
+    const cv::Rect frame(label_px, y - line_px + 6, bar_w, line_px - 4);
+    const int filled = static_cast<int>(std::lround(std::clamp(value, 0.0, 1.0) * bar_w));
+    if (filled > 0)
+      cv::rectangle(panel, cv::Rect(frame.x, frame.y, filled, frame.height),
+                    value >= 1.0 ? kBarFull : kBarFill, cv::FILLED);
+    cv::rectangle(panel, frame, kBarFrame, 1);
+  }
+  y += 2 * line_px;
+  cv::putText(panel, Fixed("coverage %.0f%%", 100.0 * progress.coverage_fraction), cv::Point(8, y),
+              cv::FONT_HERSHEY_SIMPLEX, font, kText, 1, cv::LINE_AA);
+  y += line_px;
+  cv::putText(panel, Advice(progress.diversity), cv::Point(8, y), cv::FONT_HERSHEY_SIMPLEX,
+              font * 0.9, kHint, 1, cv::LINE_AA);
+  y += line_px + 8;
+  const cv::Rect box(8, y, panel.cols - 16, 2 * line_px);
+  if (progress.enough) {
+    cv::rectangle(panel, box, kBarFull, cv::FILLED);
+    cv::putText(panel, "ENOUGH: press Q", cv::Point(box.x + 8, box.y + line_px + line_px / 3),
+                cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(0, 0, 0), 2, cv::LINE_AA);
+  } else {
+    cv::rectangle(panel, box, kBarFrame, 1);
+    cv::putText(panel, "not enough yet", cv::Point(box.x + 8, box.y + line_px + line_px / 3),
+                cv::FONT_HERSHEY_SIMPLEX, font, kText, 1, cv::LINE_AA);
+  }
+}
+
 }  // namespace
 
 cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) {
@@ -67,10 +145,10 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
   const double font = std::max(0.45, picture.cols / 1700.0);
   const int line_px = static_cast<int>(std::lround(26 * font / 0.45 * 0.75));
   const CoverageHint hint = coverage->NextBoardHint();
+  const CaptureProgress progress = session.Progress();
   if (hint.any) {
     const cv::Point centre(static_cast<int>(hint.centre.x()), static_cast<int>(hint.centre.y()));
-    cv::circle(picture, centre, static_cast<int>(std::min(hint.radius_px, picture.cols / 4.0)),
-               kHint, 2);
+    DrawPlacement(session.board(), hint, progress.diversity, &picture);
     cv::drawMarker(picture, centre, kHint, cv::MARKER_CROSS, 20, 2);
     cv::putText(picture, "next board here", centre + cv::Point(12, -12), cv::FONT_HERSHEY_SIMPLEX,
                 font, kHint, 1, cv::LINE_AA);
@@ -96,8 +174,7 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
                   font, kWarning, 2, cv::LINE_AA);
   }
 
-  // The status band under the frame.
-  const CaptureProgress progress = session.Progress();
+  // The status band under the frame and the guidance panel beside it.
   std::string poses = "accepted tilt/scale:";
   const std::vector<AcceptedBoard>& boards = coverage->boards();
   const double first_scale = boards.empty() ? 1.0 : boards.front().pose.pixels_per_metre;
@@ -110,8 +187,10 @@ cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer) 
       std::string(FrameVerdictName(decision.verdict)) + ": " + decision.reason, poses,
       "SPACE accept   A auto on/off   U undo   Q finish"};
   const int band_px = line_px * 4 + line_px / 2;
-  cv::Mat shown(picture.rows + band_px, picture.cols, CV_8UC3, cv::Scalar(30, 30, 30));
+  cv::Mat shown(picture.rows + band_px, picture.cols + kGuidancePanelPx, CV_8UC3, kPanel);
   picture.copyTo(shown(cv::Rect(0, 0, picture.cols, picture.rows)));
+  DrawGuidance(progress, font, line_px,
+               shown(cv::Rect(picture.cols, 0, kGuidancePanelPx, picture.rows)));
   for (int i = 0; i < 4; ++i) {
     const cv::Scalar colour =
         (i == 1 && decision.verdict == FrameVerdict::kNotNew) ? kWarning : kText;

@@ -4,7 +4,11 @@
 //   - the coverage: each pixel tinted by how many accepted boards cover it (CoverageColour: none,
 //     red 1, yellow 2, green 3 or more), pixels that see nothing dark grey;
 //   - the calibrated region (white outline) from the background calibrator, and its residual;
-//   - a magenta circle where to put the board next;
+//   - where to put the board next: a magenta board-shaped outline (foreshortened when tilts are
+//     what the set lacks most) in the largest uncovered part;
+//   - beside the picture, bars for the pose diversity of the accepted boards (x, y, size, tilt;
+//     CoverageMap::Diversity, as ROS's calibrator shows them), the coverage, what to change next,
+//     and the "enough" indicator (CaptureProgress::enough);
 //   - the tilts and scales of the accepted boards, and an orange warning when the board in view
 //     adds nothing new;
 //   - a status line (counts, auto acceptance) and the keys.
@@ -22,8 +26,11 @@
 namespace raycal {
 
 // The overlay of the session's current state on its last frame (CV_8UC3, the frame's size plus a
-// status band below it). Empty before the first frame. `layer`, if given, is kept across calls so
-// the coverage colours are rebuilt only when the coverage changes.
+// guidance panel of kGuidancePanelPx to its right and a status band below both). Empty before the
+// first frame. `layer`, if given, is kept across calls so the coverage colours are rebuilt only
+// when the coverage changes.
+inline constexpr int kGuidancePanelPx = 220;  // width of the guidance panel, pixels
+
 cv::Mat DrawCaptureOverlay(const CaptureSession& session, CoverageLayer* layer = nullptr);
 
 enum class ViewAction { kNone, kAccept, kToggleAuto, kUndo, kFinish };

@@ -355,6 +355,33 @@ double CoverageMap::CoveredFraction(int min_count) const {
   return static_cast<double>(cv::countNonZero(covered)) / coverable;
 }
 
+PoseDiversity CoverageMap::Diversity() const {
+  constexpr double kHalfPi = 3.14159265358979323846 / 2.0;
+  // ROS camera_calibration's param_ranges for x, y, size and skew.
+  constexpr double kWanted[4] = {0.7, 0.7, 0.4, 0.5};
+  double low[4] = {1e9, 1e9, 1e9, 1e9}, high[4] = {-1e9, -1e9, -1e9, -1e9};
+  const double image_area = static_cast<double>(width_) * height_;
+  for (const AcceptedBoard& board : boards_) {
+    if (board.region.empty()) continue;
+    const cv::Rect& box = board.region.box;
+    const Eigen::Vector2d centre =
+        board.pose.valid ? board.pose.centre
+                         : Eigen::Vector2d(box.x + box.width / 2.0, box.y + box.height / 2.0);
+    double values[4] = {centre.x() / width_, centre.y() / height_,
+                        std::sqrt(board.region.area_px / image_area), -1.0};
+    if (board.pose.valid) values[3] = std::min(1.0, board.pose.tilt_rad / kHalfPi);
+    for (int i = 0; i < 4; ++i) {
+      if (values[i] < 0.0) continue;
+      low[i] = std::min(low[i], values[i]);
+      high[i] = std::max(high[i], values[i]);
+    }
+  }
+  double bars[4];
+  for (int i = 0; i < 4; ++i)
+    bars[i] = high[i] >= low[i] ? std::min(1.0, (high[i] - low[i]) / kWanted[i]) : 0.0;
+  return PoseDiversity{bars[0], bars[1], bars[2], bars[3]};
+}
+
 CoverageHint CoverageMap::NextBoardHint() const {
   if (hint_generation_ == generation_) return hint_;
   constexpr int kStep = 4;  // pixels per cell of the search grid

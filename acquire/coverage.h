@@ -118,6 +118,20 @@ struct CoverageHint {
   double radius_px = 0.0;  // radius of the largest weak disk around centre
 };
 
+// Pose diversity of the accepted boards, as ROS's camera_calibration shows it in its bars: for x
+// and y (the board's centre over the image width and height), size (the square root of its
+// region's share of the image, a stand-in for distance) and tilt (BoardPose::tilt_rad over 90
+// degrees), the spread of the accepted boards (largest minus smallest value) over the spread
+// wanted, at most 1. The wanted spreads are ROS's: 0.7, 0.7, 0.4 and 0.5 (a tilt range of 45
+// degrees).
+struct PoseDiversity {
+  double x = 0.0;
+  double y = 0.0;
+  double size = 0.0;
+  double tilt = 0.0;
+  bool full() const { return x >= 1.0 && y >= 1.0 && size >= 1.0 && tilt >= 1.0; }
+};
+
 struct AcceptedBoard {
   BoardRegion region;
   BoardPose pose;
@@ -157,6 +171,8 @@ class CoverageMap {
   const cv::Mat& chained_region() const { return chained_; }
   // Computed on a 4x coarser grid and kept until the coverage changes.
   CoverageHint NextBoardHint() const;
+  // Of the accepted boards (boards without a valid pose count for x, y and size only).
+  PoseDiversity Diversity() const;
   // Changes whenever counts() or visible() change; lets callers cache what they derive from them.
   uint64_t generation() const { return generation_; }
 

@@ -194,5 +194,35 @@ TEST(CoverageMapTest, HintPointsAtTheLargestUncoveredPart) {
   EXPECT_GT(coverage.CoveredFraction(1), 0.8);
 }
 
+// The bars of ROS's calibrator: spreads over the wanted spreads, full once the boards span them.
+TEST(CoverageDiversity, BarsFillAsBoardsSpreadInPositionSizeAndTilt) {
+  const Board board = TestBoard();
+  CoverageMap coverage(board, kWidth, kHeight);
+  EXPECT_EQ(coverage.Diversity().x, 0.0);  // no board
+  coverage.Add(ViewBoard(board, 0.8, 0.0, 0.0));
+  PoseDiversity one = coverage.Diversity();
+  EXPECT_EQ(one.x, 0.0);  // one board has no spread
+  EXPECT_EQ(one.tilt, 0.0);
+  // Shifted 0.1 m right at 0.8 m: its centre moves 500 * 0.1 / 0.8 = 62.5 px = 0.098 of the width.
+  coverage.Add(ViewBoard(board, 0.8, 0.0, 0.0, Eigen::Vector2d(0.1, 0.0)));
+  const PoseDiversity two = coverage.Diversity();
+  EXPECT_NEAR(two.x, 62.5 / kWidth / 0.7, 0.01);
+  EXPECT_NEAR(two.y, 0.0, 0.01);
+  EXPECT_FALSE(two.full());
+  // Tilted 30 degrees: (30 / 90) / 0.5 of the tilt spread wanted.
+  coverage.Add(ViewBoard(board, 0.8, 30.0 * kPi / 180.0, kPi / 2));
+  EXPECT_NEAR(coverage.Diversity().tilt, (30.0 / 90.0) / 0.5, 0.05);
+  // Spread over the image, near and far, and tilted beyond 45 degrees: every bar full.
+  // x: centres 0.37 * 500 / 0.8 = 231 px either side, a spread of 0.72 of the width (0.7 wanted);
+  // y: 175 px either side, 0.73 of the height; size: from 0.09 (at 1.6 m) to 0.57 (at 0.25 m).
+  for (const auto& [x, y] : {std::pair{-0.37, -0.28}, std::pair{0.37, 0.28}})
+    coverage.Add(ViewBoard(board, 0.8, 0.0, 0.0, Eigen::Vector2d(x, y)));
+  coverage.Add(ViewBoard(board, 1.6, 0.0, 0.0));
+  coverage.Add(ViewBoard(board, 0.25, 0.0, 0.0));
+  coverage.Add(ViewBoard(board, 0.8, 50.0 * kPi / 180.0, 0.0));
+  const PoseDiversity all = coverage.Diversity();
+  EXPECT_TRUE(all.full()) << all.x << " " << all.y << " " << all.size << " " << all.tilt;
+}
+
 }  // namespace
 }  // namespace raycal

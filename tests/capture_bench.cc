@@ -117,12 +117,13 @@ BENCHMARK(BM_Preview)->Unit(benchmark::kMillisecond)->Iterations(1);
 void BM_PreviewCalibrating(benchmark::State& state) {
   const PinholeScene scene = BigScene();
   const std::vector<cv::Mat> frames = Video(scene, testing::VariedPoses());
-  std::vector<double> calibrating, idle, accepting, calibrating_cpu, idle_cpu;
+  std::vector<double> calibrating, idle, accepting, accepting_cpu, calibrating_cpu, idle_cpu;
   for (auto _ : state) {
     const PreviewRun run = RunPreview(frames, scene, "/tmp/raycal_bench_calibrating");
     for (size_t i = 0; i < run.ms.size(); ++i) {
       if (run.accepted[i]) {
         accepting.push_back(run.ms[i]);
+        accepting_cpu.push_back(run.cpu_ms[i]);
       } else {
         (run.calibrating[i] ? calibrating : idle).push_back(run.ms[i]);
         (run.calibrating[i] ? calibrating_cpu : idle_cpu).push_back(run.cpu_ms[i]);
@@ -134,6 +135,8 @@ void BM_PreviewCalibrating(benchmark::State& state) {
   Report(state, idle, "idle_");
   Report(state, idle_cpu, "idle_cpu_");
   Report(state, accepting, "accept_");
+  // What saving costs the preview thread itself (the writer thread saves off it).
+  Report(state, accepting_cpu, "accept_cpu_");
 }
 BENCHMARK(BM_PreviewCalibrating)->Unit(benchmark::kMillisecond)->Iterations(1);
 

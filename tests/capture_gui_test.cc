@@ -177,6 +177,9 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   EXPECT_GT(CountPixels(shot, is({30, 30, 30})), 5000) << "no status band";
   EXPECT_TRUE(ShowsAutoOff(shot)) << "the status band does not say \"auto OFF\" (--manual)";
   EXPECT_EQ(Accepted(), 0u);
+  // The guidance panel's diversity bars (teal while partly full) are empty before any board.
+  const cv::Vec3b bar_fill(200, 160, 0);
+  EXPECT_EQ(CountPixels(shot, is(bar_fill)), 0) << "diversity bars filled without a board";
 
   // SPACE accepts the frame in view.
   ASSERT_EQ(X("xdotool key space"), 0);
@@ -194,8 +197,12 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   ASSERT_EQ(X("xdotool key a"), 0);
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30))
       << "A did not turn automatic acceptance on";
-  shot = Screenshot();
+  // Three boards side by side: the x bar fills partly (a spread of 0.27 of the width of the 0.7
+  // wanted), as do the size and tilt bars a little; not enough yet.
+  WaitFor([&] { return CountPixels(shot = Screenshot(), is(bar_fill)) > 100; }, 30);
   ASSERT_FALSE(shot.empty());
+  EXPECT_GT(CountPixels(shot, is(bar_fill)), 100) << "no diversity bars beside the picture";
+  if (const char* keep = std::getenv("RAYCAL_KEEP_SCREENSHOT")) cv::imwrite(keep, shot);
   EXPECT_FALSE(ShowsAutoOff(shot)) << "the status band does not say \"auto ON\"";
   // Off again before U, or the loop's next frame of the undone pose would be accepted again.
   ASSERT_EQ(X("xdotool key a"), 0);
