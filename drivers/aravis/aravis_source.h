@@ -18,7 +18,11 @@
 // first of those it offers); frames_per_second sets AcquisitionFrameRate; exposure_us sets
 // ExposureTime (< 0: ExposureAuto Continuous); gain_db sets Gain (SFNC defines it in dB; cameras
 // with only GainRaw take the number as is; < 0: GainAuto Continuous); software_trigger sets
-// TriggerSelector FrameStart, TriggerMode On, TriggerSource Software.
+// TriggerSelector FrameStart, TriggerMode On, TriggerSource Software; trigger_line the same with
+// TriggerSource that line. Controls() reads the camera's features and bounds; LockAutoExposure()
+// sets ExposureTime and Gain by hand at their current values where their automatic mode runs.
+// Info() reads back what the camera applied (region, ExposureTime, Gain, AcquisitionFrameRate and
+// the automatic modes) after Configure and after the lock.
 //
 // Frames: Mono8 -> CV_8UC1, Mono16 -> CV_16UC1, RGB8 and Bayer -> CV_8UC3 BGR (bilinear demosaic).
 // Frame::sequence is the GigE Vision block id (it wraps at 65535 on GigE Vision 1.x cameras);

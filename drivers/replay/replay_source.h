@@ -17,7 +17,8 @@
 //
 // Configure() accepts only what the recording is: width and height 0 or the recording's size,
 // pixel_format empty or Info().pixel_format, no exposure, gain or trigger (kUnsupported otherwise).
-// StreamConfig::frames_per_second > 0 replaces the URI's fps.
+// StreamConfig::frames_per_second > 0 replaces the URI's fps. Controls(): the one format and size,
+// and the pace; Info().frames_per_second is the pace (NaN when unpaced).
 #ifndef RAYCAL_DRIVERS_REPLAY_REPLAY_SOURCE_H_
 #define RAYCAL_DRIVERS_REPLAY_REPLAY_SOURCE_H_
 

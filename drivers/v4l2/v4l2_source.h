@@ -16,6 +16,9 @@
 // Controls: StreamConfig::exposure_us sets V4L2_CID_EXPOSURE_ABSOLUTE (100 us units, after
 // switching V4L2_CID_EXPOSURE_AUTO to manual), negative selects the device's auto mode;
 // gain_db < 0 sets V4L2_CID_AUTOGAIN. A control the device lacks answers kUnsupported.
+// LockAutoExposure() reads the V4L2_CID_EXPOSURE_ABSOLUTE the automatic mode reached and sets it
+// with V4L2_CID_EXPOSURE_AUTO manual, and V4L2_CID_AUTOGAIN off; Controls() lists the formats,
+// the exposure range in microseconds and the automatic modes (docs/drivers.md).
 //
 // Failures: no such node kNotFound; permission denied kIoError naming the 'video' group; a node
 // that is not a single-planar streaming capture device kUnsupported; the format in use by another
