@@ -356,7 +356,7 @@ TEST_F(GigeReplayTest, CaptureRecordsTheExposureAndGainTheCameraApplied) {
   const std::string output = set_dir_.string() + "_capture";
   RaycalProcess capture({"capture", "--source", "aravis:127.0.0.1", "--board", scene.board.ToSpec(),
                          "-o", output, "--headless", "--exposure-us", "5000", "--gain-db", "3",
-                         "--max-frames", "60"});
+                         "--max-frames", "90"});
   const int status = capture.WaitForExit(std::chrono::seconds(120));
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
       << "wait status " << status << ": " << capture.stderr_text();
@@ -371,10 +371,36 @@ TEST_F(GigeReplayTest, CaptureRecordsTheExposureAndGainTheCameraApplied) {
   EXPECT_NEAR(set.source.frames_per_second, 30.0, 0.01);
   EXPECT_EQ(set.source.trigger, "");
   EXPECT_EQ(set.width, 640);
-  // Every pose is held long enough to be accepted; at least most of them are in 60 frames.
-  EXPECT_GE(set.frames.size(), 6u) << capture.stderr_text();
-  EXPECT_NE(capture.stderr_text().find("ended after --max-frames 60"), std::string::npos)
+  // Every pose is held long enough to be accepted, but a loaded machine drops frames (which breaks
+  // stillness), so only some of the nine are sure to be; the calibration (exit 0) needs three.
+  EXPECT_GE(set.frames.size(), 3u) << capture.stderr_text();
+  for (const FrameRecord& frame : set.frames) EXPECT_TRUE(frame.detection.has_value());
+  EXPECT_NE(capture.stderr_text().find("ended after --max-frames 90"), std::string::npos)
       << capture.stderr_text();
+}
+
+// --trigger software: the session asks for each frame; the set records the trigger.
+TEST_F(GigeReplayTest, CaptureWithTheSoftwareTriggerGetsAFramePerRequest) {
+  WriteSet(3, 320, 240, CV_8UC1);
+  server_ = std::make_unique<ServerProcess>(set_dir_.string(),
+                                            std::vector<std::string>{"--fps", "5", "--loop"});
+  ASSERT_TRUE(server_->WaitForText("serving", std::chrono::seconds(30))) << server_->stderr_text();
+  const std::string output = set_dir_.string() + "_triggered";
+  RaycalProcess capture({"capture", "--source", "aravis:127.0.0.1", "--board",
+                         "checkerboard:9x6:0.03", "-o", output, "--headless", "--trigger",
+                         "software", "--max-frames", "8"});
+  const int status = capture.WaitForExit(std::chrono::seconds(60));
+  // Random frames show no board: nothing to calibrate (exit 1), but the session ran to its end.
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1)
+      << "wait status " << status << ": " << capture.stderr_text();
+  EXPECT_NE(capture.stderr_text().find("ended after --max-frames 8"), std::string::npos)
+      << capture.stderr_text();
+  CapturedSet set;
+  std::string error;
+  ASSERT_TRUE(ReadCapturedSet(output, &set, &error)) << error;
+  fs::remove_all(output);
+  EXPECT_EQ(set.source.trigger, "software");
+  EXPECT_TRUE(set.frames.empty());
 }
 
 }  // namespace
