@@ -243,6 +243,22 @@ TEST_P(FrameSourceConformance, ARefusedConfigureLeavesTheSourceUnconfigured) {
   EXPECT_EQ(frame.image.size(), cv::Size(kWidth, kHeight));
 }
 
+// Every backend refuses a hardware trigger input its controls do not list, and locks an exposure
+// only while streaming, or not at all.
+TEST_P(FrameSourceConformance, ControlsTriggerLinesAndTheExposureLockFollowTheRules) {
+  const SourceControls controls = source_->Controls();
+  StreamConfig config;
+  config.trigger_line = "NoSuchLine";
+  const Status refused = source_->Configure(config);
+  EXPECT_EQ(refused.code(), StatusCode::kUnsupported) << refused.ToString();
+  EXPECT_NE(refused.message().find("'NoSuchLine'"), std::string::npos) << refused.message();
+  const StatusCode unstarted_lock = source_->LockAutoExposure().code();
+  EXPECT_EQ(unstarted_lock,
+            controls.auto_exposure_lock ? StatusCode::kWrongState : StatusCode::kUnsupported);
+  ASSERT_TRUE(source_->Configure({}).ok());
+  EXPECT_EQ(source_->Info().trigger, "");
+}
+
 TEST_P(FrameSourceConformance, SoftwareTriggerGivesFramesOrIsRefusedAtConfigure) {
   StreamConfig triggered;
   triggered.software_trigger = true;
