@@ -16,6 +16,7 @@ raycal_add_library(raycal_calib
     anchor_bootstrap.cc
     calibrator.cc
     central_kind.cc
+    uncertainty.cc
     model_io.cc
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json raycal_cholmod)
@@ -43,6 +44,7 @@ raycal_add_test(calib generic_camera SOURCES generic_camera_test.cc DEPS raycal_
 raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS raycal_calib)
 raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
+raycal_add_test(calib uncertainty SOURCES uncertainty_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)

@@ -12,6 +12,7 @@
 #include "calib/central_init.h"
 #include "calib/central_kind.h"
 #include "calib/ray_pose.h"
+#include "calib/uncertainty.h"
 
 namespace raycal {
 
@@ -160,6 +161,7 @@ class IncrementalCalibrator::Impl {
     model_used_.assign(state_.grids.size(), false);
     for (int g : used) model_used_[g] = true;
     SetMask(used, camera);
+    SetUncertainty(used, *report, camera);
     if (!camera->IsValid(error)) return false;
     FillStatistics(*camera, report);
     Publish();
@@ -167,6 +169,23 @@ class IncrementalCalibrator::Impl {
   }
 
  private:
+  // The rays' uncertainty (calib/uncertainty.h) from the used grids' points on their final poses;
+  // left empty when it cannot be estimated (too few points for the noise).
+  void SetUncertainty(const std::vector<int>& used, const CalibrationReport& report,
+                      GenericCamera* camera) const {
+    std::vector<DirectionObservation> observations;
+    for (int g : used) {
+      for (const Match& m : state_.grids[g].matches.matches) {
+        observations.push_back(
+            {m.pixel, (report.cam_from_board[g] * OnBoard(m.x_in_board)).normalized()});
+      }
+    }
+    std::string error;
+    if (!ComputeRayUncertainty(observations, *camera, &camera->uncertainty, &error)) {
+      camera->uncertainty = RayUncertainty{};
+    }
+  }
+
   void Reset() {
     initialized_ = false;
     state_.ray_calibrated.assign(state_.lattice.size(), 0);

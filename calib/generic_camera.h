@@ -26,6 +26,7 @@
 
 #include "calib/parametric_camera.h"
 #include "calib/ray.h"
+#include "calib/uncertainty.h"
 
 namespace raycal {
 
@@ -137,6 +138,8 @@ struct GenericCamera {
   PixelSpline origins;
   // The curvature penalty the interpolant was fitted with (docs/calibration.md); kept for reports.
   double curvature_penalty = 0.0;
+  // The rays' uncertainty (calib/uncertainty.h); empty when not computed.
+  RayUncertainty uncertainty;
 
   // The ray of `pixel` from the interpolant. False where the pixel is outside the image or outside
   // what `reach` allows (Reach) or the spline value vanishes.

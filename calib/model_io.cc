@@ -178,6 +178,65 @@ bool ReadBase(JsonInput& in, const json& interpolant, PixelSpline* spline) {
   return true;
 }
 
+// ---- uncertainty (docs/model-file.md, "Uncertainty") ----------------------------------------
+
+json UncertaintyToJson(const RayUncertainty& u) {
+  json std_deg = json::array(), region = json::array();
+  for (double v : u.std_deg) std_deg.push_back(v);
+  for (uint8_t c : u.region) region.push_back(static_cast<int>(c));
+  return {{"cell_px", u.cell_px},
+          {"noise_deg", u.noise_deg},
+          {"std_deg", Matrix(u.rows, u.cols, "d", std::move(std_deg))},
+          {"region", Matrix(u.rows, u.cols, "u", std::move(region))}};
+}
+
+// The optional "uncertainty" member; absent: *u stays empty.
+bool ReadUncertainty(JsonInput& in, const json& root, int width, int height, RayUncertainty* u) {
+  if (!root.contains("uncertainty")) return true;
+  const json* node;
+  const json* std_node;
+  RayUncertainty out;
+  if (!in.Member(root, "", "uncertainty", &node) ||
+      !in.Int(*node, "uncertainty", "cell_px", 1, kMaxImageSide, &out.cell_px) ||
+      !in.Number(*node, "uncertainty", "noise_deg", &out.noise_deg) ||
+      !in.Member(*node, "uncertainty", "std_deg", &std_node) ||
+      !in.Int(*std_node, "uncertainty.std_deg", "cols", 1, kMaxImageSide, &out.cols)) {
+    return false;
+  }
+  // The layout is checked before the values are read: cols and rows must be those of cell_px.
+  const int expected_cols = (width + out.cell_px - 1) / out.cell_px;
+  const int expected_rows = (height + out.cell_px - 1) / out.cell_px;
+  if (out.cols != expected_cols) {
+    return in.Fail("uncertainty.std_deg.cols",
+                   "is " + std::to_string(out.cols) +
+                       ", expected ceil(image_width / cell_px) = " + std::to_string(expected_cols));
+  }
+  std::vector<double> data;
+  int rows = 0;
+  if (!ReadMatrix(in, *node, "uncertainty", "std_deg", out.cols, &data, &rows)) return false;
+  if (rows != expected_rows) {
+    return in.Fail("uncertainty.std_deg.rows", "is " + std::to_string(rows) +
+                                                   ", expected ceil(image_height / cell_px) = " +
+                                                   std::to_string(expected_rows));
+  }
+  out.rows = rows;
+  out.std_deg = std::move(data);
+  if (!ReadMatrix(in, *node, "uncertainty", "region", out.cols, &data, &rows)) return false;
+  if (rows != out.rows) {
+    return in.Fail("uncertainty.region.rows",
+                   "is " + std::to_string(rows) + ", expected " + std::to_string(out.rows));
+  }
+  for (double v : data) {
+    if (v != 0.0 && v != 1.0) return in.Fail("uncertainty.region", "has a cell that is not 0 or 1");
+    out.region.push_back(v != 0.0);
+  }
+  std::string problem;
+  if (!out.IsValid(width, height, &problem))
+    return in.Fail("uncertainty", "is inconsistent: " + problem);
+  *u = std::move(out);
+  return true;
+}
+
 }  // namespace
 
 std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics& statistics,
@@ -227,6 +286,7 @@ std::string ModelToJson(const GenericCamera& camera, const CalibrationStatistics
               {"board", provenance.board_spec},
               {"images", provenance.images},
               {"raycal_version", provenance.raycal_version}}}};
+  if (!camera.uncertainty.empty()) root["uncertainty"] = UncertaintyToJson(camera.uncertainty);
   return root.dump(1) + "\n";
 }
 
@@ -234,7 +294,9 @@ bool WriteModel(const std::string& path, const GenericCamera& camera,
                 const CalibrationStatistics& statistics, const ModelProvenance& provenance,
                 std::string* error) {
   std::string invalid;
-  if (!camera.IsValid(&invalid)) {
+  if (!camera.IsValid(&invalid) ||
+      (!camera.uncertainty.empty() &&
+       !camera.uncertainty.IsValid(camera.width, camera.height, &invalid))) {
     *error = "refusing to write an invalid model to " + path + ": " + invalid;
     return false;
   }
@@ -346,6 +408,7 @@ bool ModelFromJson(const std::string& text, GenericCamera* camera, ModelProvenan
     return false;
   }
   if (interpolant->contains("base") && !ReadBase(in, *interpolant, &out.directions)) return false;
+  if (!ReadUncertainty(in, root, out.width, out.height, &out.uncertainty)) return false;
   if (!out.IsValid(error)) return false;
   if (provenance != nullptr) {
     const json* from;

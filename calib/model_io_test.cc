@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -203,6 +204,70 @@ TEST(ModelIoTest, FieldsOfTheWrongTypeOrRangeAreNamed) {
   EXPECT_EQ(error, "rays.data[8] (num_points of ray 0) is 2.500000, expected a count");
   model["rays"]["data"][8] = 2;
   EXPECT_TRUE(ModelFromJson(model.dump(), &camera, nullptr, &error)) << error;
+}
+
+// A 64x48 map of 16-pixel cells: 4x3 cells, the region where std_deg < noise_deg (0.1).
+RayUncertainty SmallUncertainty() {
+  RayUncertainty u;
+  u.cell_px = 16;
+  u.cols = 4;
+  u.rows = 3;
+  u.noise_deg = 0.1;
+  for (int i = 0; i < 12; ++i) {
+    u.std_deg.push_back(0.02 * i);
+    u.region.push_back(0.02 * i < 0.1);
+  }
+  return u;
+}
+
+TEST(ModelIoTest, RoundTripKeepsTheUncertainty) {
+  GenericCamera camera = SmallCamera();
+  camera.uncertainty = SmallUncertainty();
+  GenericCamera read;
+  std::string error;
+  ASSERT_TRUE(ModelFromJson(ModelToJson(camera, {}, {}), &read, nullptr, &error)) << error;
+  EXPECT_EQ(read.uncertainty.cell_px, 16);
+  EXPECT_EQ(read.uncertainty.cols, 4);
+  EXPECT_EQ(read.uncertainty.rows, 3);
+  EXPECT_EQ(read.uncertainty.noise_deg, 0.1);
+  EXPECT_EQ(read.uncertainty.std_deg, camera.uncertainty.std_deg);
+  EXPECT_EQ(read.uncertainty.region, camera.uncertainty.region);
+  // A model without one reads with an empty map.
+  ASSERT_TRUE(ModelFromJson(ModelToJson(SmallCamera(), {}, {}), &read, nullptr, &error)) << error;
+  EXPECT_TRUE(read.uncertainty.empty());
+}
+
+TEST(ModelIoTest, ABadUncertaintyMapIsNamed) {
+  GenericCamera camera = SmallCamera();
+  camera.uncertainty = SmallUncertainty();
+  const nlohmann::json good = nlohmann::json::parse(ModelToJson(camera, {}, {}));
+  auto error_with = [&](const std::function<void(nlohmann::json&)>& change) {
+    nlohmann::json model = good;
+    change(model["uncertainty"]);
+    GenericCamera read;
+    std::string error;
+    EXPECT_FALSE(ModelFromJson(model.dump(), &read, nullptr, &error));
+    return error;
+  };
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["std_deg"]["cols"] = 5; }),
+            "uncertainty.std_deg.cols is 5, expected ceil(image_width / cell_px) = 4");
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["cell_px"] = 0; }),
+            "uncertainty.cell_px is 0, expected an integer from 1 to 65536");
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["std_deg"]["data"][3] = -1.0; }),
+            "uncertainty is inconsistent: the uncertainty map's value 3 is not a finite angle of "
+            "0 degrees or more");
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["region"]["data"][11] = 1; }),
+            "uncertainty is inconsistent: the uncertainty region's cell 11 is not 0 or 1, or is 1 "
+            "where the map is not below noise_deg");
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["region"]["data"][0] = 2; }),
+            "uncertainty.region has a cell that is not 0 or 1");
+  EXPECT_EQ(error_with([](nlohmann::json& u) { u["noise_deg"] = "x"; }),
+            "uncertainty.noise_deg is \"x\", expected a number");
+  // The writer refuses an inconsistent map.
+  camera.uncertainty.region[11] = 1;
+  std::string error;
+  EXPECT_FALSE(WriteModel(TempPath("bad_uncertainty.json"), camera, {}, {}, &error));
+  EXPECT_NE(error.find("uncertainty region's cell 11"), std::string::npos) << error;
 }
 
 TEST(ModelIoTest, AModelThatIsNotARegularFileOrTooLargeIsRefusedUnread) {

@@ -33,6 +33,7 @@ add_library(raycal_fuzz_parsers STATIC
   ${PROJECT_SOURCE_DIR}/calib/json_input.cc
   ${PROJECT_SOURCE_DIR}/calib/model_io.cc
   ${PROJECT_SOURCE_DIR}/calib/parametric_camera.cc
+  ${PROJECT_SOURCE_DIR}/calib/uncertainty.cc
   ${PROJECT_SOURCE_DIR}/acquire/captured_set.cc
   ${PROJECT_SOURCE_DIR}/acquire/corners_vnl.cc
   ${PROJECT_SOURCE_DIR}/acquire/detection_corrections.cc
