@@ -26,6 +26,8 @@ PACKAGES=(
   # Real calibration images for the tests: opencv_stereo_chess (left*.jpg, right*.jpg) under
   # /usr/share/doc/opencv-doc/examples/data/.
   opencv-doc
+  # The report's browser test (tools/report_command_test.cc): headless Chromium loads the page.
+  chromium
 )
 JOBS=${JOBS:-$(nproc)}
 # ccache hashes paths relative to the checkout, so clones in other folders (CI's) share the cache;

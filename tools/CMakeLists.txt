@@ -12,12 +12,13 @@ raycal_add_library(raycal_tools
     opencv_baseline.cc
     project_command.cc
     render_command.cc
+    report_command.cc
     undistort_command.cc
     unproject_command.cc
     version_command.cc
     serve_gige_command.cc
   PUBLIC_DEPS raycal_acquire raycal_calib raycal_drivers CLI11::CLI11
-  PRIVATE_DEPS Ceres::ceres)
+  PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json)
 target_compile_definitions(raycal_tools PRIVATE RAYCAL_VERSION="${PROJECT_VERSION}")
 # cv::omnidir (opencv_contrib ccalib) for the evaluation baseline; only `raycal evaluate` uses it.
 find_package(OpenCV REQUIRED COMPONENTS ccalib calib3d)
@@ -31,3 +32,4 @@ raycal_add_test(tools detect_command SOURCES detect_command_test.cc DEPS raycal_
 raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS raycal_tools TIMEOUT 600)
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools opencv_calib3d)
+raycal_add_test(tools report_command SOURCES report_command_test.cc DEPS raycal_tools raycal_calib_testing)

@@ -15,6 +15,7 @@ int RunCalibrate(int argc, char** argv);
 int RunProject(int argc, char** argv);
 int RunUnproject(int argc, char** argv);
 int RunUndistort(int argc, char** argv);
+int RunReport(int argc, char** argv);
 
 namespace {
 
@@ -32,6 +33,7 @@ const Command kCommands[] = {
     {"unproject", "pixels on stdin to rays of a model file", RunUnproject},
     {"project", "camera-frame points on stdin to pixels of a model file", RunProject},
     {"undistort", "images of a virtual pinhole or equirect camera; cv::remap maps", RunUndistort},
+    {"report", "HTML report of a model: coverage, residuals, uncertainty, rays", RunReport},
     {"render", "synthetic rig: render a captured set with exact ground truth", RunRender},
 };
 
