@@ -200,12 +200,19 @@ bool GenericCamera::Project(const Eigen::Vector3d& x_in_cam, const ProjectOption
   if (samples.empty() || directions.empty() || !x_in_cam.allFinite()) return false;
   // A central camera sees only the point's direction: scaled so that its largest coordinate is 1,
   // the norms below neither overflow (1e160) nor underflow (1e-160).
+  auto project = [&](const Eigen::Vector3d& x) {
+    if (ProjectPoint(x, options, pixel)) return true;
+    if (!options.start_pixel.allFinite()) return false;
+    ProjectOptions from_rays = options;
+    from_rays.start_pixel.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return ProjectPoint(x, from_rays, pixel);
+  };
   if (origins.empty()) {
     const double largest = x_in_cam.cwiseAbs().maxCoeff();
     if (!(largest > 0.0)) return false;
-    return ProjectPoint(x_in_cam / largest, options, pixel);
+    return project(x_in_cam / largest);
   }
-  return ProjectPoint(x_in_cam, options, pixel);
+  return project(x_in_cam);
 }
 
 bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectOptions& options,
@@ -215,20 +222,23 @@ bool GenericCamera::ProjectPoint(const Eigen::Vector3d& x_in_cam, const ProjectO
                           origins.empty() ? Eigen::Vector3d::Zero() : origins.Evaluate(p), x_in_cam,
                           r);
   };
-  // The starting sample: the one whose ray points closest to x_in_cam.
-  double best_cos = -2.0;
-  Eigen::Vector2d p = samples.front().pixel;
-  for (const RaySample& sample : samples) {
-    const Eigen::Vector3d to_point = x_in_cam - sample.ray.origin;
-    const double n = to_point.norm();
-    if (!(n > 0.0)) continue;
-    const double c = sample.ray.direction.dot(to_point) / n;
-    if (c > best_cos) {
-      best_cos = c;
-      p = sample.pixel;
+  // The start: the caller's, or the sample whose ray points closest to x_in_cam.
+  Eigen::Vector2d p = options.start_pixel;
+  if (!p.allFinite()) {
+    double best_cos = -2.0;
+    p = samples.front().pixel;
+    for (const RaySample& sample : samples) {
+      const Eigen::Vector3d to_point = x_in_cam - sample.ray.origin;
+      const double n = to_point.norm();
+      if (!(n > 0.0)) continue;
+      const double c = sample.ray.direction.dot(to_point) / n;
+      if (c > best_cos) {
+        best_cos = c;
+        p = sample.pixel;
+      }
     }
+    if (best_cos <= 0.0) return false;
   }
-  if (best_cos <= 0.0) return false;
 
   Eigen::Vector3d r;
   if (!residual_at(p, &r)) return false;

@@ -20,6 +20,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -158,6 +159,10 @@ struct GenericCamera {
     // Converged when the angle between the pixel's ray and the point is below this, radians.
     double tolerance_rad = 1e-9;
     Reach reach = Reach::kCalibrated;
+    // Where the search starts, e.g. the answer for a neighbouring point (undistortion maps); NaN:
+    // at the calibrated ray closest in angle. A search from it that fails starts again there.
+    Eigen::Vector2d start_pixel =
+        Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   };
   bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const {
     return Project(x_in_cam, ProjectOptions{}, pixel);

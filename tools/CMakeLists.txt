@@ -33,3 +33,4 @@ raycal_add_test(tools calibrate_command SOURCES calibrate_command_test.cc DEPS r
 raycal_add_test(tools evaluate_command SOURCES evaluate_command_test.cc DEPS raycal_tools)
 raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS raycal_tools opencv_calib3d)
 raycal_add_test(tools report_command SOURCES report_command_test.cc DEPS raycal_tools raycal_calib_testing)
+raycal_add_benchmark(undistort SOURCES undistort_command_benchmark.cc DEPS raycal_tools raycal_synthetic)

@@ -33,7 +33,36 @@ constexpr double kDeg = kPi / 180.0;
 // BORDER_CONSTANT gives black there.
 constexpr float kNoPixel = -1.0f;
 
-enum class Projection { kPinhole, kEquirect };
+enum class Projection { kPinhole, kEquirect, kCylindrical, kCubemap };
+
+const char* ProjectionName(Projection projection) {
+  switch (projection) {
+    case Projection::kPinhole:
+      return "pinhole";
+    case Projection::kEquirect:
+      return "equirect";
+    case Projection::kCylindrical:
+      return "cylindrical";
+    case Projection::kCubemap:
+      return "cubemap";
+  }
+  return "pinhole";
+}
+
+// The cube map's faces, left to right in the output strip, in the virtual frame: the face's
+// forward, right and down axes (each r x d = f, so no face is mirrored).
+struct CubeFace {
+  const char* name;
+  Eigen::Vector3d forward, right, down;
+};
+const CubeFace kCubeFaces[6] = {
+    {"front (+z)", Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()},
+    {"right (+x)", Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitY()},
+    {"back (-z)", -Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()},
+    {"left (-x)", -Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitY()},
+    {"up (-y)", -Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
+    {"down (+y)", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitZ()},
+};
 
 // The virtual camera: its image size (pixels), projection, horizontal field of view (radians) and
 // model_from_virtual.
@@ -48,18 +77,38 @@ struct VirtualCamera {
   double cy() const { return (height - 1) / 2.0; }
   // Pinhole: focal length in pixels, the horizontal field of view over the image's W pixels.
   double focal_px() const { return 0.5 * width / std::tan(0.5 * fov_rad); }
-  // Equirect: radians per pixel, the same along both axes.
+  // Equirect and cylindrical: radians of longitude per pixel (equirect: of latitude too).
   double step_rad() const { return fov_rad / width; }
+  // Cubemap: the side of a face, pixels (the strip is 6 faces wide).
+  int face_px() const { return height; }
 
-  // The direction (unit, virtual camera frame) of `pixel`.
+  // The direction (virtual camera frame; unit, but for the cube map) of `pixel`.
   Eigen::Vector3d Direction(double u, double v) const {
-    if (projection == Projection::kPinhole) {
-      return Eigen::Vector3d((u - cx()) / focal_px(), (v - cy()) / focal_px(), 1.0).normalized();
+    switch (projection) {
+      case Projection::kPinhole:
+        return Eigen::Vector3d((u - cx()) / focal_px(), (v - cy()) / focal_px(), 1.0).normalized();
+      case Projection::kEquirect: {
+        const double longitude = (u - cx()) * step_rad();
+        const double latitude = (v - cy()) * step_rad();
+        return Eigen::Vector3d(std::sin(longitude) * std::cos(latitude), std::sin(latitude),
+                               std::cos(longitude) * std::cos(latitude));
+      }
+      case Projection::kCylindrical: {
+        // A unit cylinder about y, unrolled: longitude along u, height (v - cy) * step along v.
+        const double longitude = (u - cx()) * step_rad();
+        return Eigen::Vector3d(std::sin(longitude), (v - cy()) * step_rad(), std::cos(longitude))
+            .normalized();
+      }
+      case Projection::kCubemap: {
+        const int face = std::clamp(static_cast<int>(u) / face_px(), 0, 5);
+        const double half = 0.5 * face_px();
+        const double x = (u - face * face_px() - (face_px() - 1) / 2.0) / half;
+        const double y = (v - (face_px() - 1) / 2.0) / half;
+        const CubeFace& f = kCubeFaces[face];
+        return (f.forward + x * f.right + y * f.down).normalized();
+      }
     }
-    const double longitude = (u - cx()) * step_rad();
-    const double latitude = (v - cy()) * step_rad();
-    return Eigen::Vector3d(std::sin(longitude) * std::cos(latitude), std::sin(latitude),
-                           std::cos(longitude) * std::cos(latitude));
+    return Eigen::Vector3d::UnitZ();
   }
 };
 
@@ -114,23 +163,33 @@ GenericCamera WithFewerStartRays(const GenericCamera& camera) {
 
 // The maps of the virtual camera into the model's image (CV_32FC1, kNoPixel where the model has
 // no pixel for the ray). Rows in parallel (cv::parallel_for_): GenericCamera::Project is const.
+// Each search starts at the answer of the pixel to the left, or above at a row's start
+// (ProjectOptions::start_pixel): on the benchmark's 1200x900 fisheye that took the maps from
+// 11.6 s to 1.9 s (tools/undistort_command_benchmark.cc).
 void BuildMaps(const GenericCamera& camera, const GenericCamera::ProjectOptions& options,
                const VirtualCamera& view, cv::Mat* map_x, cv::Mat* map_y) {
   map_x->create(view.height, view.width, CV_32FC1);
   map_y->create(view.height, view.width, CV_32FC1);
   cv::parallel_for_(cv::Range(0, view.height), [&](const cv::Range& rows) {
+    GenericCamera::ProjectOptions from = options;
     for (int v = rows.start; v < rows.end; ++v) {
       float* mx = map_x->ptr<float>(v);
       float* my = map_y->ptr<float>(v);
+      const float* above_x = v > rows.start ? map_x->ptr<float>(v - 1) : nullptr;
+      const float* above_y = v > rows.start ? map_y->ptr<float>(v - 1) : nullptr;
+      from.start_pixel = options.start_pixel;
+      if (above_x != nullptr && above_x[0] != kNoPixel) from.start_pixel = {above_x[0], above_y[0]};
       for (int u = 0; u < view.width; ++u) {
         const Eigen::Vector3d ray_in_model = view.model_from_virtual * view.Direction(u, v);
         Eigen::Vector2d pixel;
-        if (camera.Project(ray_in_model, options, &pixel)) {
+        if (camera.Project(ray_in_model, from, &pixel)) {
           mx[u] = static_cast<float>(pixel.x());
           my[u] = static_cast<float>(pixel.y());
+          from.start_pixel = pixel;
         } else {
           mx[u] = kNoPixel;
           my[u] = kNoPixel;
+          from.start_pixel = options.start_pixel;
         }
       }
     }
@@ -142,10 +201,16 @@ bool WriteMaps(const std::string& path, const std::string& format, const Virtual
                const GenericCamera& camera, bool calibrated_only, const cv::Mat& map_x,
                const cv::Mat& map_y, std::string* error) {
   cv::FileStorage storage(format, cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
-  storage << "projection" << (view.projection == Projection::kPinhole ? "pinhole" : "equirect");
+  storage << "projection" << ProjectionName(view.projection);
   storage << "image_width" << view.width << "image_height" << view.height;
   storage << "fov_deg" << view.fov_rad / kDeg;
   if (view.projection == Projection::kPinhole) storage << "focal_px" << view.focal_px();
+  if (view.projection == Projection::kCubemap) {
+    storage << "face_px" << view.face_px() << "faces"
+            << "[:";
+    for (const CubeFace& face : kCubeFaces) storage << face.name;
+    storage << "]";
+  }
   storage << "cx" << view.cx() << "cy" << view.cy();
   cv::Mat rotation(3, 3, CV_64F);
   for (int r = 0; r < 3; ++r) {
@@ -172,7 +237,10 @@ int RunUndistort(int argc, char** argv) {
       "x x (down in the image). pinhole: principal point at the image centre ((W-1)/2, (H-1)/2), "
       "focal length in pixels W / (2 tan(fov/2)). equirect: longitude (right) and latitude (down) "
       "about the same axes, fov/W radians per pixel along both, so the vertical span is fov * H / "
-      "W (at most 180 degrees).");
+      "W (at most 180 degrees). cylindrical: longitude (right) as equirect, and along v the "
+      "height on the unit cylinder about y, (v - cy) fov/W (straight vertical lines stay "
+      "straight). cubemap: six 90-degree pinhole faces side by side in a (6F)xF strip, front (+z), "
+      "right (+x), back (-z), left (-x), up (-y), down (+y) of the virtual frame.");
   std::string model_path, output_dir, size_text, direction_text, maps_path;
   std::string projection_name = "pinhole";
   std::vector<std::string> images;
@@ -182,15 +250,17 @@ int RunUndistort(int argc, char** argv) {
   app->add_option("IMAGE", images, "images of the model's camera, each of the model's size");
   app->add_option("-o", output_dir, "existing folder for the output images (PNG)");
   app->add_option("--size", size_text,
-                  "WxH of the output images in pixels (default: the model's image size)");
+                  "WxH of the output images in pixels (default: the model's image size; for "
+                  "cubemap W = 6 H, default 6F x F with F half the model's height)");
   app->add_option("--fov", fov_deg,
                   "horizontal field of view in degrees (default 90 for pinhole, < 180; 360 for "
-                  "equirect, <= 360)");
+                  "equirect and cylindrical, <= 360; not for cubemap, whose faces are 90)");
   app->add_option("--direction", direction_text,
                   "X,Y,Z viewing direction in the model's camera frame (any length; default "
                   "0,0,1)");
-  app->add_option("--projection", projection_name, "pinhole (default) or equirect")
-      ->check(CLI::IsMember({"pinhole", "equirect"}));
+  app->add_option("--projection", projection_name,
+                  "pinhole (default), equirect, cylindrical or cubemap")
+      ->check(CLI::IsMember({"pinhole", "equirect", "cylindrical", "cubemap"}));
   app->add_option("--maps", maps_path,
                   "also write the maps map_x, map_y (pixels of the model's image, -1 where none; "
                   "OpenCV FileStorage, .yml, .yaml or .xml) for cv::remap");
@@ -219,9 +289,16 @@ int RunUndistort(int argc, char** argv) {
   }
 
   VirtualCamera view;
-  view.projection = projection_name == "equirect" ? Projection::kEquirect : Projection::kPinhole;
+  for (Projection p : {Projection::kPinhole, Projection::kEquirect, Projection::kCylindrical,
+                       Projection::kCubemap}) {
+    if (projection_name == ProjectionName(p)) view.projection = p;
+  }
   view.width = camera.width;
   view.height = camera.height;
+  if (view.projection == Projection::kCubemap) {
+    view.height = std::max(16, camera.height / 2);
+    view.width = 6 * view.height;
+  }
   if (!size_text.empty() &&
       !ParseImageSize("--size", size_text, &view.width, &view.height, &error)) {
     return fail(error);
@@ -230,18 +307,30 @@ int RunUndistort(int argc, char** argv) {
   if (view.projection == Projection::kPinhole && !(fov_deg > 0.0 && fov_deg < 180.0)) {
     return fail("--fov " + std::to_string(fov_deg) +
                 ": a pinhole view's field of view is between 0 and 180 degrees (exclusive); use "
-                "--projection equirect for wider views");
+                "--projection equirect, cylindrical or cubemap for wider views");
   }
-  if (view.projection == Projection::kEquirect) {
+  if (view.projection == Projection::kEquirect || view.projection == Projection::kCylindrical) {
     if (!(fov_deg > 0.0 && fov_deg <= 360.0)) {
-      return fail("--fov " + std::to_string(fov_deg) +
-                  ": an equirect view's horizontal span is between 0 and 360 degrees");
+      return fail("--fov " + std::to_string(fov_deg) + ": an " + ProjectionName(view.projection) +
+                  " view's horizontal span is between 0 and 360 degrees");
     }
-    if (fov_deg * view.height / view.width > 180.0 + 1e-9) {
-      return fail("--fov " + std::to_string(fov_deg) + " with --size " +
-                  std::to_string(view.width) + "x" + std::to_string(view.height) +
-                  ": the vertical span fov * H / W exceeds 180 degrees; lower H or --fov");
+  }
+  if (view.projection == Projection::kEquirect &&
+      fov_deg * view.height / view.width > 180.0 + 1e-9) {
+    return fail("--fov " + std::to_string(fov_deg) + " with --size " + std::to_string(view.width) +
+                "x" + std::to_string(view.height) +
+                ": the vertical span fov * H / W exceeds 180 degrees; lower H or --fov");
+  }
+  if (view.projection == Projection::kCubemap) {
+    if (app->count("--fov") > 0) {
+      return fail("--fov does not apply to --projection cubemap (every face spans 90 degrees)");
     }
+    if (view.width != 6 * view.height) {
+      return fail("--size " + size_text +
+                  ": a cube map is a strip of six square faces, W = 6 H (e.g. " +
+                  std::to_string(6 * view.height) + "x" + std::to_string(view.height) + ")");
+    }
+    fov_deg = 90.0;
   }
   view.fov_rad = fov_deg * kDeg;
   Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();

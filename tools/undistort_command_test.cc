@@ -219,6 +219,73 @@ TEST_F(UndistortCommand, EquirectCoversBeyond180Degrees) {
   EXPECT_LT(worst, 1e-3);  // pixels
 }
 
+// A cylindrical view of 360 degrees: longitude along u as equirect, the height on the unit
+// cylinder (v - cy) * fov / W along v; it also covers the fisheye's 195 degrees.
+TEST_F(UndistortCommand, CylindricalMapsAreTheAnalyticProjection) {
+  const std::string maps_path = dir_ + "/maps.yml";
+  const Output run = RunRaycal({"undistort", model_path_, "--maps", maps_path, "--projection",
+                                "cylindrical", "--size", "360x120"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  ASSERT_EQ(maps.x.size(), cv::Size(360, 120));
+  int beyond_90 = 0, seen = 0;
+  double worst = 0.0;
+  for (int v = 0; v < 120; ++v) {
+    for (int u = 0; u < 360; ++u) {
+      const double longitude = (u - 179.5) * kDeg;
+      const Eigen::Vector3d ray(std::sin(longitude), (v - 59.5) * kDeg, std::cos(longitude));
+      Eigen::Vector2d expected;
+      if (!truth_->Project(ray, &expected)) continue;
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      worst = std::max(worst, (got - expected).norm());
+      ++seen;
+      if (std::acos(ray.normalized().z()) > 90.0 * kDeg) ++beyond_90;
+    }
+  }
+  EXPECT_GT(seen, 20000);
+  EXPECT_GT(beyond_90, 100);
+  EXPECT_LT(worst, 1e-3);  // pixels
+}
+
+// A cube map strip of 40-pixel faces: each face is a 90-degree pinhole looking along its axis
+// (front +z, right +x, back -z, left -x, up -y, down +y), with the face's right and down axes.
+TEST_F(UndistortCommand, CubemapFacesArePinholesAlongTheAxes) {
+  const std::string maps_path = dir_ + "/maps.yml";
+  const Output run = RunRaycal({"undistort", model_path_, "--maps", maps_path, "--projection",
+                                "cubemap", "--size", "240x40"});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  ASSERT_EQ(maps.x.size(), cv::Size(240, 40));
+  const Eigen::Vector3d x = Eigen::Vector3d::UnitX(), y = Eigen::Vector3d::UnitY(),
+                        z = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d forward[6] = {z, x, -z, -x, -y, y};
+  const Eigen::Vector3d right[6] = {x, -z, -x, z, x, x};
+  const Eigen::Vector3d down[6] = {y, y, y, y, z, -z};
+  int seen[6] = {0, 0, 0, 0, 0, 0};
+  double worst = 0.0;
+  for (int v = 0; v < 40; ++v) {
+    for (int u = 0; u < 240; ++u) {
+      const int face = u / 40;
+      const Eigen::Vector3d ray = forward[face] + (u - face * 40 - 19.5) / 20.0 * right[face] +
+                                  (v - 19.5) / 20.0 * down[face];
+      Eigen::Vector2d expected;
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      if (!truth_->Project(ray, &expected)) continue;
+      worst = std::max(worst, (got - expected).norm());
+      ++seen[face];
+    }
+  }
+  EXPECT_LT(worst, 1e-3);  // pixels
+  // The fisheye's 195 degrees: the front face whole, part of the four sides, not the back.
+  EXPECT_EQ(seen[0], 1600);
+  for (int face : {1, 3, 4, 5}) EXPECT_GT(seen[face], 40) << face;
+  EXPECT_EQ(seen[2], 0);
+  const Output bad = RunRaycal({"undistort", model_path_, "--maps", maps_path, "--projection",
+                                "cubemap", "--size", "200x40"});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("W = 6 H"), std::string::npos) << bad.err;
+}
+
 // --calibrated-only: -1 and black where the truth's pixel is outside the calibrated region
 // (the left third, and the corners beyond the image circle), the truth inside it.
 TEST_F(UndistortCommand, CalibratedOnlyIsBlackOutsideTheCalibratedRegion) {
@@ -324,7 +391,12 @@ TEST_F(UndistortCommand, RefusesBadInputWithoutWritingAnything) {
   run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/maps.txt"});
   EXPECT_EQ(run.code, 1);
   EXPECT_NE(run.err.find("--maps"), std::string::npos) << run.err;
-  run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/m.yml", "--projection", "cubemap"});
+  run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/m.yml", "--projection", "cubemap",
+                   "--fov", "90"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--fov does not apply to --projection cubemap"), std::string::npos)
+      << run.err;
+  run = RunRaycal({"undistort", model_path_, "--maps", dir_ + "/m.yml", "--projection", "fisheye"});
   EXPECT_EQ(run.code, 2);
 
   GenericCamera noncentral = model_;
