@@ -155,12 +155,16 @@ class IncrementalCalibrator::Impl {
       return false;
     }
     *report = CalibrationReport{};
+    Say("global bundle adjustment of " + std::to_string(state_.UsedGrids().size()) + " images");
     if (!kind_->AdjustAll(&report->final_ray_adjustment, error)) return false;
     std::vector<int> used;
+    Say("fitting the interpolant (stiffness by " + std::to_string(state_.options.validation_folds) +
+        "-fold validation) and the poses");
     if (!kind_->BuildModel(&used, camera, report, error)) return false;
     model_used_.assign(state_.grids.size(), false);
     for (int g : used) model_used_[g] = true;
     SetMask(used, camera);
+    Say("the rays' uncertainty");
     SetUncertainty(used, *report, camera);
     if (!camera->IsValid(error)) return false;
     FillStatistics(*camera, report);
@@ -169,6 +173,10 @@ class IncrementalCalibrator::Impl {
   }
 
  private:
+  void Say(const std::string& line) const {
+    if (state_.options.progress) state_.options.progress(line);
+  }
+
   // The rays' uncertainty (calib/uncertainty.h) from the used grids' points on their final poses;
   // left empty when it cannot be estimated (too few points for the noise).
   void SetUncertainty(const std::vector<int>& used, const CalibrationReport& report,
@@ -223,6 +231,8 @@ class IncrementalCalibrator::Impl {
     std::vector<int> used;
     std::vector<std::string> unused_reason;
     std::string error;
+    Say("initial calibration: " + std::to_string(candidates.size()) + " candidate images of " +
+        std::to_string(state_.grids.size()));
     if (!kind_->Initialize(candidates, &used, &unused_reason, &error)) {
       message_ = error;
       return false;
@@ -324,6 +334,10 @@ class IncrementalCalibrator::Impl {
     }
     CalibrationGrid& grid = grids[best];
     std::string reason;
+    Say("adding " +
+        (grid.matches.name.empty() ? "image " + std::to_string(best) : grid.matches.name) + " (" +
+        std::to_string(state_.UsedGrids().size() + 1) + " of " + std::to_string(grids.size()) +
+        ")");
     if (!kind_->PoseGrid(best, &reason)) {
       grid.state = ImageState::kRejected;
       grid.reason = reason;

@@ -28,6 +28,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -88,6 +89,11 @@ struct CalibratorOptions {
   RayPoseOptions pose;
   BundleAdjustmentOptions ray_adjustment;     // residuals in radians (CentralResidual::kAngle)
   BundleAdjustmentOptions spline_adjustment;  // residuals in radians
+
+  // Called with one line saying which step starts (the initial calibration, each image added, the
+  // global adjustment, the interpolant's fit, the uncertainty), from the thread running it; empty:
+  // silent. For the progress line of long calibrations.
+  std::function<void(const std::string&)> progress;
 
   [[nodiscard]] bool IsValid(std::string* error) const;
 };

@@ -244,6 +244,29 @@ TEST(CalibratorTest, TheCameraFrameIsStableAcrossImageSubsets) {
   }
 }
 
+// The progress callback hears every step, in order: the initial calibration, each image added,
+// the global adjustment, the interpolant, the uncertainty.
+TEST(CalibratorTest, ProgressSaysWhichStepStarts) {
+  const Rig rig = MakeRig("pinhole", 8, kNoisePx);
+  CalibratorOptions options;
+  options.defer_to_finish = true;
+  std::vector<std::string> lines;
+  options.progress = [&](const std::string& line) { lines.push_back(line); };
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, options, &camera, &report, &error)) << error;
+  ASSERT_GE(lines.size(), 4u);
+  EXPECT_EQ(lines.front().rfind("initial calibration: 8 candidate images of 8", 0), 0u)
+      << lines.front();
+  EXPECT_EQ(lines[lines.size() - 3].rfind("global bundle adjustment of", 0), 0u);
+  EXPECT_EQ(lines[lines.size() - 2].rfind("fitting the interpolant", 0), 0u);
+  EXPECT_EQ(lines.back(), "the rays' uncertainty");
+  size_t added = 0;
+  for (const std::string& line : lines) added += line.rfind("adding ", 0) == 0;
+  EXPECT_EQ(added, lines.size() - 4);  // every line between is an image being added
+}
+
 TEST(CalibratorTest, FewerThanThreeGridsIsExplained) {
   const Rig rig = MakeRig("pinhole", 4, kNoisePx);
   IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height());

@@ -78,6 +78,9 @@ int RunCalibrate(int argc, char** argv) {
 
   CalibrationJobOptions options;
   options.holdout = holdout;
+  options.calibrator.progress = [](const std::string& line) {
+    std::cerr << "raycal calibrate: " << line << "\n";
+  };
   std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source()
             << "\n";
   CalibrationOutcome outcome;
