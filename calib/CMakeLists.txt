@@ -17,6 +17,7 @@ raycal_add_library(raycal_calib
     parametric_fit.cc
     calibrator.cc
     central_kind.cc
+    uncertainty.cc
     model_io.cc
     rig_calibrator.cc
     rig_model_io.cc
@@ -47,6 +48,7 @@ raycal_add_test(calib bundle_adjustment SOURCES bundle_adjustment_test.cc DEPS r
 raycal_add_test(calib anchor_camera SOURCES anchor_camera_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib parametric_fit SOURCES parametric_fit_test.cc DEPS raycal_synthetic opencv_calib3d)
+raycal_add_test(calib uncertainty SOURCES uncertainty_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib rig_calibrator SOURCES rig_calibrator_test.cc DEPS raycal_synthetic)
 raycal_add_test(calib rig_model_io SOURCES rig_model_io_test.cc DEPS raycal_calib nlohmann_json::nlohmann_json)

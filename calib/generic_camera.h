@@ -20,12 +20,14 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "calib/parametric_camera.h"
 #include "calib/ray.h"
+#include "calib/uncertainty.h"
 
 namespace raycal {
 
@@ -137,6 +139,8 @@ struct GenericCamera {
   PixelSpline origins;
   // The curvature penalty the interpolant was fitted with (docs/calibration.md); kept for reports.
   double curvature_penalty = 0.0;
+  // The rays' uncertainty (calib/uncertainty.h); empty when not computed.
+  RayUncertainty uncertainty;
 
   // The ray of `pixel` from the interpolant. False where the pixel is outside the image or outside
   // what `reach` allows (Reach) or the spline value vanishes.
@@ -155,6 +159,10 @@ struct GenericCamera {
     // Converged when the angle between the pixel's ray and the point is below this, radians.
     double tolerance_rad = 1e-9;
     Reach reach = Reach::kCalibrated;
+    // Where the search starts, e.g. the answer for a neighbouring point (undistortion maps); NaN:
+    // at the calibrated ray closest in angle. A search from it that fails starts again there.
+    Eigen::Vector2d start_pixel =
+        Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   };
   bool Project(const Eigen::Vector3d& x_in_cam, Eigen::Vector2d* pixel) const {
     return Project(x_in_cam, ProjectOptions{}, pixel);

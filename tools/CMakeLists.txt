@@ -13,12 +13,13 @@ raycal_add_library(raycal_tools
     opencv_baseline.cc
     project_command.cc
     render_command.cc
+    report_command.cc
     undistort_command.cc
     unproject_command.cc
     version_command.cc
     serve_gige_command.cc
   PUBLIC_DEPS raycal_acquire raycal_calib raycal_drivers CLI11::CLI11
-  PRIVATE_DEPS Ceres::ceres)
+  PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json)
 target_compile_definitions(raycal_tools PRIVATE RAYCAL_VERSION="${PROJECT_VERSION}")
 # cv::omnidir (opencv_contrib ccalib) for the evaluation baseline; only `raycal evaluate` uses it.
 find_package(OpenCV REQUIRED COMPONENTS ccalib calib3d)
@@ -36,3 +37,5 @@ raycal_add_test(tools undistort_command SOURCES undistort_command_test.cc DEPS r
 raycal_add_test(tools export_command SOURCES export_command_test.cc DEPS raycal_tools raycal_synthetic nlohmann_json::nlohmann_json)
 target_compile_definitions(test_tools_export_command PRIVATE
   RAYCAL_EXPORT_CONSUMERS_PY="${CMAKE_CURRENT_SOURCE_DIR}/export_command_test.py")
+raycal_add_test(tools report_command SOURCES report_command_test.cc DEPS raycal_tools raycal_calib_testing)
+raycal_add_benchmark(undistort SOURCES undistort_command_benchmark.cc DEPS raycal_tools raycal_synthetic)

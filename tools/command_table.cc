@@ -16,6 +16,7 @@ int RunProject(int argc, char** argv);
 int RunUnproject(int argc, char** argv);
 int RunUndistort(int argc, char** argv);
 int RunExport(int argc, char** argv);
+int RunReport(int argc, char** argv);
 
 namespace {
 
@@ -34,6 +35,7 @@ const Command kCommands[] = {
     {"project", "camera-frame points on stdin to pixels of a model file", RunProject},
     {"undistort", "images of a virtual pinhole or equirect camera; cv::remap maps", RunUndistort},
     {"export", "the best parametric camera for OpenCV, ROS, mrcal, COLMAP or Kalibr", RunExport},
+    {"report", "HTML report of a model: coverage, residuals, uncertainty, rays", RunReport},
     {"render", "synthetic rig: render a captured set with exact ground truth", RunRender},
 };
 
