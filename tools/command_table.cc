@@ -33,7 +33,7 @@ const Command kCommands[] = {
      RunCalibrate},
     {"unproject", "pixels on stdin to rays of a model file", RunUnproject},
     {"project", "camera-frame points on stdin to pixels of a model file", RunProject},
-    {"undistort", "images of a virtual pinhole or equirect camera; cv::remap maps", RunUndistort},
+    {"undistort", "images of a virtual pinhole, equirect, cylindrical or cube-map camera; cv::remap maps", RunUndistort},
     {"export", "the best parametric camera for OpenCV, ROS, mrcal, COLMAP or Kalibr", RunExport},
     {"report", "HTML report of a model: coverage, residuals, uncertainty, rays", RunReport},
     {"render", "synthetic rig: render a captured set with exact ground truth", RunRender},
