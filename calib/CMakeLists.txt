@@ -17,6 +17,7 @@ raycal_add_library(raycal_calib
     calibrator.cc
     central_kind.cc
     noncentral_init.cc
+    noncentral_kind.cc
     model_io.cc
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS Ceres::ceres nlohmann_json::nlohmann_json raycal_cholmod)
@@ -47,6 +48,7 @@ raycal_add_test(calib calibrator SOURCES calibrator_test.cc DEPS raycal_calib_te
 raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib noncentral_init SOURCES noncentral_init_test.cc DEPS raycal_calib)
+raycal_add_test(calib noncentral_kind SOURCES noncentral_kind_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calibrate SOURCES calibrator_benchmark.cc DEPS raycal_calib_testing)

@@ -1,6 +1,7 @@
 #include "calib/bundle_adjustment.h"
 
 #include <ceres/ceres.h>
+#include <ceres/line_manifold.h>
 #include <ceres/manifold.h>
 #include <ceres/product_manifold.h>
 #include <ceres/sphere_manifold.h>
@@ -475,6 +476,112 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
   }
   for (size_t g = 0; g < num_grids; ++g) {
     if (grid_seen[g]) problem->cam_from_board[g] = FromBlock(poses[g]);
+  }
+  return true;
+}
+
+namespace {
+
+// The point-to-line vector (metres) of a grid point and a line block (origin, direction).
+class NonCentralRayCost {
+ public:
+  explicit NonCentralRayCost(const Eigen::Vector3d& x_in_board) : x_in_board_(x_in_board) {}
+
+  template <typename T>
+  bool operator()(const T* line, const T* pose, T* residual) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> origin(line);
+    const Eigen::Matrix<T, 3, 1> direction =
+        Eigen::Map<const Eigen::Matrix<T, 3, 1>>(line + 3).normalized();
+    const Eigen::Matrix<T, 3, 1> v = TransformPoint(pose, x_in_board_) - origin;
+    Eigen::Map<Eigen::Matrix<T, 3, 1>> r(residual);
+    r = v - v.dot(direction) * direction;
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& x_in_board) {
+    return new ceres::AutoDiffCostFunction<NonCentralRayCost, 3, 6, 7>(
+        new NonCentralRayCost(x_in_board));
+  }
+
+ private:
+  Eigen::Vector3d x_in_board_;
+};
+
+}  // namespace
+
+bool AdjustNonCentralRays(const BundleAdjustmentOptions& options, NonCentralRayProblem* problem,
+                          BundleAdjustmentSummary* summary, std::string* error) {
+  if (!options.IsValid(error)) return false;
+  const size_t num_grids = problem->ref_from_board.size();
+  const size_t num_rays = problem->lines_in_ref.size();
+  if (problem->grid_constant.size() != num_grids || problem->ray_constant.size() != num_rays) {
+    *error = "the non-central bundle adjustment's constant flags do not match its grids and rays";
+    return false;
+  }
+  std::vector<PoseBlock> poses(num_grids);
+  for (size_t g = 0; g < num_grids; ++g) poses[g] = ToBlock(problem->ref_from_board[g]);
+  std::vector<Eigen::Matrix<double, 6, 1>> lines(num_rays);
+  for (size_t r = 0; r < num_rays; ++r) {
+    lines[r] << problem->lines_in_ref[r].origin, problem->lines_in_ref[r].direction.normalized();
+  }
+  std::vector<bool> grid_seen(num_grids, false), ray_seen(num_rays, false);
+  bool any_constant_grid = false;
+
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem ceres_problem(problem_options);
+  std::unique_ptr<ceres::Manifold> pose_manifold(NewPoseManifold());
+  ceres::LineManifold<3> line_manifold;
+  std::vector<ceres::ResidualBlockId> data;
+  for (const RayObservation& obs : problem->observations) {
+    if (obs.ray < 0 || static_cast<size_t>(obs.ray) >= num_rays || obs.grid < 0 ||
+        static_cast<size_t>(obs.grid) >= num_grids) {
+      *error = "a ray observation names a ray or grid that does not exist";
+      return false;
+    }
+    double* line = lines[obs.ray].data();
+    double* pose = poses[obs.grid].data();
+    data.push_back(ceres_problem.AddResidualBlock(
+        NonCentralRayCost::Create(obs.x_in_board),
+        options.huber_scale > 0.0 ? new ceres::HuberLoss(options.huber_scale) : nullptr, line,
+        pose));
+    if (!ray_seen[obs.ray]) {
+      ray_seen[obs.ray] = true;
+      ceres_problem.SetManifold(line, &line_manifold);
+      if (problem->ray_constant[obs.ray]) ceres_problem.SetParameterBlockConstant(line);
+    }
+    if (!grid_seen[obs.grid]) {
+      grid_seen[obs.grid] = true;
+      ceres_problem.SetManifold(pose, pose_manifold.get());
+      if (problem->grid_constant[obs.grid]) {
+        ceres_problem.SetParameterBlockConstant(pose);
+        any_constant_grid = true;
+      }
+    }
+  }
+  if (data.empty()) {
+    *error = "the non-central bundle adjustment has no observations";
+    return false;
+  }
+  if (!any_constant_grid) {
+    *error = "the non-central bundle adjustment needs a constant grid to fix the frame";
+    return false;
+  }
+  constexpr int kMaxDenseSchurGrids = 100;
+  const int grids_seen = static_cast<int>(std::count(grid_seen.begin(), grid_seen.end(), true));
+  const ceres::LinearSolverType solver =
+      grids_seen > kMaxDenseSchurGrids ? ceres::ITERATIVE_SCHUR : ceres::DENSE_SCHUR;
+  if (!SolveAndSummarise(options, solver, &ceres_problem, data, summary, error)) return false;
+  for (size_t g = 0; g < num_grids; ++g) {
+    if (grid_seen[g]) problem->ref_from_board[g] = FromBlock(poses[g]);
+  }
+  for (size_t r = 0; r < num_rays; ++r) {
+    Ray& ray = problem->lines_in_ref[r];
+    const Eigen::Vector3d direction = lines[r].tail<3>().normalized();
+    const Eigen::Vector3d origin = lines[r].head<3>();
+    // Keep the origin where it was along the line, and the direction's sign.
+    ray.origin = origin + (ray.origin - origin).dot(direction) * direction;
+    ray.direction = direction.dot(ray.direction) >= 0.0 ? direction : -direction;
   }
   return true;
 }

@@ -19,6 +19,12 @@
 //    spline's mean radians per pixel, so that they weigh here as in FitDirectionSpline. In pixels,
 //    so that moving every board away (which shrinks all angles) does not lower the cost.
 //
+//  * AdjustNonCentralRays, the paper's non-central bundle adjustment (2.3.2): one line per
+//    calibrated ray, origin and unit direction on ceres::LineManifold<3> (4 degrees of freedom:
+//    the origin moves only across the line), and the pose of every grid but the constant ones.
+//    Residual: the point-to-line vector v - (v . D) D in metres, v = x - origin for the grid point
+//    x = ref_from_board * P; robust with a Huber loss when options.huber_scale > 0 (metres).
+//
 // Frames: poses map board to the problem's frame (`ref` for rays, `cam` for the spline), metres.
 #ifndef RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
 #define RAYCAL_CALIB_BUNDLE_ADJUSTMENT_H_
@@ -60,6 +66,21 @@ struct CentralRayProblem {
 [[nodiscard]] bool AdjustCentralRays(const BundleAdjustmentOptions& options,
                                      CentralRayProblem* problem, BundleAdjustmentSummary* summary,
                                      std::string* error);
+
+struct NonCentralRayProblem {
+  std::vector<Ray> lines_in_ref;                  // origin any point of the line, unit direction
+  std::vector<Eigen::Isometry3d> ref_from_board;  // one per grid
+  std::vector<bool> grid_constant;                // per grid: held fixed; at least one
+  std::vector<bool> ray_constant;                 // per line: held fixed (local adjustment)
+  std::vector<RayObservation> observations;
+};
+
+// Refines the problem in place (each line's origin then moved to its point closest to the old
+// origin's projection, i.e. kept where it was along the line). Grids without observations are left
+// alone. Returns false with a sentence for an inconsistent problem or a solver failure.
+[[nodiscard]] bool AdjustNonCentralRays(const BundleAdjustmentOptions& options,
+                                        NonCentralRayProblem* problem,
+                                        BundleAdjustmentSummary* summary, std::string* error);
 
 // A detected grid point for the spline refinement.
 struct PixelObservation {

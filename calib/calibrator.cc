@@ -11,14 +11,14 @@
 #include "calib/camera_kind_solver.h"
 #include "calib/central_init.h"
 #include "calib/central_kind.h"
+#include "calib/noncentral_kind.h"
 #include "calib/ray_pose.h"
 
 namespace raycal {
 
 bool CalibratorOptions::IsValid(std::string* error) const {
-  if (kind != CameraKind::kCentral) {
-    *error = "the " + CameraKindName(kind) +
-             " model is not available yet; only the central model can be calibrated";
+  if (kind == CameraKind::kAxial) {
+    *error = "the axial model is not available yet; calibrate as central or noncentral";
     return false;
   }
   if (ray_spacing_px < 0 || min_shared_rays < 4 || !(min_inlier_fraction >= 0.0) ||
@@ -54,8 +54,9 @@ std::unique_ptr<CameraKindSolver> MakeCameraKindSolver(const CalibrationState& s
   switch (state.options.kind) {
     case CameraKind::kCentral:
       return MakeCentralKindSolver(state);
-    case CameraKind::kAxial:
     case CameraKind::kNonCentral:
+      return MakeNonCentralKindSolver(state);
+    case CameraKind::kAxial:
       return nullptr;
   }
   return nullptr;
@@ -214,7 +215,9 @@ class IncrementalCalibrator::Impl {
     }
     for (int g : used) {
       state_.grids[g].state = ImageState::kUsed;
-      for (const auto& entry : state_.grids[g].coverage) state_.ray_calibrated[entry.first] = 1;
+      for (const auto& entry : state_.grids[g].coverage) {
+        state_.ray_calibrated[entry.first] = kind_->HasRay(entry.first);
+      }
     }
     initialized_ = true;
     message_.clear();
@@ -317,7 +320,7 @@ class IncrementalCalibrator::Impl {
       if (!state_.ray_calibrated[entry.first]) new_nodes.push_back(entry.first);
     }
     kind_->AddRays(best, new_nodes);
-    for (int node : new_nodes) state_.ray_calibrated[node] = 1;
+    for (int node : new_nodes) state_.ray_calibrated[node] = kind_->HasRay(node);
     BundleAdjustmentSummary summary;
     std::string error;
     // Every global_adjustment_every grids, or every tenth of the used grids when that is more:
@@ -334,6 +337,8 @@ class IncrementalCalibrator::Impl {
 
   // Validity mask: cells with a node a used grid covers, with a corner inside a used grid or
   // holding one of its detected points, so the whole union of the grids' images is calibrated.
+  // Non-central: the cells of the model's ray samples (the nodes seen by two used grids), and no
+  // more.
   void SetMask(const std::vector<int>& used, GenericCamera* camera) const {
     const Lattice& lattice = state_.lattice;
     ValidityMask& mask = camera->mask;
@@ -341,6 +346,13 @@ class IncrementalCalibrator::Impl {
     mask.cols = lattice.cols;
     mask.rows = lattice.rows;
     mask.cells.assign(lattice.size(), 0);
+    if (state_.options.kind == CameraKind::kNonCentral) {
+      for (const RaySample& sample : camera->samples) {
+        const int cell = lattice.CellOf(sample.pixel);
+        if (cell >= 0) mask.cells[cell] = 1;
+      }
+      return;
+    }
     for (int g : used) {
       for (const auto& entry : state_.grids[g].coverage) mask.cells[entry.first] = 1;
     }

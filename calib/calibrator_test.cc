@@ -326,7 +326,7 @@ TEST(CalibratorTest, IncrementalProgressUndoAndConcurrentReaders) {
 TEST(CalibratorTest, OtherModelKindsAreRefusedClearly) {
   const Rig rig = MakeRig("pinhole", 4, kNoisePx);
   CalibratorOptions options;
-  options.kind = CameraKind::kNonCentral;
+  options.kind = CameraKind::kAxial;
   GenericCamera camera;
   CalibrationReport report;
   std::string error;

@@ -107,6 +107,10 @@ class CameraKindSolver {
   // Every used grid's pose and every calibrated ray adjusted.
   [[nodiscard]] virtual bool AdjustAll(BundleAdjustmentSummary* summary, std::string* error) = 0;
 
+  // Whether the node has a ray after Initialize or AddRays covered it (a non-central ray needs two
+  // grids); the scheduler marks only those nodes calibrated. Central: every covered node.
+  virtual bool HasRay(int /*node*/) const { return true; }
+
   // RMS residual of the last adjustment: metres, and its estimate in pixels.
   virtual double RmsMetres() const = 0;
   virtual double RmsPixels() const = 0;

@@ -434,4 +434,52 @@ bool FitDirectionSpline(const std::vector<DirectionObservation>& observations,
       .Solve(curvature_penalty, spline, error);
 }
 
+bool FitOriginSpline(const std::vector<OriginObservation>& observations, double curvature_penalty,
+                     PixelSpline* spline, std::string* error) {
+  if (observations.empty()) {
+    *error = "no observations to fit the origin interpolant to";
+    return false;
+  }
+  // One scalar system for the three coordinates: unknown i is control point i.
+  const int n = static_cast<int>(spline->control.size());
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(observations.size() * 256);
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, 3);
+  for (const OriginObservation& o : observations) {
+    const PixelSpline::Support support = spline->SupportAt(o.pixel);
+    for (int a = 0; a < 16; ++a) {
+      const int ia = spline->Index(support.col0 + a % 4, support.row0 + a / 4);
+      rhs.row(ia) += support.weight[a] * o.origin.transpose();
+      for (int b = 0; b < 16; ++b) {
+        const int ib = spline->Index(support.col0 + b % 4, support.row0 + b / 4);
+        triplets.emplace_back(ia, ib, support.weight[a] * support.weight[b]);
+      }
+    }
+  }
+  ForEachCurvatureTerm(*spline, [&](const auto& indices, const auto& coefficients) {
+    for (size_t p = 0; p < indices.size(); ++p) {
+      for (size_t q = 0; q < indices.size(); ++q) {
+        triplets.emplace_back(indices[p], indices[q],
+                              curvature_penalty * coefficients[p] * coefficients[q]);
+      }
+    }
+  });
+  Eigen::SparseMatrix<double> normal(n, n);
+  normal.setFromTriplets(triplets.begin(), triplets.end());
+  const double ridge = 1e-10 * std::max(1.0, normal.diagonal().mean());
+  for (int i = 0; i < n; ++i) normal.coeffRef(i, i) += ridge;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(normal);
+  if (solver.info() != Eigen::Success) {
+    *error = "the origin interpolant's least-squares system is singular";
+    return false;
+  }
+  const Eigen::MatrixXd solution = solver.solve(rhs);
+  if (solver.info() != Eigen::Success || !solution.allFinite()) {
+    *error = "the origin interpolant's least-squares system could not be solved";
+    return false;
+  }
+  for (int i = 0; i < n; ++i) spline->control[i] = solution.row(i).transpose();
+  return true;
+}
+
 }  // namespace raycal

@@ -243,6 +243,21 @@ class DirectionSplineSystem {
   std::unique_ptr<Impl> impl_;
 };
 
+// A point observation for the origin interpolant of a non-central camera: the ray origin
+// (camera frame, metres; the ray's point closest to the frame's origin) calibrated at `pixel`.
+struct OriginObservation {
+  Eigen::Vector2d pixel;
+  Eigen::Vector3d origin;
+};
+
+// Linear least-squares fit of the origin interpolant's control points (no base): minimises
+// sum |s(pixel) - origin|^2 + curvature_penalty * curvature (ForEachCurvatureTerm, the same
+// stiffness measure as for directions) plus a tiny ridge. False with a sentence when there are no
+// observations or the system is singular.
+[[nodiscard]] bool FitOriginSpline(const std::vector<OriginObservation>& observations,
+                                   double curvature_penalty, PixelSpline* spline,
+                                   std::string* error);
+
 template <typename Visit>
 void ForEachCurvatureTerm(const PixelSpline& spline, Visit&& visit) {
   const double inv_h = 1.0 / spline.knot_spacing_px;

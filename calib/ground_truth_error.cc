@@ -9,6 +9,42 @@
 
 namespace raycal {
 
+namespace {
+
+// The rms and max distance (GroundTruthError) of the paired rays: truth_from_model by
+// point-to-line ICP (each true point at kRayDistanceDepthM against the nearest point of its
+// model ray, Umeyama without scale, 20 rounds) from the rotation that aligns the directions.
+void RayDistances(const std::vector<std::pair<Ray, Ray>>& rays, GroundTruthError* result) {
+  if (rays.size() < 3) return;
+  const int n = static_cast<int>(rays.size());
+  Eigen::Matrix3Xd model_d(3, n), true_d(3, n), true_x(3, n);
+  for (int i = 0; i < n; ++i) {
+    model_d.col(i) = rays[i].first.direction;
+    true_d.col(i) = rays[i].second.direction;
+    true_x.col(i) = rays[i].second.At(kRayDistanceDepthM);
+  }
+  Eigen::Isometry3d truth_from_model = Eigen::Isometry3d::Identity();
+  truth_from_model.linear() = Eigen::umeyama(model_d, true_d, false).topLeftCorner<3, 3>();
+  Eigen::Matrix3Xd model_x(3, n);
+  Eigen::VectorXd distance(n);
+  for (int round = 0; round <= 20; ++round) {
+    for (int i = 0; i < n; ++i) {
+      // The model ray's point nearest the true point, in the model frame.
+      const Eigen::Vector3d o = rays[i].first.origin;
+      const Eigen::Vector3d d = rays[i].first.direction;
+      const Eigen::Vector3d x = truth_from_model.inverse() * Eigen::Vector3d(true_x.col(i));
+      model_x.col(i) = o + (x - o).dot(d) * d;
+      distance(i) = (truth_from_model * Eigen::Vector3d(model_x.col(i)) - true_x.col(i)).norm();
+    }
+    if (round == 20) break;
+    truth_from_model.matrix() = Eigen::umeyama(model_x, true_x, false);
+  }
+  result->rms_distance_m = std::sqrt(distance.squaredNorm() / n);
+  result->max_distance_m = distance.maxCoeff();
+}
+
+}  // namespace
+
 GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCamera& truth,
                                   const Board& board, const std::vector<ImageMatches>& images,
                                   double step_px) {
@@ -16,6 +52,7 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
   for (const ImageMatches& image : images) interpolators.emplace_back(board, image);
   GroundTruthError result;
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> pairs;  // (model, truth)
+  std::vector<std::pair<Ray, Ray>> rays;                           // (model, truth)
   for (double v = 0.0; v < model.height; v += step_px) {
     for (double u = 0.0; u < model.width; u += step_px) {
       const Eigen::Vector2d pixel(u, v);
@@ -28,7 +65,10 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
       Ray ray, true_ray;
       if (!model.Unproject(pixel, &ray)) continue;
       ++result.calibrated_pixels;
-      if (truth.Unproject(pixel, &true_ray)) pairs.emplace_back(ray.direction, true_ray.direction);
+      if (truth.Unproject(pixel, &true_ray)) {
+        pairs.emplace_back(ray.direction, true_ray.direction);
+        rays.emplace_back(ray, true_ray);
+      }
     }
   }
   if (result.union_pixels > 0) {
@@ -38,6 +78,7 @@ GroundTruthError CompareWithTruth(const GenericCamera& model, const AnalyticCame
   const AlignedAngles angles = AlignedAngularError(pairs);
   result.rms_angle_rad = angles.rms_rad;
   result.max_angle_rad = angles.max_rad;
+  RayDistances(rays, &result);
   return result;
 }
 

@@ -23,7 +23,15 @@ struct GroundTruthError {
   // best rotation between the two camera frames (the model's frame is defined up to that).
   double rms_angle_rad = 0.0;
   double max_angle_rad = 0.0;
+  // Distance from the true ray's point at kRayDistanceDepthM along it to the model's ray, after
+  // the rigid transform between the two camera frames that minimises it (point-to-line ICP from
+  // the direction alignment); for central and non-central models alike. Metres.
+  double rms_distance_m = 0.0;
+  double max_distance_m = 0.0;
 };
+
+// The depth along the true rays at which CompareWithTruth measures ray distances, metres.
+inline constexpr double kRayDistanceDepthM = 0.5;
 
 // Angles between paired unit directions (model, truth) after the rotation truth_from_model that
 // best aligns the model's directions with the truth's (Kabsch); zero for no pairs. Radians.

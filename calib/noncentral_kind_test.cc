@@ -1,0 +1,93 @@
+// The non-central kind through IncrementalCalibrator (calib/noncentral_kind.h).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "calib/calibrator.h"
+#include "calib/ground_truth_error.h"
+#include "calib/testing/synthetic_scene.h"
+
+namespace raycal {
+namespace {
+
+SyntheticScene MakeRig(const std::string& camera_name, int num_images, double noise_px) {
+  SyntheticScene rig;
+  std::string error;
+  SyntheticRigOptions options;
+  options.num_images = num_images;
+  EXPECT_TRUE(MakeSyntheticScene(camera_name, kTestBoardSpec, options, noise_px, 1, &rig, &error))
+      << error;
+  return rig;
+}
+
+bool Calibrate(const SyntheticScene& rig, GenericCamera* camera, CalibrationReport* report,
+               std::string* error) {
+  CalibratorOptions options;
+  options.kind = CameraKind::kNonCentral;
+  options.defer_to_finish = true;
+  IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(), options);
+  for (const ImageMatches& image : rig.noisy) calibrator.AddImage(image);
+  return calibrator.Finish(camera, report, error);
+}
+
+struct Case {
+  std::string camera;
+  int images;
+  double noise_px;
+  double max_rms_angle_rad;
+  double max_rms_distance_m;
+  double min_union_fraction;
+};
+
+class NonCentralCalibrationTest : public testing::TestWithParam<Case> {};
+
+TEST_P(NonCentralCalibrationTest, RaysAreCloseToTheTruth) {
+  const Case c = GetParam();
+  const SyntheticScene rig = MakeRig(c.camera, c.images, c.noise_px);
+  GenericCamera camera;
+  CalibrationReport report;
+  std::string error;
+  ASSERT_TRUE(Calibrate(rig, &camera, &report, &error)) << error;
+  EXPECT_EQ(camera.kind, CameraKind::kNonCentral);
+  EXPECT_FALSE(camera.origins.empty());
+  const GroundTruthError truth = CompareWithTruth(camera, *rig.camera, rig.board, rig.noisy);
+  std::printf("%s: %d of %d images, angle %.4f deg, distance %.3f mm at %.1f m, union %.3f\n",
+              c.camera.c_str(), report.statistics.num_images, c.images,
+              truth.rms_angle_rad * 180 / M_PI, truth.rms_distance_m * 1e3, kRayDistanceDepthM,
+              truth.union_calibrated_fraction);
+  EXPECT_LT(truth.rms_angle_rad, c.max_rms_angle_rad);
+  EXPECT_LT(truth.rms_distance_m, c.max_rms_distance_m);
+  EXPECT_GT(truth.union_calibrated_fraction, c.min_union_fraction);
+  // The model's own rays answer inside its mask: unproject then project comes back.
+  int round_trips = 0;
+  for (const RaySample& sample : camera.samples) {
+    Ray ray;
+    ASSERT_TRUE(camera.Unproject(sample.pixel, &ray));
+    Eigen::Vector2d pixel;
+    if (camera.Project(ray.At(0.5), &pixel)) {
+      EXPECT_LT((pixel - sample.pixel).norm(), 1e-3);
+      ++round_trips;
+    }
+  }
+  EXPECT_GT(round_trips, 0.9 * camera.samples.size());
+}
+
+INSTANTIATE_TEST_SUITE_P(Cameras, NonCentralCalibrationTest,
+                         // rig3 (three pinholes 2 to 5 cm apart), exact points: 0.0006 degrees
+                         // and 0.28 mm at 0.5 m over the 43% of the boards' union seen by two
+                         // boards (the rest is not calibrated: a line needs two points).
+                         testing::Values(Case{"rig3", 10, 0.0, 2e-4, 1e-3, 0.35}),
+                         [](const testing::TestParamInfo<Case>& info) {
+                           return info.param.camera;
+                         });
+
+TEST(NonCentralCalibration, AxialIsStillRefused) {
+  CalibratorOptions options;
+  options.kind = CameraKind::kAxial;
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  EXPECT_NE(error.find("axial"), std::string::npos) << error;
+}
+
+}  // namespace
+}  // namespace raycal
