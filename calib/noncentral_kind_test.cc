@@ -5,6 +5,7 @@
 
 #include "calib/calibrator.h"
 #include "calib/ground_truth_error.h"
+#include "calib/model_io.h"
 #include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
@@ -70,6 +71,18 @@ TEST_P(NonCentralCalibrationTest, RaysAreCloseToTheTruth) {
     }
   }
   EXPECT_GT(round_trips, 0.9 * camera.samples.size());
+  // The model file keeps the kind and the origins.
+  GenericCamera read;
+  ASSERT_TRUE(ModelFromJson(ModelToJson(camera, report.statistics, ModelProvenance{}), &read,
+                            nullptr, &error))
+      << error;
+  EXPECT_EQ(read.kind, CameraKind::kNonCentral);
+  for (const RaySample& sample : camera.samples) {
+    Ray a, b;
+    ASSERT_TRUE(camera.Unproject(sample.pixel, &a) && read.Unproject(sample.pixel, &b));
+    EXPECT_LT((a.origin - b.origin).norm(), 1e-9);
+    EXPECT_LT((a.direction - b.direction).norm(), 1e-9);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Cameras, NonCentralCalibrationTest,

@@ -28,7 +28,8 @@ int RunCalibrate(int argc, char** argv) {
                   "written)")
       ->required();
   app->add_option("--model", model,
-                  "central, noncentral, axial or auto (only central is available)")
+                  "central, noncentral, axial or auto (central and noncentral are available; "
+                  "auto fits central, axial is refused; docs/calibration.md)")
       ->capture_default_str();
   app->add_option("--corners", input.corners_path,
                   "detections in mrcal's corners.vnl format instead of SET_DIR");
@@ -44,8 +45,8 @@ int RunCalibrate(int argc, char** argv) {
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   if (model == "auto") {
-    std::cerr
-        << "raycal calibrate: --model auto: only the central model is available, fitting it\n";
+    std::cerr << "raycal calibrate: --model auto: automatic model selection is not available yet, "
+                 "fitting the central model (use --model noncentral for a non-central camera)\n";
     model = "central";
   }
   CameraKind kind;
@@ -53,8 +54,9 @@ int RunCalibrate(int argc, char** argv) {
     return Fail("calibrate",
                 "--model must be central, noncentral, axial or auto, not '" + model + "'");
   }
-  if (kind != CameraKind::kCentral) {
-    return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
+  if (kind == CameraKind::kAxial) {
+    return Fail("calibrate",
+                "the axial model is not available yet; use --model central or --model noncentral");
   }
   if (input.corners_path.empty() == input.set_dir.empty()) {
     return Fail("calibrate", "give either SET_DIR or --corners CORNERS.vnl");
@@ -78,6 +80,7 @@ int RunCalibrate(int argc, char** argv) {
 
   CalibrationJobOptions options;
   options.holdout = holdout;
+  options.calibrator.kind = kind;
   std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source()
             << "\n";
   CalibrationOutcome outcome;
