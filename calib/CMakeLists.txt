@@ -18,6 +18,8 @@ raycal_add_library(raycal_calib
     calibrator.cc
     central_kind.cc
     uncertainty.cc
+    noncentral_init.cc
+    noncentral_kind.cc
     model_io.cc
     rig_calibrator.cc
     rig_model_io.cc
@@ -53,6 +55,8 @@ raycal_add_test(calib model_io SOURCES model_io_test.cc DEPS raycal_calib)
 raycal_add_test(calib rig_calibrator SOURCES rig_calibrator_test.cc DEPS raycal_synthetic)
 raycal_add_test(calib rig_model_io SOURCES rig_model_io_test.cc DEPS raycal_calib nlohmann_json::nlohmann_json)
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
+raycal_add_test(calib noncentral_init SOURCES noncentral_init_test.cc DEPS raycal_calib)
+raycal_add_test(calib noncentral_kind SOURCES noncentral_kind_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calibrate SOURCES calibrator_benchmark.cc DEPS raycal_calib_testing)

@@ -70,7 +70,8 @@ int RunCalibrate(int argc, char** argv) {
                   "written)")
       ->required();
   app->add_option("--model", model,
-                  "central, noncentral, axial or auto (only central is available)")
+                  "central, noncentral, axial or auto (central and noncentral are available; "
+                  "auto fits central, axial is refused; docs/calibration.md)")
       ->capture_default_str();
   app->add_option("--corners", corners,
                   "detections in mrcal's corners.vnl format instead of SET_DIR; for a rig, "
@@ -91,8 +92,8 @@ int RunCalibrate(int argc, char** argv) {
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
   if (model == "auto") {
-    std::cerr
-        << "raycal calibrate: --model auto: only the central model is available, fitting it\n";
+    std::cerr << "raycal calibrate: --model auto: automatic model selection is not available yet, "
+                 "fitting the central model (use --model noncentral for a non-central camera)\n";
     model = "central";
   }
   CameraKind kind;
@@ -100,8 +101,9 @@ int RunCalibrate(int argc, char** argv) {
     return Fail("calibrate",
                 "--model must be central, noncentral, axial or auto, not '" + model + "'");
   }
-  if (kind != CameraKind::kCentral) {
-    return Fail("calibrate", "the " + model + " model is not available yet; use --model central");
+  if (kind == CameraKind::kAxial) {
+    return Fail("calibrate",
+                "the axial model is not available yet; use --model central or --model noncentral");
   }
   if (!input.set_dir.empty() && IsVideoRigFolder(input.set_dir)) {
     if (frames_to.empty()) {
@@ -160,6 +162,7 @@ int RunCalibrate(int argc, char** argv) {
   options.calibrator.progress = [](const std::string& line) {
     std::cerr << "raycal calibrate: " << line << "\n";
   };
+  options.calibrator.kind = kind;
   std::cerr << "raycal calibrate: calibrating " << job.board().ToSpec() << " from " << job.source()
             << "\n";
   CalibrationOutcome outcome;
