@@ -23,6 +23,7 @@ raycal_add_library(raycal_acquire
     detect/grid_orientation.cc
     detect/grower.cc
     detect/make_detector.cc
+    live_detector.cc
   PUBLIC_DEPS raycal_calib raycal_synthetic raycal_drivers opencv_core opencv_imgproc opencv_imgcodecs
   PRIVATE_DEPS nlohmann_json::nlohmann_json)
 target_link_libraries(raycal_acquire PRIVATE opencv_highgui)

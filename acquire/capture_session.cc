@@ -319,9 +319,11 @@ std::unique_ptr<CaptureSession> CaptureSession::Create(FrameSource* source, cons
   impl->auto_accept = options.auto_accept;
   impl->detector = std::move(detector);
   if (!impl->detector) {
-    // Independent stills: nothing to track from one frame to the next, and no frame rate to keep.
+    // One live path for every source (acquire/live_detector.h); independent stills have no frame
+    // rate to keep, so the full detector runs in the foreground where the live search misses.
     DetectorOptions detector_options;
-    detector_options.live = !options.independent_frames;
+    detector_options.live = true;
+    detector_options.background = !options.independent_frames;
     impl->detector = MakeDetector(board, detector_options, error);
     if (!impl->detector) return nullptr;
   }

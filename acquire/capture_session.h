@@ -134,9 +134,9 @@ struct CaptureResult {
 class CaptureSession {
  public:
   // Starts a new captured set in `set_dir` (must not exist or be empty) for frames of `source`
-  // (already started; not owned) showing `board`. `detector` may be null: a detector for the board
-  // is made, live (DetectorOptions{.live = true}) for a video, full accuracy for independent
-  // frames. Returns null and a sentence in *error.
+  // (already started; not owned) showing `board`. `detector` may be null: the live detector for
+  // the board is made (acquire/live_detector.h), its full detector in the background for a video,
+  // in the foreground for independent frames. Returns null and a sentence in *error.
   static std::unique_ptr<CaptureSession> Create(FrameSource* source, const Board& board,
                                                 const std::string& set_dir,
                                                 const CaptureOptions& options,

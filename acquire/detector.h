@@ -18,9 +18,14 @@
 namespace raycal {
 
 struct DetectorOptions {
-  // Live mode for the capture preview: coarse-to-fine search and tracking from the previous frame,
-  // at 30 frames/s or more on 1280x1024; lower accuracy than the full mode.
+  // Live mode for the capture preview (acquire/live_detector.h): tracking from the previous frame
+  // that checks itself, coarse-to-fine search, and the full mode where those find no board or only
+  // part of it, at 30 frames/s or more on 1280x1024.
   bool live = false;
+  // Live mode: the full mode runs on a background thread, so that Detect never waits for it (a
+  // video: its result is tracked into a later frame); false: in Detect itself (independent frames,
+  // each as reliable as in the full mode).
+  bool background = false;
 };
 
 class Detector {

@@ -1,7 +1,8 @@
 # Cross-module and recorded-replay tests.
 raycal_add_test(tests captured_set_kill SOURCES captured_set_kill_test.cc DEPS raycal_acquire)
 add_library(raycal_capture_test_scene STATIC capture_test_scene.cc)
-target_link_libraries(raycal_capture_test_scene PUBLIC raycal_acquire PRIVATE opencv_imgproc)
+target_link_libraries(raycal_capture_test_scene PUBLIC raycal_acquire PRIVATE opencv_imgproc
+  opencv_imgcodecs)
 raycal_add_test(tests capture_session SOURCES capture_session_test.cc
   DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json)
 raycal_add_test(tests capture_command SOURCES capture_command_test.cc
@@ -11,6 +12,10 @@ add_dependencies(test_tests_capture_command raycal)
 # 2-core machine, so about 300 s under the sanitizers.
 raycal_add_test(tests capture_coverage_truth SOURCES capture_coverage_truth_test.cc
   DEPS raycal_capture_test_scene nlohmann_json::nlohmann_json TIMEOUT 600)
+# Renders short recordings of the pinhole, fisheye and catadioptric cameras and replays them at
+# 30 frames/s through `raycal capture --headless`.
+raycal_add_test(tests capture_replay SOURCES capture_replay_test.cc
+  DEPS raycal_capture_test_scene raycal_tools opencv_imgcodecs TIMEOUT 600)
 raycal_add_test(tests capture_gui SOURCES capture_gui_test.cc
   DEPS raycal_capture_test_scene opencv_imgcodecs TIMEOUT 240)
 add_dependencies(test_tests_capture_gui raycal)
@@ -22,3 +27,5 @@ if(RAYCAL_WITH_ARAVIS)
   add_dependencies(test_tests_gige_replay raycal)
 endif()
 raycal_add_benchmark(capture SOURCES capture_bench.cc DEPS raycal_capture_test_scene)
+raycal_add_benchmark(capture_replay SOURCES capture_replay_bench.cc
+  DEPS raycal_capture_test_scene opencv_imgcodecs)

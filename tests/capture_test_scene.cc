@@ -3,10 +3,15 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+
+#include "calib/atomic_file.h"
+#include "calib/synthetic/synthetic_rig.h"
 
 namespace raycal::testing {
 namespace {
@@ -89,6 +94,97 @@ const std::vector<std::array<double, 5>>& VariedPoses() {
       {0.06, -0.05, 0.55, 35, 45}, {-0.06, -0.05, 0.6, 25, 135}, {0.1, 0.07, 0.65, 20, 80},
       {-0.1, 0.07, 0.6, 30, 20},   {0.0, 0.1, 0.5, 40, 0},       {0.0, -0.1, 0.55, 35, 60},
       {0.14, 0.0, 0.6, 30, 90},    {-0.14, 0.0, 0.6, 30, 90},    {0.1, -0.1, 0.6, 30, 30}};
+  return poses;
+}
+
+namespace {
+
+// The pose a fraction `t` (0..1, eased) of the way from poses[a] to poses[a + 1].
+Eigen::Isometry3d PoseBetween(const std::vector<Eigen::Isometry3d>& poses, size_t a, double t) {
+  const double eased = 0.5 - 0.5 * std::cos(kPi * t);
+  const Eigen::Quaterniond from(poses[a].linear()), to(poses[a + 1].linear());
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = from.slerp(eased, to).toRotationMatrix();
+  pose.translation() = (1 - eased) * poses[a].translation() + eased * poses[a + 1].translation();
+  return pose;
+}
+
+// Calls frame(held_pose, segment, t_mid) for each frame of the recording in order: held_pose >= 0
+// for a held frame, else a moving frame of the segment from poses[segment] at time t_mid (0..1).
+template <typename Frame>
+void ForEachFrame(size_t num_poses, const RecordingOptions& options, Frame frame) {
+  for (size_t a = 0; a < num_poses; ++a) {
+    for (int k = 0; k < options.held_frames; ++k) frame(static_cast<int>(a), a, 0.0);
+    if (a + 1 == num_poses) break;
+    // Moving frame k of n spans t in [k - 0.5, k + 0.5] / (n + 1).
+    for (int k = 1; k <= options.moving_frames; ++k)
+      frame(-1, a, k / (options.moving_frames + 1.0));
+  }
+}
+
+}  // namespace
+
+std::vector<RecordedFrame> RecordingFrames(const std::vector<Eigen::Isometry3d>& poses,
+                                           const RecordingOptions& options) {
+  std::vector<RecordedFrame> frames;
+  ForEachFrame(poses.size(), options, [&](int held_pose, size_t segment, double t) {
+    frames.push_back({held_pose >= 0 ? poses[segment] : PoseBetween(poses, segment, t), held_pose});
+  });
+  return frames;
+}
+
+std::vector<RecordedFrame> RenderRecording(const AnalyticCamera& camera, const Board& board,
+                                           const std::vector<Eigen::Isometry3d>& poses,
+                                           const RecordingOptions& options,
+                                           const std::string& dir) {
+  std::string error;
+  const std::unique_ptr<BoardRenderer> renderer =
+      BoardRenderer::Create(camera, board, options.render, &error);
+  if (!renderer) throw std::runtime_error(error);
+  if (!std::filesystem::create_directories(dir))
+    throw std::runtime_error("could not make the recording folder " + dir);
+  int index = 0, still_of = -1;
+  cv::Mat still;
+  ForEachFrame(poses.size(), options, [&](int held_pose, size_t segment, double t) {
+    cv::Mat image;
+    if (held_pose >= 0) {
+      // A held pose is one picture, its noise the same on each of its frames.
+      if (held_pose != still_of) still = renderer->Render(poses[segment], index);
+      still_of = held_pose;
+      image = still;
+    } else {
+      const double span = options.exposure_fraction / (options.moving_frames + 1.0);
+      cv::Mat sum = cv::Mat::zeros(camera.Height(), camera.Width(), CV_32F);
+      for (int b = 0; b < options.blur_samples; ++b)
+        cv::accumulate(
+            renderer->Render(
+                PoseBetween(poses, segment, t + span * ((b + 0.5) / options.blur_samples - 0.5)),
+                index),
+            sum);
+      sum.convertTo(image, CV_8U, 1.0 / options.blur_samples);
+    }
+    char name[16];
+    std::snprintf(name, sizeof(name), "/%04d.png", index++);
+    std::vector<uint8_t> png;
+    if (!cv::imencode(".png", image, png) ||
+        !WriteFileAtomically(
+            dir + name, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()),
+            &error))
+      throw std::runtime_error(dir + name + ": " + error);
+  });
+  return RecordingFrames(poses, options);
+}
+
+std::vector<Eigen::Isometry3d> PlannedPoses(const AnalyticCamera& camera, const Board& board,
+                                            int count, uint64_t seed) {
+  SyntheticRigOptions rig;
+  rig.num_images = count;
+  rig.seed = seed;
+  std::vector<SyntheticView> views;
+  std::string error;
+  if (!MakeSyntheticViews(camera, board, rig, &views, &error)) throw std::runtime_error(error);
+  std::vector<Eigen::Isometry3d> poses;
+  for (const SyntheticView& view : views) poses.push_back(view.cam_from_board);
   return poses;
 }
 

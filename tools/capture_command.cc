@@ -41,10 +41,12 @@ class StopSignals {
   struct sigaction old_term_ = {};
 };
 
-// The board SPEC recorded by the captured set a replay source plays ("" for other sources and
-// plain folders). False with the reader's error when the replayed set cannot be read (a broken
+// Whether `uri` replays a captured set (a folder with session.json), and the board SPEC it
+// records. False with the reader's error when the replayed set cannot be read (a broken
 // session.json), so that the user hears of the manifest and not of a missing --board.
-bool BoardOfReplayedSet(const std::string& uri, std::string* board_spec, std::string* error) {
+bool ReplayedSet(const std::string& uri, bool* is_set, std::string* board_spec,
+                 std::string* error) {
+  *is_set = false;
   board_spec->clear();
   SourceUri parsed;
   if (!SourceUri::Parse(uri, &parsed).ok() || parsed.scheme != "replay") return true;
@@ -53,6 +55,7 @@ bool BoardOfReplayedSet(const std::string& uri, std::string* board_spec, std::st
     return true;
   CapturedSet set;
   if (!ReadCapturedSet(parsed.path, &set, error)) return false;
+  *is_set = true;
   *board_spec = set.board_spec;
   return true;
 }
@@ -106,9 +109,10 @@ int RunCapture(int argc, char** argv) {
   app->add_flag("--headless", headless,
                 "no window: accept automatically, progress on stderr, "
                 "SET_DIR/coverage.png rewritten as the capture goes");
+  // Before every source used the same live detector, --video chose it for replays.
   app->add_flag("--video", video,
-                "a replay is a recorded video: judge stillness by motion between "
-                "frames (default for replays: each frame is an independent still)");
+                "no effect, kept for old scripts: a replay of a captured set is a sequence of "
+                "independent stills, any other source a video (docs/capture.md)");
   app->add_flag("--manual", manual,
                 "start with automatic acceptance off (window only; A toggles it)");
   app->add_option("--target", options.coverage.target_count,
@@ -122,9 +126,10 @@ int RunCapture(int argc, char** argv) {
       ->capture_default_str();
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
 
-  std::string error;
-  if (board_spec.empty() && !BoardOfReplayedSet(uri, &board_spec, &error))
-    return Fail("capture", error);
+  std::string error, replayed_board;
+  bool replays_a_set = false;
+  if (!ReplayedSet(uri, &replays_a_set, &replayed_board, &error)) return Fail("capture", error);
+  if (board_spec.empty()) board_spec = replayed_board;
   if (board_spec.empty())
     return Fail("capture",
                 "--board is required: the source is not a replay of a captured set that "
@@ -152,7 +157,9 @@ int RunCapture(int argc, char** argv) {
     if (!view) return Fail("capture", error);
   }
 
-  options.independent_frames = source->Info().driver == "replay" && !video;
+  // A captured set's frames were accepted one by one as still shots; a recording (any other folder)
+  // and a camera are videos, stillness judged by motion between frames.
+  options.independent_frames = replays_a_set;
   options.auto_accept = headless || !manual;
   std::unique_ptr<CaptureSession> session =
       CaptureSession::Create(source.get(), board, set_dir, options, nullptr, &error);

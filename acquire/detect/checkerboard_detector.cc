@@ -13,7 +13,7 @@
 // mirror or a 180-degree turn confuses. Anything still ambiguous, such as a board cut on two
 // opposite sides, is not detected: never a guessed numbering. Points keep their board ids, so a
 // partial view mixes with full ones in a set (in corners.vnl its unseen points' rows read
-// `- - -`, docs/corners-vnl.md). The live mode returns complete boards only.
+// `- - -`, docs/corners-vnl.md). The live mode finds partial boards with the grower too.
 //
 // Larger boards. OpenCV's detectors, given a SPEC smaller than the board in view (7x5 for a 9x6
 // board), find a 7x5 block of its corners in every image. A complete detection is refused when
@@ -74,17 +74,6 @@ bool AnyLineTriple(const Board& board, const Detection& detection, Bad bad) {
   return false;
 }
 
-// A complete detection whose rows and columns stay smooth: every second difference along a grid
-// line is below `tolerance` times the local spacing.
-bool GridIsSmooth(const Board& board, const Detection& detection, double tolerance) {
-  return static_cast<int>(detection.points.size()) == board.NumPoints() &&
-         !AnyLineTriple(
-             board, detection,
-             [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-               return (a - 2 * b + c).norm() > tolerance * (b - a).norm();
-             });
-}
-
 // True when the complete `detection` is a block of a larger checkerboard (see the top of the file).
 bool IsPartOfALargerBoard(const cv::Mat& gray, const Board& board, const Detection& detection) {
   Lattice lattice;
@@ -118,15 +107,10 @@ class CheckerboardDetector : public Detector {
   bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
     cv::Mat gray;
     if (!ToGray8(image, &gray, error)) return false;
-    if (options_.live) {
-      *detection = DetectLive(gray);
-    } else {
-      bool partial = false;
-      *detection = DetectFull(gray, &partial);
-      DropCornersWithoutEvidence(gray, partial, detection);
-    }
+    bool partial = false;
+    *detection = options_.live ? DetectLive(gray, &partial) : DetectFull(gray, &partial);
+    DropCornersWithoutEvidence(gray, partial, detection);
     if (detection->found()) OrientDetection(board_, detection);
-    previous_ = *detection;
     return true;
   }
 
@@ -234,11 +218,24 @@ class CheckerboardDetector : public Detector {
     return nearest;
   }
 
-  Detection DetectByGrowing(const cv::Mat& gray, bool* partial) const {
-    const std::vector<Eigen::Vector2d> saddles = FindSaddlePoints(gray);
+  // The grower on the saddle points of `gray` reduced `halvings` times (pyrDown), its lattice
+  // scaled back and refined on `gray`: a complete board, or a partial one whose numbering is unique
+  // (*partial set then).
+  Detection DetectByGrowing(const cv::Mat& gray, bool* partial, int halvings = 0,
+                            int max_saddles = 3000) const {
+    cv::Mat small = gray;
+    for (int k = 0; k < halvings; ++k) {
+      cv::Mat half;
+      cv::pyrDown(small, half);
+      small = half;
+    }
+    const double scale = std::ldexp(1.0, halvings);
+    const std::vector<Eigen::Vector2d> saddles = FindSaddlePoints(small, max_saddles);
     // Room for a stray row or column beyond the board, which LatticeToDetection drops.
-    const Lattice lattice =
+    Lattice lattice =
         GrowLattice(saddles, std::max(size_.width, size_.height) + 2, board_.NumPoints());
+    // Pixel centres at integers at both scales: full = scale * (small + 0.5) - 0.5.
+    for (auto& [ij, pixel] : lattice) pixel = scale * (pixel.array() + 0.5) - 0.5;
     Detection detection;
     if (LatticeToDetection(board_, lattice, &detection))
       return Complete(gray, std::move(detection));
@@ -250,28 +247,30 @@ class CheckerboardDetector : public Detector {
     return detection;
   }
 
-  // Live: follow the previous frame's corners when the board moved little, otherwise detect on a
-  // half- or quarter-resolution image and refine the corners at full resolution.
-  Detection DetectLive(const cv::Mat& gray) const {
-    if (static_cast<int>(previous_.points.size()) == board_.NumPoints()) {
-      Detection tracked = previous_;
-      const double spacing = MedianSpacing(board_, tracked);
-      RefineCheckerboardCorners(gray, board_, &tracked);
-      // The refinement stays put where there is no corner: each tracked point must still be one.
-      bool moved_little = true;
-      for (size_t i = 0; i < tracked.points.size() && moved_little; ++i)
-        moved_little =
-            (tracked.points[i].pixel - previous_.points[i].pixel).norm() < 0.2 * spacing &&
-            IsCheckerboardCorner(gray, tracked.points[i].pixel, std::max(2.5, 0.25 * spacing));
-      if (moved_little && spacing > 6.0 && GridIsSmooth(board_, tracked, 0.15)) return tracked;
-    }
+  // Live: a coarse-to-fine search of one frame (tracking from frame to frame is the live
+  // detector's, acquire/live_detector.h). OpenCV's classic detector on a half- or quarter-
+  // resolution image, and the grower on the saddle points of an image of at most about 700 pixels
+  // across (wide cameras' curved boards, boards cut by an image circle), the corners refined at
+  // full resolution. The one that found the board last goes first: on a fisheye or catadioptric
+  // camera the classic detector fails on most frames.
+  Detection DetectLive(const cv::Mat& gray, bool* partial) {
     cv::Mat small = gray;
     double scale = 1.0;
+    int halvings = 0;
     while (small.cols > 700) {
       cv::Mat half;
       cv::pyrDown(small, half);
       small = half;
       scale *= 2.0;
+      ++halvings;
+    }
+    // The strongest saddle points only: a board's corners are among the strongest, and each
+    // candidate costs two cornerSubPix runs.
+    const int max_saddles = std::max(300, 8 * board_.NumPoints());
+    auto grow = [&] { return DetectByGrowing(gray, partial, halvings, max_saddles); };
+    if (grower_first_) {
+      Detection detection = grow();
+      if (detection.found()) return detection;
     }
     // The classic detector with its global threshold first, then with the adaptive threshold at
     // half that resolution: with the adaptive threshold at full resolution a board cut by the
@@ -279,23 +278,32 @@ class CheckerboardDetector : public Detector {
     // 0.18 s and find 9 of the 10 boards it found (20 views of `raycal render pinhole --noise 1.5
     // --blur 0.6`).
     std::vector<cv::Point2f> corners;
-    if (!cv::findChessboardCorners(small, size_, corners,
-                                   cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK)) {
+    Detection detection;
+    if (cv::findChessboardCorners(small, size_, corners,
+                                  cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK)) {
+      detection = Complete(gray, FromOpenCv(corners, scale));
+    } else {
       cv::Mat half;
       cv::pyrDown(small, half);
-      if (!cv::findChessboardCorners(half, size_, corners,
-                                     cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE |
-                                         cv::CALIB_CB_FAST_CHECK))
-        return {};
-      scale *= 2.0;
+      if (cv::findChessboardCorners(half, size_, corners,
+                                    cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE |
+                                        cv::CALIB_CB_FAST_CHECK))
+        detection = Complete(gray, FromOpenCv(corners, 2.0 * scale));
     }
-    return Complete(gray, FromOpenCv(corners, scale));
+    if (detection.found()) {
+      grower_first_ = false;
+      return detection;
+    }
+    if (grower_first_) return {};
+    detection = grow();
+    if (detection.found()) grower_first_ = true;
+    return detection;
   }
 
   const Board board_;
   const DetectorOptions options_;
   const cv::Size size_;
-  Detection previous_;
+  bool grower_first_ = false;  // live: the grower found the board last
 };
 
 }  // namespace

@@ -1,7 +1,7 @@
 // bench_detect: detection time per frame on 1280x1024 synthetic frames of a moving checkerboard
-// (acquire/render/renderer.h), live mode (tracking, and cold frames without a previous
-// detection) beside the full mode. Counters: points found per frame and their RMS error against
-// the exact projections, pixels.
+// (acquire/render/renderer.h), live mode as the capture preview runs it (tracking, and cold frames
+// without a previous detection; the full detector in the background) beside the full mode.
+// Counters: points found per frame and their RMS error against the exact projections, pixels.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -68,6 +68,7 @@ void Run(benchmark::State& state, bool live, bool fresh_detector_per_frame,
   std::string error;
   DetectorOptions options;
   options.live = live;
+  options.background = live;  // as the capture preview runs it
   std::unique_ptr<Detector> detector = MakeDetector(frames.board, options, &error);
   size_t frame = 0;
   double points = 0, squared_error = 0, frames_done = 0;

@@ -105,10 +105,13 @@ double MaxErrorUpToSymmetry(const AnalyticCamera& camera, const Board& board,
   return errors.empty() ? 0.0 : *std::max_element(errors.begin(), errors.end());
 }
 
+// `live`: the live mode as the capture preview of a video runs it (the full detector in the
+// background, so a single frame gets the live search's answer).
 Detection Detect(const Board& board, const cv::Mat& image, bool live = false) {
   std::string error;
   DetectorOptions options;
   options.live = live;
+  options.background = live;
   auto detector = MakeDetector(board, options, &error);
   EXPECT_TRUE(detector) << error;
   Detection detection;
@@ -425,6 +428,7 @@ TEST(Detector, LiveModeFindsABoardThatJumped) {
         std::string error;
         DetectorOptions options;
         options.live = true;
+        options.background = true;
         auto detector = MakeDetector(board, options, &error);
         Detection before, after;
         ASSERT_TRUE(detector->Detect(plan.images[i], &before, &error));

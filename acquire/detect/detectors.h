@@ -23,6 +23,15 @@ namespace raycal {
 // again on a patch resampled onto the board plane through that neighbourhood's biquadratic map.
 void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detection* detection);
 
+// Removes the points that do not lie on an image of width x height pixels (PixelOnImage), as the
+// captured set, corners.vnl and the corrections require.
+void DropPointsOffImage(int width, int height, Detection* detection);
+
+// The board kind's own detector (acquire/board_kinds.h), full or live search (no tracking), its
+// points on the image; MakeDetector's checks are the caller's.
+std::unique_ptr<Detector> MakeKindDetector(const Board& board, const DetectorOptions& options,
+                                           std::string* error);
+
 std::unique_ptr<Detector> MakeCheckerboardDetector(const Board& board,
                                                    const DetectorOptions& options);
 enum class CircleGridLayout { kSymmetric, kAsymmetric };

@@ -6,6 +6,7 @@
 
 #include "acquire/board_kinds.h"
 #include "acquire/detect/detectors.h"
+#include "acquire/live_detector.h"
 
 namespace raycal {
 
@@ -229,6 +230,12 @@ void RefineCheckerboardCorners(const cv::Mat& gray, const Board& board, Detectio
   for (size_t i = 0; i < curved.size(); ++i) detection->points[i].pixel = curved[i];
 }
 
+void DropPointsOffImage(int width, int height, Detection* detection) {
+  std::erase_if(detection->points, [&](const DetectedPoint& point) {
+    return !PixelOnImage(point.pixel, width, height);
+  });
+}
+
 namespace {
 
 // Every detector's points lie on the image (PixelOnImage), as the captured set, corners.vnl and
@@ -239,9 +246,7 @@ class OnImageDetector : public Detector {
   explicit OnImageDetector(std::unique_ptr<Detector> detector) : detector_(std::move(detector)) {}
   bool Detect(const cv::Mat& image, Detection* detection, std::string* error) override {
     if (!detector_->Detect(image, detection, error)) return false;
-    std::erase_if(detection->points, [&](const DetectedPoint& point) {
-      return !PixelOnImage(point.pixel, image.cols, image.rows);
-    });
+    DropPointsOffImage(image.cols, image.rows, detection);
     return true;
   }
 
@@ -251,15 +256,21 @@ class OnImageDetector : public Detector {
 
 }  // namespace
 
+std::unique_ptr<Detector> MakeKindDetector(const Board& board, const DetectorOptions& options,
+                                           std::string* error) {
+  std::unique_ptr<Detector> detector = KindSupport(board.kind).make_detector(board, options, error);
+  if (!detector) return nullptr;
+  return std::make_unique<OnImageDetector>(std::move(detector));
+}
+
 std::unique_ptr<Detector> MakeDetector(const Board& board, const DetectorOptions& options,
                                        std::string* error) {
   if (board.cols < board.Spec().min_size || board.rows < board.Spec().min_size) {
     *error = "the board " + board.ToSpec() + " is smaller than ParseBoardSpec accepts";
     return nullptr;
   }
-  std::unique_ptr<Detector> detector = KindSupport(board.kind).make_detector(board, options, error);
-  if (!detector) return nullptr;
-  return std::make_unique<OnImageDetector>(std::move(detector));
+  if (options.live) return LiveDetector::Create(board, options.background, error);
+  return MakeKindDetector(board, options, error);
 }
 
 }  // namespace raycal

@@ -1,0 +1,311 @@
+#include "acquire/live_detector.h"
+
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include "acquire/detect/detectors.h"
+#include "acquire/detect/grid_orientation.h"
+#include "acquire/detect/grower.h"
+
+namespace raycal {
+namespace {
+
+// Nice value of the background full detector's thread: on a loaded or single core the preview's
+// thread gets nearly all the CPU it asks for, the full detector the rest.
+constexpr int kBackgroundNice = 10;
+// A tracked corner may move at most this fraction of its grid spacing from one frame to the next
+// (the refinement's window reaches a third of the way to the nearest neighbour).
+constexpr double kMaxTrackedMotion = 0.25;
+// Grid spacing, pixels, below which corners are not tracked (too small for the X-junction check).
+constexpr double kMinTrackedSpacingPx = 6.0;
+// While the board is found only in part, the background full detector is started at most every
+// this many frames (a board found whole needs no more).
+constexpr uint64_t kPartialFullEveryFrames = 8;
+
+int Cols(const Board& board) { return board.PointCols(); }
+
+// Distance, pixels, from point `i` of `detection` to its nearest row or column neighbour;
+// INFINITY when it has none.
+std::vector<double> GridSpacings(const Board& board, const Detection& detection) {
+  const int cols = Cols(board);
+  std::vector<int> index_of(board.NumPoints(), -1);
+  for (size_t i = 0; i < detection.points.size(); ++i)
+    index_of[detection.points[i].point_id] = static_cast<int>(i);
+  std::vector<double> spacings;
+  for (const DetectedPoint& p : detection.points) {
+    const int row = p.point_id / cols, col = p.point_id % cols;
+    double nearest = INFINITY;
+    const int neighbours[4][2] = {{row, col - 1}, {row, col + 1}, {row - 1, col}, {row + 1, col}};
+    for (const auto& n : neighbours) {
+      if (n[0] < 0 || n[0] >= board.PointRows() || n[1] < 0 || n[1] >= cols) continue;
+      const int j = index_of[n[0] * cols + n[1]];
+      if (j >= 0) nearest = std::min(nearest, (detection.points[j].pixel - p.pixel).norm());
+    }
+    spacings.push_back(nearest);
+  }
+  return spacings;
+}
+
+enum class CornerCheck { kPass, kFail, kUncheckable };
+
+// Whether `gray` shows a checkerboard X-junction at `pixel` (IsCheckerboardCorner), on the circle
+// of a quarter of the grid spacing, or half that (a board corner with clutter close beyond the
+// board's margin shows its X-junction only nearer), radii at least 2.5 px; kUncheckable when the
+// circle's window leaves the image.
+CornerCheck CheckCorner(const cv::Mat& gray, const Eigen::Vector2d& pixel, double spacing) {
+  const double radius = std::max(2.5, 0.25 * spacing), near = std::max(2.5, 0.5 * radius);
+  const double reach = std::ceil(radius) + 3.0;  // IsCheckerboardCorner's window
+  if (!(pixel.x() >= reach && pixel.y() >= reach && pixel.x() < gray.cols - reach &&
+        pixel.y() < gray.rows - reach))
+    return CornerCheck::kUncheckable;
+  return IsCheckerboardCorner(gray, pixel, radius) || IsCheckerboardCorner(gray, pixel, near)
+             ? CornerCheck::kPass
+             : CornerCheck::kFail;
+}
+
+// The rows and columns of `detection` bend and change their spacing no more than the grower lets
+// a grid line (GrowerOptions: max_turn_rad between consecutive segments, max_spacing_ratio).
+bool LatticeIsRegular(const Board& board, const Detection& detection) {
+  const GrowerOptions grower;
+  const int cols = Cols(board), rows = board.PointRows();
+  std::vector<const Eigen::Vector2d*> at(board.NumPoints(), nullptr);
+  for (const DetectedPoint& p : detection.points) at[p.point_id] = &p.pixel;
+  auto regular = [&](int a, int b, int c) {
+    if (!at[a] || !at[b] || !at[c]) return true;
+    const Eigen::Vector2d first = *at[b] - *at[a], second = *at[c] - *at[b];
+    const double turn =
+        std::atan2(std::abs(first.x() * second.y() - first.y() * second.x()), first.dot(second));
+    const double ratio = second.norm() / first.norm();
+    return turn <= grower.max_turn_rad && ratio < grower.max_spacing_ratio &&
+           ratio > 1.0 / grower.max_spacing_ratio;
+  };
+  for (int row = 0; row < rows; ++row)
+    for (int col = 0; col < cols; ++col) {
+      const int id = row * cols + col;
+      if (col + 2 < cols && !regular(id, id + 1, id + 2)) return false;
+      if (row + 2 < rows && !regular(id, id + cols, id + 2 * cols)) return false;
+    }
+  return true;
+}
+
+// The full detector on a thread of its own, one frame at a time: Launch hands it a frame when it
+// is idle, Take returns its result once.
+class BackgroundDetection {
+ public:
+  explicit BackgroundDetection(std::unique_ptr<Detector> full)
+      : full_(std::move(full)), worker_([this] { Run(); }) {}
+  ~BackgroundDetection() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    worker_.join();
+  }
+
+  // False when a frame is still being detected.
+  bool Launch(const cv::Mat& gray) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (job_ || busy_) return false;
+      job_ = gray.clone();
+    }
+    wake_.notify_all();
+    return true;
+  }
+
+  std::optional<Detection> Take() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::optional<Detection> result = std::move(result_);
+    result_.reset();
+    return result;
+  }
+
+ private:
+  void Run() {
+    // Linux: a thread's nice value is its own.
+    setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), kBackgroundNice);
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (true) {
+      wake_.wait(lock, [this] { return stop_ || job_; });
+      if (stop_) return;
+      const cv::Mat gray = std::move(*job_);
+      job_.reset();
+      busy_ = true;
+      lock.unlock();
+      Detection detection;
+      std::string error;
+      if (!full_->Detect(gray, &detection, &error)) detection = Detection();
+      lock.lock();
+      busy_ = false;
+      result_ = std::move(detection);
+    }
+  }
+
+  std::unique_ptr<Detector> full_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::optional<cv::Mat> job_;
+  std::optional<Detection> result_;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::thread worker_;  // last: starts once everything above exists
+};
+
+}  // namespace
+
+struct LiveDetector::Impl {
+  Board board;
+  std::unique_ptr<Detector> search;
+  std::unique_ptr<Detector> full;               // without background
+  std::unique_ptr<BackgroundDetection> worker;  // with background
+  Detection previous;
+  uint64_t last_launch = 0;
+  LiveDetectorStats stats;
+
+  bool complete(const Detection& d) const {
+    return static_cast<int>(d.points.size()) == board.NumPoints();
+  }
+  bool Track(const cv::Mat& gray, const Detection& seed, Detection* tracked) const;
+  // Drops the corners of a found (not tracked) checkerboard that would fail tracking on the same
+  // frame, so that the next frame's tracking starts from corners it accepts.
+  void DropUnverifiedCorners(const cv::Mat& gray, Detection* detection) const;
+};
+
+bool LiveDetector::Impl::Track(const cv::Mat& gray, const Detection& seed,
+                               Detection* tracked) const {
+  if (board.kind != BoardKind::kCheckerboard || seed.points.size() < 4) return false;
+  const std::vector<double> spacings = GridSpacings(board, seed);
+  std::vector<double> sorted = spacings;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  if (!(sorted[sorted.size() / 2] >= kMinTrackedSpacingPx)) return false;
+  *tracked = seed;
+  RefineCheckerboardCorners(gray, board, tracked);
+  for (size_t i = 0; i < tracked->points.size(); ++i) {
+    const Eigen::Vector2d& x = tracked->points[i].pixel;
+    if (!((x - seed.points[i].pixel).norm() < kMaxTrackedMotion * spacings[i]) ||
+        CheckCorner(gray, x, spacings[i]) == CornerCheck::kFail)
+      return false;
+  }
+  if (!LatticeIsRegular(board, *tracked)) return false;
+  OrientDetection(board, tracked);
+  // A board that moved by whole squares puts the corners of its outer rows or columns on its
+  // margin, where they fail the check above, unless the lattice is short of the board along an
+  // axis (cut by the image border or an image circle): then a partial board's numbering, derived
+  // again from the edges and colours this frame shows (grid_orientation.h), must be the tracked
+  // one.
+  const int cols = Cols(board);
+  int col_lo = cols, col_hi = -1, row_lo = board.PointRows(), row_hi = -1;
+  for (const DetectedPoint& p : tracked->points) {
+    col_lo = std::min(col_lo, p.point_id % cols), col_hi = std::max(col_hi, p.point_id % cols);
+    row_lo = std::min(row_lo, p.point_id / cols), row_hi = std::max(row_hi, p.point_id / cols);
+  }
+  if (col_hi - col_lo + 1 == cols && row_hi - row_lo + 1 == board.PointRows()) return true;
+  Lattice lattice;
+  for (const DetectedPoint& p : tracked->points)
+    lattice[{p.point_id % cols, p.point_id / cols}] = p.pixel;
+  Detection renumbered;
+  if (!PartialLatticeToDetection(board, lattice, ExamineCheckerboardLattice(gray, lattice),
+                                 &renumbered) ||
+      renumbered.points.size() != tracked->points.size())
+    return false;
+  for (size_t i = 0; i < renumbered.points.size(); ++i)
+    if (renumbered.points[i].point_id != tracked->points[i].point_id ||
+        renumbered.points[i].pixel != tracked->points[i].pixel)
+      return false;
+  return true;
+}
+
+void LiveDetector::Impl::DropUnverifiedCorners(const cv::Mat& gray, Detection* detection) const {
+  if (board.kind != BoardKind::kCheckerboard || !detection->found()) return;
+  const std::vector<double> spacings = GridSpacings(board, *detection);
+  // Refined again, a corner must stay put and show its X-junction, as tracking requires (the
+  // refinement through the neighbours' curved grid does not always come back to where it ended).
+  Detection again = *detection;
+  RefineCheckerboardCorners(gray, board, &again);
+  std::vector<DetectedPoint> kept;
+  for (size_t i = 0; i < detection->points.size(); ++i) {
+    const Eigen::Vector2d& x = again.points[i].pixel;
+    if ((x - detection->points[i].pixel).norm() < kMaxTrackedMotion * spacings[i] &&
+        CheckCorner(gray, x, spacings[i]) != CornerCheck::kFail)
+      kept.push_back(detection->points[i]);
+  }
+  detection->points = std::move(kept);
+}
+
+std::unique_ptr<LiveDetector> LiveDetector::Create(const Board& board, bool background,
+                                                   std::string* error) {
+  auto impl = std::make_unique<Impl>();
+  impl->board = board;
+  DetectorOptions search_options;
+  search_options.live = true;
+  impl->search = MakeKindDetector(board, search_options, error);
+  std::unique_ptr<Detector> full = MakeKindDetector(board, DetectorOptions(), error);
+  if (!impl->search || !full) return nullptr;
+  if (background)
+    impl->worker = std::make_unique<BackgroundDetection>(std::move(full));
+  else
+    impl->full = std::move(full);
+  return std::unique_ptr<LiveDetector>(new LiveDetector(std::move(impl)));
+}
+
+LiveDetector::LiveDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+LiveDetector::~LiveDetector() = default;
+
+LiveDetectorStats LiveDetector::Stats() const { return impl_->stats; }
+
+bool LiveDetector::Detect(const cv::Mat& image, Detection* detection, std::string* error) {
+  Impl& s = *impl_;
+  cv::Mat gray;
+  if (!ToGray8(image, &gray, error)) return false;
+  ++s.stats.frames;
+  *detection = Detection();
+  // 1. Tracking: from a background result that holds more of the board than the previous frame's
+  // detection, else from that detection.
+  std::optional<Detection> background = s.worker ? s.worker->Take() : std::nullopt;
+  if (background && background->found()) ++s.stats.background_found;
+  uint64_t* path = nullptr;  // the counter of the path whose detection is kept
+  if (background && background->points.size() > s.previous.points.size() &&
+      s.Track(gray, *background, detection)) {
+    path = &s.stats.tracked;
+    ++s.stats.background_tracked;
+  }
+  if (!path && s.previous.found() && s.Track(gray, s.previous, detection)) path = &s.stats.tracked;
+  // 2. Coarse-to-fine search.
+  if (!path) {
+    if (!s.search->Detect(gray, detection, error)) return false;
+    s.DropUnverifiedCorners(gray, detection);
+    if (detection->found()) path = &s.stats.searched;
+  }
+  // 3. The full detector where the board is missing or seen in part.
+  if (!s.complete(*detection)) {
+    if (s.full) {
+      Detection full;
+      if (!s.full->Detect(gray, &full, error)) return false;
+      s.DropUnverifiedCorners(gray, &full);
+      if (full.points.size() > detection->points.size()) {
+        *detection = std::move(full);
+        path = &s.stats.full;
+      }
+    } else if (s.worker && (!path || s.stats.frames >= s.last_launch + kPartialFullEveryFrames) &&
+               s.worker->Launch(gray)) {
+      s.last_launch = s.stats.frames;
+      ++s.stats.background_launched;
+    }
+  }
+  if (path) ++*path;
+  DropPointsOffImage(image.cols, image.rows, detection);
+  s.previous = *detection;
+  return true;
+}
+
+}  // namespace raycal
