@@ -27,9 +27,6 @@ constexpr int kBackgroundNice = 10;
 constexpr double kMaxTrackedMotion = 0.25;
 // Grid spacing, pixels, below which corners are not tracked (too small for the X-junction check).
 constexpr double kMinTrackedSpacingPx = 6.0;
-// While the board is found only in part, the background full detector is started at most every
-// this many frames (a board found whole needs no more).
-constexpr uint64_t kPartialFullEveryFrames = 8;
 
 int Cols(const Board& board) { return board.PointCols(); }
 
@@ -169,7 +166,6 @@ struct LiveDetector::Impl {
   std::unique_ptr<Detector> full;               // without background
   std::unique_ptr<BackgroundDetection> worker;  // with background
   Detection previous;
-  uint64_t last_launch = 0;
   LiveDetectorStats stats;
 
   bool complete(const Detection& d) const {
@@ -286,7 +282,9 @@ bool LiveDetector::Detect(const cv::Mat& image, Detection* detection, std::strin
     s.DropUnverifiedCorners(gray, detection);
     if (detection->found()) path = &s.stats.searched;
   }
-  // 3. The full detector where the board is missing or seen in part.
+  // 3. The full detector: in line where the board is missing or seen in part; in the background
+  // only where it is missing (a held board found in part and completed a few frames later would
+  // look new to the session and be accepted twice).
   if (!s.complete(*detection)) {
     if (s.full) {
       Detection full;
@@ -296,9 +294,7 @@ bool LiveDetector::Detect(const cv::Mat& image, Detection* detection, std::strin
         *detection = std::move(full);
         path = &s.stats.full;
       }
-    } else if (s.worker && (!path || s.stats.frames >= s.last_launch + kPartialFullEveryFrames) &&
-               s.worker->Launch(gray)) {
-      s.last_launch = s.stats.frames;
+    } else if (s.worker && !path && s.worker->Launch(gray)) {
       ++s.stats.background_launched;
     }
   }

@@ -12,10 +12,12 @@
 //      detector on a reduced image, then the grower on the saddle points of a reduced image, the
 //      corners refined at full resolution).
 //   3. the full detector (the accurate mode, with the grower): with `background` on a thread of
-//      its own at low priority, one frame at a time, whenever the board was not found or found
-//      only in part, so that the caller never waits for it; its result seeds step 1 on the frame
-//      it comes back at. Without `background` (independent stills: no frame rate to keep) it runs
-//      in Detect whenever steps 1 and 2 find nothing or only part of the board.
+//      its own at low priority, one frame at a time, whenever the board was not found, so that
+//      the caller never waits for it; its result seeds step 1 on the frame it comes back at (not
+//      where steps 1 and 2 found part of the board: a held board completed a few frames later
+//      would look new to the capture session). Without `background` (independent stills: no frame
+//      rate to keep) it runs in Detect whenever steps 1 and 2 find nothing or only part of the
+//      board, and the larger detection is kept.
 #ifndef RAYCAL_ACQUIRE_LIVE_DETECTOR_H_
 #define RAYCAL_ACQUIRE_LIVE_DETECTOR_H_
 

@@ -422,6 +422,14 @@ TEST(Detector, LiveModeFindsABoardThatJumped) {
   for (const std::string camera_name : {"pinhole", "fisheye"}) {
     const auto camera = Camera(camera_name);
     const RenderedPlan plan = RenderPlan(*camera, board, 10, 1.0, 2);
+    // Per view: whether a fresh live detector finds it, and the full mode's worst corner there.
+    std::vector<bool> found_fresh;
+    std::vector<double> full_error;
+    for (size_t j = 0; j < plan.views.size(); ++j) {
+      found_fresh.push_back(Detect(board, plan.images[j], true).found());
+      full_error.push_back(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board,
+                                                Detect(board, plan.images[j])));
+    }
     for (size_t i = 0; i < plan.views.size(); ++i) {
       for (size_t j = 0; j < plan.views.size(); ++j) {
         if (i == j) continue;
@@ -433,10 +441,13 @@ TEST(Detector, LiveModeFindsABoardThatJumped) {
         Detection before, after;
         ASSERT_TRUE(detector->Detect(plan.images[i], &before, &error));
         ASSERT_TRUE(detector->Detect(plan.images[j], &after, &error));
-        EXPECT_EQ(after.found(), Detect(board, plan.images[j], true).found())
+        EXPECT_EQ(after.found(), static_cast<bool>(found_fresh[j]))
             << camera_name << " " << i << " " << j;
-        // Measured at most 0.421 over the 180 pairs.
-        EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after), 0.47)
+        // Measured at most 0.421 over the 180 pairs, on the views the live search found before it
+        // had the grower; fisheye view 8, which it finds since, has corners at 0.509 px in the full
+        // mode too (a board at its old place would be several pixels off).
+        EXPECT_LT(MaxErrorUpToSymmetry(*camera, board, plan.views[j].cam_from_board, after),
+                  std::max(0.47, full_error[j] + 0.01))
             << camera_name << " " << i << " " << j;
       }
     }
