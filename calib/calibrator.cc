@@ -51,6 +51,26 @@ std::vector<int> CalibrationState::UsedGrids() const {
   return used;
 }
 
+bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
+                            const std::vector<Eigen::Vector3d>& x_in_board,
+                            const CalibratorOptions& options, double rms_rad,
+                            Eigen::Isometry3d* ref_from_board, std::string* reason) {
+  std::vector<int> inliers;
+  std::string error;
+  RayPoseOptions pose_options = options.pose;
+  pose_options.inlier_angle_rad = std::max(pose_options.inlier_angle_rad, 4.0 * rms_rad);
+  if (!EstimatePoseFromRays(rays, x_in_board, pose_options, ref_from_board, &inliers, &error)) {
+    *reason = "no pose from the calibrated rays: " + error;
+    return false;
+  }
+  if (inliers.size() < options.min_inlier_fraction * rays.size()) {
+    *reason = "inconsistent with the calibration (" + std::to_string(inliers.size()) + " of " +
+              std::to_string(rays.size()) + " shared rays agree with one pose)";
+    return false;
+  }
+  return true;
+}
+
 std::unique_ptr<CameraKindSolver> MakeCameraKindSolver(const CalibrationState& state) {
   switch (state.options.kind) {
     case CameraKind::kCentral:

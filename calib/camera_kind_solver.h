@@ -18,6 +18,7 @@
 #define RAYCAL_CALIB_CAMERA_KIND_SOLVER_H_
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdint>
 #include <memory>
@@ -30,6 +31,7 @@
 #include "calib/calibrator.h"
 #include "calib/generic_camera.h"
 #include "calib/match.h"
+#include "calib/ray.h"
 
 namespace raycal {
 
@@ -122,6 +124,15 @@ class CameraKindSolver {
   [[nodiscard]] virtual bool BuildModel(std::vector<int>* used, GenericCamera* camera,
                                         CalibrationReport* report, std::string* error) = 0;
 };
+
+// A pending grid's pose from the calibrated rays it covers (rays[i] seeing x_in_board[i]):
+// EstimatePoseFromRays (calib/ray_pose.h, RANSAC) with an inlier angle of at least 4 times the
+// calibration's RMS angle rms_rad, and at least options.min_inlier_fraction of the rays agreeing.
+// False with the reason the grid is rejected. Shared by every camera kind's PoseGrid.
+[[nodiscard]] bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
+                                          const std::vector<Eigen::Vector3d>& x_in_board,
+                                          const CalibratorOptions& options, double rms_rad,
+                                          Eigen::Isometry3d* ref_from_board, std::string* reason);
 
 // The solver of options.kind for `state` (kept by reference); nullptr for a kind not implemented
 // (CalibratorOptions::IsValid refuses it).

@@ -105,21 +105,8 @@ class NonCentralKindSolver : public CameraKindSolver {
       rays.push_back(ray_[node]);
       x_in_board.push_back(OnBoard(x));
     }
-    std::vector<int> inliers;
-    std::string error;
-    RayPoseOptions pose_options = s_.options.pose;
-    pose_options.inlier_angle_rad = std::max(pose_options.inlier_angle_rad, 4.0 * rms_rad_);
-    if (!EstimatePoseFromRays(rays, x_in_board, pose_options, &ref_from_board_[g], &inliers,
-                              &error)) {
-      *reason = "no pose from the calibrated rays: " + error;
-      return false;
-    }
-    if (inliers.size() < s_.options.min_inlier_fraction * rays.size()) {
-      *reason = "inconsistent with the calibration (" + std::to_string(inliers.size()) + " of " +
-                std::to_string(rays.size()) + " shared rays agree with one pose)";
-      return false;
-    }
-    return true;
+    return PoseFromCalibratedRays(rays, x_in_board, s_.options, rms_rad_, &ref_from_board_[g],
+                                  reason);
   }
 
   // Every node the grid covers, not only the new ones: its point turns provisional rays into

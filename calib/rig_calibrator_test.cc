@@ -158,8 +158,8 @@ TEST(RigCalibratorTest, RefusesOneCameraAndDuplicateNames) {
 TEST(LeastSquaresRayPoint, FindsTheCommonPointAndTheSpread) {
   const Eigen::Vector3d centre(0.3, -0.2, 1.0);
   std::vector<Ray> rays;
-  for (const Eigen::Vector3d d : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0),
-                                  Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 1, 1)}) {
+  for (const Eigen::Vector3d& d : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0),
+                                   Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 1, 1)}) {
     rays.push_back({centre + 2.0 * d, d.normalized()});
   }
   Eigen::Vector3d point;

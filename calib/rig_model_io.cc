@@ -233,4 +233,23 @@ bool ReadRigModelCamera(const std::string& path, const std::string& name, RigMod
   return true;
 }
 
+bool ReadModelCamera(const std::string& path, const std::string& name, GenericCamera* camera,
+                     Eigen::Isometry3d* rig_from_camera, std::string* error) {
+  if (!name.empty()) {
+    RigModelCamera found;
+    if (!ReadRigModelCamera(path, name, &found, error)) return false;
+    *camera = std::move(found.camera);
+    *rig_from_camera = found.rig_from_camera;
+    return true;
+  }
+  *rig_from_camera = Eigen::Isometry3d::Identity();
+  if (ReadModel(path, camera, nullptr, error)) return true;
+  RigModel rig;
+  std::string rig_error;
+  if (ReadRigModel(path, &rig, &rig_error)) {
+    *error = path + " is a rig model: give --camera NAME, one of " + rig.Names();
+  }
+  return false;
+}
+
 }  // namespace raycal

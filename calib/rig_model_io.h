@@ -62,6 +62,12 @@ std::string RigModelToJson(const RigModel& rig);
 // it has no such camera.
 [[nodiscard]] bool ReadRigModelCamera(const std::string& path, const std::string& name,
                                       RigModelCamera* camera, std::string* error);
+// What `raycal unproject` and `raycal project` read: with a name, that camera of a rig model (and
+// its rig_from_camera); without one, a single-camera model file (rig_from_camera the identity),
+// refusing a rig model with a sentence listing its cameras.
+[[nodiscard]] bool ReadModelCamera(const std::string& path, const std::string& name,
+                                   GenericCamera* camera, Eigen::Isometry3d* rig_from_camera,
+                                   std::string* error);
 
 }  // namespace raycal
 

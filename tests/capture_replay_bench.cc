@@ -135,7 +135,7 @@ void BM_Preview1280(benchmark::State& state, const std::string& camera_name) {
   const Recording& recording = GetRecording(camera_name, 1280, 1024, 6);
   std::vector<cv::Mat> images;
   for (size_t i = 0; i < recording.frames.size(); ++i) {
-    char name[16];
+    char name[32];
     std::snprintf(name, sizeof(name), "/%04zu.png", i);
     images.push_back(cv::imread(recording.dir + name, cv::IMREAD_UNCHANGED));
   }

@@ -150,7 +150,7 @@ TEST(LiveDetectorTest, AJumpedBoardIsNeverReportedAtItsOldPlace) {
     ASSERT_NE(detector, nullptr) << error;
     std::vector<int> found_per_pose(poses.size(), 0);
     for (size_t i = 0; i < frames.size(); ++i) {
-      char name[16];
+      char name[32];
       std::snprintf(name, sizeof(name), "/%04zu.png", i);
       const cv::Mat image = cv::imread(recording + name, cv::IMREAD_UNCHANGED);
       ASSERT_FALSE(image.empty());
@@ -162,9 +162,11 @@ TEST(LiveDetectorTest, AJumpedBoardIsNeverReportedAtItsOldPlace) {
           << camera_name << ": frame " << i << " (pose " << frames[i].held_pose << ")";
     }
     // The planned poses show the board whole; the shifted one (1) may leave the field of view.
-    for (size_t p = 0; p < poses.size(); ++p)
-      if (p != 1)
+    for (size_t p = 0; p < poses.size(); ++p) {
+      if (p != 1) {
         EXPECT_GE(found_per_pose[p], 1) << camera_name << ": pose " << p << " never found";
+      }
+    }
     const LiveDetectorStats stats = detector->Stats();
     // Held frames are tracked: at most one search per pose and the frames the search missed.
     EXPECT_GT(stats.tracked, frames.size() / 2) << camera_name;

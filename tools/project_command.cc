@@ -33,19 +33,8 @@ int RunProject(int argc, char** argv) {
   // rig_from_camera for --camera; identity otherwise.
   Eigen::Isometry3d rig_from_camera = Eigen::Isometry3d::Identity();
   std::string error;
-  if (!camera_name.empty()) {
-    RigModelCamera found;
-    if (!ReadRigModelCamera(model_path, camera_name, &found, &error)) return Fail("project", error);
-    camera = std::move(found.camera);
-    rig_from_camera = found.rig_from_camera;
-  } else if (!ReadModel(model_path, &camera, nullptr, &error)) {
-    RigModel rig;
-    std::string rig_error;
-    if (ReadRigModel(model_path, &rig, &rig_error)) {
-      error = model_path + " is a rig model: give --camera NAME, one of " + rig.Names();
-    }
+  if (!ReadModelCamera(model_path, camera_name, &camera, &rig_from_camera, &error))
     return Fail("project", error);
-  }
   GenericCamera::ProjectOptions options;
   options.reach = calibrated_only ? Reach::kCalibrated : Reach::kExtended;
   std::string line;

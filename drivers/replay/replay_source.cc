@@ -37,6 +37,22 @@ std::string SizeText(int width, int height) {
 
 }  // namespace
 
+Status WaitForReplayFrame(Clock::time_point start, uint64_t sequence, double fps,
+                          std::chrono::milliseconds timeout) {
+  if (!(fps > 0.0)) return Status::Ok();
+  const Clock::time_point due =
+      start + std::chrono::duration_cast<Clock::duration>(
+                  std::chrono::duration<double>(static_cast<double>(sequence) / fps));
+  if (due - Clock::now() > timeout) {
+    std::this_thread::sleep_for(timeout);
+    return Status(StatusCode::kTimeout, "no frame within " + std::to_string(timeout.count()) +
+                                            " ms: the replay runs at " + std::to_string(fps) +
+                                            " frames/s");
+  }
+  std::this_thread::sleep_until(due);
+  return Status::Ok();
+}
+
 Status ConfigureReplay(const SourceInfo& info, const StreamConfig& config, double* fps) {
   const bool size_given = config.width != 0 || config.height != 0;
   if (size_given && (config.width != info.width || config.height != info.height)) {
@@ -107,17 +123,8 @@ class ReplaySource final : public LifecycleSource {
       }
       next_file_ = 0;
     }
-    if (fps_ > 0.0) {
-      const Clock::time_point due =
-          start_time_ + std::chrono::duration_cast<Clock::duration>(
-                            std::chrono::duration<double>(static_cast<double>(sequence_) / fps_));
-      if (due - Clock::now() > timeout) {
-        std::this_thread::sleep_for(timeout);
-        return Status(StatusCode::kTimeout, "no frame within " + std::to_string(timeout.count()) +
-                                                " ms: the replay runs at " + std::to_string(fps_) +
-                                                " frames/s");
-      }
-      std::this_thread::sleep_until(due);
+    if (Status waited = WaitForReplayFrame(start_time_, sequence_, fps_, timeout); !waited.ok()) {
+      return waited;
     }
     const std::string path = info_.device_id + "/" + files_[next_file_++];
     const uint64_t sequence = sequence_++;

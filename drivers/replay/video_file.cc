@@ -43,17 +43,8 @@ class VideoReplaySource final : public LifecycleSource {
   }
 
   Status DoNextFrame(Frame* frame, std::chrono::milliseconds timeout) override {
-    if (fps_ > 0.0) {
-      const Clock::time_point due =
-          start_time_ + std::chrono::duration_cast<Clock::duration>(
-                            std::chrono::duration<double>(static_cast<double>(sequence_) / fps_));
-      if (due - Clock::now() > timeout) {
-        std::this_thread::sleep_for(timeout);
-        return Status(StatusCode::kTimeout, "no frame within " + std::to_string(timeout.count()) +
-                                                " ms: the replay runs at " + std::to_string(fps_) +
-                                                " frames/s");
-      }
-      std::this_thread::sleep_until(due);
+    if (Status waited = WaitForReplayFrame(start_time_, sequence_, fps_, timeout); !waited.ok()) {
+      return waited;
     }
     cv::Mat image;
     if (!capture_.read(image) || image.empty()) {

@@ -10,6 +10,8 @@
 #ifndef RAYCAL_DRIVERS_REPLAY_VIDEO_FILE_H_
 #define RAYCAL_DRIVERS_REPLAY_VIDEO_FILE_H_
 
+#include <chrono>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -28,6 +30,10 @@ Status OpenVideoReplaySource(const SourceUri& uri, double fps, bool loop,
 // Configure() of every replay (replay_source.cc): only what the recording is; sets *fps from
 // config.frames_per_second when that is positive.
 Status ConfigureReplay(const SourceInfo& info, const StreamConfig& config, double* fps);
+// The pacing of every replay at fps frames/s (0: as fast as asked): waits until frame `sequence`
+// (counted from 0 at start) is due; kTimeout after waiting `timeout` when it is due later.
+Status WaitForReplayFrame(std::chrono::steady_clock::time_point start, uint64_t sequence,
+                          double fps, std::chrono::milliseconds timeout);
 
 }  // namespace raycal
 
