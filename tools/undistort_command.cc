@@ -72,6 +72,9 @@ struct VirtualCamera {
   Projection projection = Projection::kPinhole;
   double fov_rad = 0.0;
   Eigen::Matrix3d model_from_virtual = Eigen::Matrix3d::Identity();
+  // Non-central models: the distance (metres, from the model's origin) of the scene point each
+  // pixel shows along its direction; 0 for a central model, where only directions matter.
+  double depth_m = 0.0;
 
   double cx() const { return (width - 1) / 2.0; }
   double cy() const { return (height - 1) / 2.0; }
@@ -180,9 +183,11 @@ void BuildMaps(const GenericCamera& camera, const GenericCamera::ProjectOptions&
       from.start_pixel = options.start_pixel;
       if (above_x != nullptr && above_x[0] != kNoPixel) from.start_pixel = {above_x[0], above_y[0]};
       for (int u = 0; u < view.width; ++u) {
-        const Eigen::Vector3d ray_in_model = view.model_from_virtual * view.Direction(u, v);
+        // Central: the direction (any scale); non-central: the point at depth_m along it.
+        const Eigen::Vector3d x_in_model = view.model_from_virtual * view.Direction(u, v) *
+                                           (view.depth_m > 0.0 ? view.depth_m : 1.0);
         Eigen::Vector2d pixel;
-        if (camera.Project(ray_in_model, from, &pixel)) {
+        if (camera.Project(x_in_model, from, &pixel)) {
           mx[u] = static_cast<float>(pixel.x());
           my[u] = static_cast<float>(pixel.y());
           from.start_pixel = pixel;
@@ -219,6 +224,7 @@ bool WriteMaps(const std::string& path, const std::string& format, const Virtual
   storage << "model_from_virtual" << rotation;
   storage << "model_width" << camera.width << "model_height" << camera.height;
   storage << "reach" << (calibrated_only ? "calibrated" : "extended");
+  if (view.depth_m > 0.0) storage << "depth_m" << view.depth_m;
   storage << "map_x" << map_x << "map_y" << map_y;
   return WriteFileAtomically(path, storage.releaseAndGetString(), error);
 }
@@ -229,7 +235,9 @@ int RunUndistort(int argc, char** argv) {
   auto app = MakeApp(
       "undistort",
       "Images of a virtual camera at the centre of a central model (docs/undistort.md): for each "
-      "output pixel its ray is projected into the model's image, then every IMAGE is resampled "
+      "output pixel its ray is projected into the model's image (for a non-central model the "
+      "point at --depth along it: an approximation, exact only for scene points at that depth), "
+      "then every IMAGE is resampled "
       "(bilinear) and written as DIR/<IMAGE's stem>.png. Pixels (u, v) have integer values at "
       "pixel centres. Output pixels whose ray no model pixel sees are black. Frames: the model's "
       "camera frame (docs/calibration.md, \"Camera frame\"); the virtual camera looks along its z "
@@ -244,7 +252,7 @@ int RunUndistort(int argc, char** argv) {
   std::string model_path, output_dir, size_text, direction_text, maps_path;
   std::string projection_name = "pinhole";
   std::vector<std::string> images;
-  double fov_deg = 0.0;
+  double fov_deg = 0.0, depth_m = 0.0;
   bool calibrated_only = false;
   app->add_option("MODEL", model_path, "model file written by raycal calibrate")->required();
   app->add_option("IMAGE", images, "images of the model's camera, each of the model's size");
@@ -264,6 +272,11 @@ int RunUndistort(int argc, char** argv) {
   app->add_option("--maps", maps_path,
                   "also write the maps map_x, map_y (pixels of the model's image, -1 where none; "
                   "OpenCV FileStorage, .yml, .yaml or .xml) for cv::remap");
+  app->add_option("--depth", depth_m,
+                  "metres; needed for a non-central model: each output pixel shows the scene "
+                  "point at this distance from the model's origin along its ray (points nearer or "
+                  "farther are displaced by the rays' parallax); not for central models")
+      ->check(CLI::PositiveNumber);
   app->add_flag("--calibrated-only", calibrated_only,
                 "use only the model's calibrated region, not its parametric extension");
   if (int code = ParseCommandLine(*app, argc, argv); code >= 0) return code;
@@ -282,10 +295,15 @@ int RunUndistort(int argc, char** argv) {
   GenericCamera camera;
   std::string error;
   if (!ReadModel(model_path, &camera, nullptr, &error)) return fail(error);
-  if (camera.kind != CameraKind::kCentral || !camera.origins.empty()) {
+  const bool central = camera.kind == CameraKind::kCentral && camera.origins.empty();
+  if (!central && app->count("--depth") == 0) {
     return fail("'" + model_path + "' is a " + CameraKindName(camera.kind) +
-                " model; undistort takes central models only (a non-central model needs a chosen "
-                "depth, not supported yet)");
+                " model: its rays do not meet in one centre, so a view needs the distance of the "
+                "scene it shows; give --depth M (metres, docs/undistort.md)");
+  }
+  if (central && app->count("--depth") > 0) {
+    return fail("--depth is for non-central models; '" + model_path +
+                "' is central, where every depth gives the same view");
   }
 
   VirtualCamera view;
@@ -338,6 +356,7 @@ int RunUndistort(int argc, char** argv) {
     return fail(error);
   }
   view.model_from_virtual = ModelFromVirtual(direction);
+  view.depth_m = central ? 0.0 : depth_m;
 
   // Every check before any output: the maps file, then each image (readable, the model's size,
   // 8 or 16 bits) and its output file, which must not be an input nor a second output.

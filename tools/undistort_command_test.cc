@@ -408,10 +408,49 @@ TEST_F(UndistortCommand, RefusesBadInputWithoutWritingAnything) {
   run = RunRaycal({"undistort", noncentral_path, image_path_, "-o", out_});
   EXPECT_EQ(run.code, 1);
   EXPECT_NE(run.err.find("noncentral.json' is a noncentral model"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("give --depth M"), std::string::npos) << run.err;
+  run = RunRaycal({"undistort", model_path_, image_path_, "-o", out_, "--depth", "2"});
+  EXPECT_EQ(run.code, 1);
+  EXPECT_NE(run.err.find("--depth is for non-central models"), std::string::npos) << run.err;
 
   EXPECT_TRUE(fs::is_empty(out_));
   EXPECT_FALSE(fs::exists(dir_ + "/maps.txt"));
   EXPECT_FALSE(fs::exists(dir_ + "/m.yml"));
+}
+
+// A non-central model whose rays all start at o = (0.05, 0, 0) m (the fitted fisheye's directions,
+// every origin o): with --depth D each map entry is the model's pixel whose ray reaches D d, the
+// fisheye's projection of D d - o, and the maps file records the depth.
+TEST_F(UndistortCommand, NonCentralViewShowsThePointsAtTheDepth) {
+  GenericCamera noncentral = model_;
+  noncentral.kind = CameraKind::kNonCentral;
+  noncentral.origins = PixelSpline::Layout(kWidth, kHeight, 16.0);
+  const Eigen::Vector3d origin(0.05, 0.0, 0.0);  // metres
+  for (Eigen::Vector3d& c : noncentral.origins.control) c = origin;
+  const std::string noncentral_path = dir_ + "/noncentral.json";
+  std::string error;
+  ASSERT_TRUE(WriteModel(noncentral_path, noncentral, {}, {}, &error)) << error;
+  const std::string maps_path = dir_ + "/maps.yml";
+  const double depth = 2.0;  // metres
+  const Output run = RunRaycal({"undistort", noncentral_path, "--fov", "100", "--size", "80x60",
+                                "--depth", "2", "--maps", maps_path});
+  ASSERT_EQ(run.code, 0) << run.err;
+  const Maps maps = ReadMaps(maps_path);
+  cv::FileStorage storage(maps_path, cv::FileStorage::READ);
+  EXPECT_DOUBLE_EQ(static_cast<double>(storage["depth_m"]), depth);
+  const double focal = 40.0 / std::tan(50.0 * kDeg);
+  double worst = 0.0;
+  for (int v = 0; v < 60; ++v) {
+    for (int u = 0; u < 80; ++u) {
+      const Eigen::Vector3d d =
+          Eigen::Vector3d((u - 39.5) / focal, (v - 29.5) / focal, 1.0).normalized();
+      Eigen::Vector2d expected;
+      ASSERT_TRUE(truth_->Project(depth * d - origin, &expected));
+      const Eigen::Vector2d got(maps.x.at<float>(v, u), maps.y.at<float>(v, u));
+      worst = std::max(worst, (got - expected).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-3);  // pixels
 }
 
 // The contract's end-to-end test: a rendered fisheye set, calibrated by `raycal calibrate`, its
