@@ -508,12 +508,10 @@ std::unique_ptr<CaptureSession> CaptureSession::Create(FrameSource* source, cons
     impl->detector = MakeDetector(board, detector_options, error);
     if (!impl->detector) return nullptr;
   }
-  // Live detections of accepted frames are replaced by full-accuracy ones before they are stored.
-  std::unique_ptr<Detector> full_detector;
-  if (!options.independent_frames) {
-    full_detector = MakeDetector(board, DetectorOptions(), error);
-    if (!full_detector) return nullptr;
-  }
+  // Live detections of accepted frames (every source's, stills' too) are replaced by full-accuracy
+  // ones before they are stored.
+  std::unique_ptr<Detector> full_detector = MakeDetector(board, DetectorOptions(), error);
+  if (!full_detector) return nullptr;
   std::unique_ptr<CapturedSetWriter> writer =
       CapturedSetWriter::Create(set_dir, source->Info(), board.ToSpec(), error);
   if (!writer) return nullptr;

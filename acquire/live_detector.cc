@@ -265,12 +265,14 @@ bool LiveDetector::Detect(const cv::Mat& image, Detection* detection, std::strin
   if (!ToGray8(image, &gray, error)) return false;
   ++s.stats.frames;
   *detection = Detection();
-  // 1. Tracking: from a background result that holds more of the board than the previous frame's
-  // detection, else from that detection.
+  // 1. Tracking: from a background result when the previous frame found no board, else from that
+  // frame's detection. A background result never completes a board the search found in part
+  // meanwhile: a held board completed a few frames later would look new to the session and be
+  // accepted twice (the reason it is only launched on frames without a board, below).
   std::optional<Detection> background = s.worker ? s.worker->Take() : std::nullopt;
   if (background && background->found()) ++s.stats.background_found;
   uint64_t* path = nullptr;  // the counter of the path whose detection is kept
-  if (background && background->points.size() > s.previous.points.size() &&
+  if (background && background->found() && !s.previous.found() &&
       s.Track(gray, *background, detection)) {
     path = &s.stats.tracked;
     ++s.stats.background_tracked;

@@ -363,7 +363,14 @@ int RunCapture(int argc, char** argv) {
   if (Status stopped = source->Stop(); !stopped.ok())
     std::cerr << "raycal capture: warning: the source did not stop cleanly (" << stopped.ToString()
               << "); the set holds every accepted frame\n";
+  // Every accepted frame on disk before the set is called complete (the writer thread's queue).
+  std::string save_error;
+  const bool saved = session->WaitSaved(&save_error);
   const int accepted = session->Progress().accepted;
+  if (!saved) {
+    failed = true;
+    error = error.empty() ? save_error : error + "; " + save_error;
+  }
   if (failed) {
     std::cerr << "raycal capture: error: " << error << ". Calibrate it with: raycal calibrate "
               << set_dir << " -o " << set_dir << "/model.json\n";
