@@ -298,7 +298,9 @@ bool CalibrateRig(const Board& board, const std::vector<RigCameraData>& cameras,
       *error = (lonely ? "camera " : "cameras ") + unplaced + (lonely ? " shares" : " share") +
                " no board with camera " + Quoted(cameras[0].name) +
                " or any camera linked to it: no instant (file name) where it and such a camera "
-               "both see the board; take images of a board seen by it and another camera at once";
+               "both see the board in an image both calibrations used (an image a camera's "
+               "calibration left out does not count; `raycal calibrate` of that camera's folder "
+               "says why); take images of a board seen by it and another camera at once";
       return false;
     }
     std::vector<Eigen::Isometry3d> estimates;
