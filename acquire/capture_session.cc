@@ -383,6 +383,13 @@ const char* FrameVerdictName(FrameVerdict verdict) {
   return "unknown";
 }
 
+bool EnoughForCalibration(const CaptureProgress& progress) {
+  return progress.diversity.full() && progress.coverage_fraction >= kEnoughCoverage &&
+         progress.rms_px > 0.0 && progress.held_out_px >= 0.0 &&
+         progress.held_out_px <=
+             std::max(kEnoughHeldOutRatio * progress.rms_px, kEnoughHeldOutFloorPx);
+}
+
 std::string CaptureProgress::OneLine() const {
   std::string line = "frames " + std::to_string(frames_seen) + " | accepted " +
                      std::to_string(accepted) +
@@ -391,6 +398,7 @@ std::string CaptureProgress::OneLine() const {
   if (!calibrator_available) return line + " | calibration not available";
   line += Format(" | calibrated %.0f%%", 100.0 * calibrated_fraction);
   line += rms_px >= 0.0 ? Format(" | rms %.2f px", rms_px) : std::string(" | rms -");
+  if (held_out_px >= 0.0) line += Format(" | held-out %.2f px", held_out_px);
   if (calibration_pending > 0) line += " | calibrating " + std::to_string(calibration_pending);
   return line;
 }
@@ -746,8 +754,8 @@ CaptureProgress CaptureSession::Progress() const {
   progress.rms_px = calibration.initialized ? calibration.rms_px : -1.0;
   progress.calibrator_state = calibration.message;
   progress.diversity = s.coverage->Diversity();
-  progress.enough = progress.diversity.full() && progress.coverage_fraction >= kEnoughCoverage &&
-                    progress.rms_px >= 0.0;
+  progress.held_out_px = calibration.initialized ? calibration.predicted_rms_px : -1.0;
+  progress.enough = EnoughForCalibration(progress);
   return progress;
 }
 
@@ -810,6 +818,7 @@ bool CaptureSession::WriteSummary(std::string* error) const {
   }
   summary["boards"] = boards;
   if (progress.rms_px >= 0.0) summary["rms_px"] = progress.rms_px;
+  if (progress.held_out_px >= 0.0) summary["held_out_px"] = progress.held_out_px;
   return MakeReportFolder(s.set_dir, error) &&
          WriteFileAtomically(ReportPath(s.set_dir, kSummaryName), summary.dump(2) + "\n", error);
 }

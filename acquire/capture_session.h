@@ -104,6 +104,16 @@ struct FrameDecision {
 
 // The covered fraction of the visible pixels that "enough" asks for.
 inline constexpr double kEnoughCoverage = 0.8;
+// "Enough" asks the held-out error of the latest grids to be within this factor of the residual:
+// the calibration predicts images it has not seen nearly as well as it fits those it has. Not
+// 1: a ray fitted to k boards' points predicts a new one's with about sqrt((k + 1) / (k - 1)) times
+// the residual (1.4 at k = 3; 1.0 to 2.0 seen on the synthetic pinhole's incremental residual).
+inline constexpr double kEnoughHeldOutRatio = 2.0;
+// ... or at most this many pixels, whatever the residual: below it a prediction is as good as a
+// good detector's corners (0.03 to 0.1 px), and on very clean images the residual itself is so
+// small that twice it asks for more than a detector delivers (0.034 px held-out against a 0.017 px
+// residual on exact renders of a pinhole).
+inline constexpr double kEnoughHeldOutFloorPx = 0.1;
 
 struct CaptureProgress {
   uint64_t frames_seen = 0;
@@ -116,15 +126,22 @@ struct CaptureProgress {
   int calibration_pending = 0;       // accepted frames not yet taken by the calibrator
   double calibrated_fraction = 0.0;  // of the image
   double rms_px = -1.0;              // current residual; < 0 while unknown
-  std::string calibrator_state;      // the calibrator's last note, e.g. a rejected image
-  PoseDiversity diversity;           // of the accepted boards (acquire/coverage.h)
+  // Held-out error of the latest grids posed from the calibration before their rays joined
+  // (CalibrationProgress::predicted_rms_px), pixels; < 0 while unknown.
+  double held_out_px = -1.0;
+  std::string calibrator_state;  // the calibrator's last note, e.g. a rejected image
+  PoseDiversity diversity;       // of the accepted boards (acquire/coverage.h)
   // Enough for a calibration: every diversity bar full, at least kEnoughCoverage of the visible
-  // pixels covered target_count times, and the background calibrator has a residual.
+  // pixels covered target_count times, and the held-out error known and within
+  // kEnoughHeldOutRatio of the residual or below kEnoughHeldOutFloorPx.
   bool enough = false;
 
-  // "frames 120 | accepted 7 | coverage 43% | calibrated 31% | rms 0.21 px"
+  // "frames 120 | accepted 7 | coverage 43% | calibrated 31% | rms 0.21 px | held-out 0.25 px"
   std::string OneLine() const;
 };
+
+// The rule of CaptureProgress::enough, from its other fields.
+[[nodiscard]] bool EnoughForCalibration(const CaptureProgress& progress);
 
 enum class StepResult {
   kFrame,        // a frame was processed: see the decision

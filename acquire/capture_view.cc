@@ -117,6 +117,14 @@ void DrawGuidance(const CaptureProgress& progress, double font, int line_px, cv:
   y += line_px;
   cv::putText(panel, Advice(progress.diversity), cv::Point(8, y), cv::FONT_HERSHEY_SIMPLEX,
               font * 0.9, kHint, 1, cv::LINE_AA);
+  y += line_px;
+  const std::string errors = progress.rms_px < 0.0 ? std::string("calibration: not yet")
+                             : progress.held_out_px < 0.0
+                                 ? Fixed("rms %.2f px, held-out -", progress.rms_px)
+                                 : Fixed("rms %.2f px, held-out ", progress.rms_px) +
+                                       Fixed("%.2f px", progress.held_out_px);
+  cv::putText(panel, errors, cv::Point(8, y), cv::FONT_HERSHEY_SIMPLEX, font * 0.9, kText, 1,
+              cv::LINE_AA);
   y += line_px + 8;
   const cv::Rect box(8, y, panel.cols - 16, 2 * line_px);
   if (progress.enough) {

@@ -54,7 +54,8 @@ std::vector<int> CalibrationState::UsedGrids() const {
 bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
                             const std::vector<Eigen::Vector3d>& x_in_board,
                             const CalibratorOptions& options, double rms_rad,
-                            Eigen::Isometry3d* ref_from_board, std::string* reason) {
+                            Eigen::Isometry3d* ref_from_board, double* inlier_rms_rad,
+                            std::string* reason) {
   std::vector<int> inliers;
   std::string error;
   RayPoseOptions pose_options = options.pose;
@@ -68,6 +69,14 @@ bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
               std::to_string(rays.size()) + " shared rays agree with one pose)";
     return false;
   }
+  double sum_rad2 = 0.0;
+  for (int i : inliers) {
+    const Eigen::Vector3d x = *ref_from_board * x_in_board[i];
+    const double depth = std::max((x - rays[i].origin).norm(), 1e-9);
+    const double angle = rays[i].DistanceTo(x) / depth;
+    sum_rad2 += angle * angle;
+  }
+  *inlier_rms_rad = inliers.empty() ? 0.0 : std::sqrt(sum_rad2 / inliers.size());
   return true;
 }
 
@@ -220,6 +229,7 @@ class IncrementalCalibrator::Impl {
     state_.ray_calibrated.assign(state_.lattice.size(), 0);
     if (kind_) kind_->Reset();
     added_since_global_ = 0;
+    predicted_px_.clear();
     message_.clear();
     for (CalibrationGrid& grid : state_.grids) {
       if (grid.coverage.empty()) continue;  // stays rejected
@@ -361,13 +371,18 @@ class IncrementalCalibrator::Impl {
         (grid.matches.name.empty() ? "image " + std::to_string(best) : grid.matches.name) + " (" +
         std::to_string(state_.UsedGrids().size() + 1) + " of " + std::to_string(grids.size()) +
         ")");
-    if (!kind_->PoseGrid(best, &reason)) {
+    double predicted_rad = 0.0;
+    if (!kind_->PoseGrid(best, &predicted_rad, &reason)) {
       grid.state = ImageState::kRejected;
       grid.reason = reason;
       return true;
     }
     grid.state = ImageState::kUsed;
     grid.reason.clear();
+    // In pixels by the calibration's own ratio of pixels to radians.
+    if (kind_->RmsRadians() > 0.0) {
+      predicted_px_.push_back(predicted_rad * kind_->RmsPixels() / kind_->RmsRadians());
+    }
     std::vector<int> new_nodes;  // sorted: coverage is in node order
     for (const auto& entry : grid.coverage) {
       if (!state_.ray_calibrated[entry.first]) new_nodes.push_back(entry.first);
@@ -498,6 +513,15 @@ class IncrementalCalibrator::Impl {
       progress.rms_mm = 1e3 * kind_->RmsMetres();
       progress.rms_px = kind_->RmsPixels();
     }
+    const size_t last = std::min<size_t>(predicted_px_.size(), kPredictedGrids);
+    if (last > 0) {
+      double sum = 0.0;
+      for (size_t i = predicted_px_.size() - last; i < predicted_px_.size(); ++i) {
+        sum += predicted_px_[i] * predicted_px_[i];
+      }
+      progress.predicted_rms_px = std::sqrt(sum / last);
+      progress.predicted_grids = static_cast<int>(last);
+    }
     std::lock_guard<std::mutex> lock(snapshot_mutex_);
     snapshot_ = std::move(progress);
     snapshot_nodes_ = calibrated;
@@ -507,6 +531,8 @@ class IncrementalCalibrator::Impl {
   std::unique_ptr<CameraKindSolver> kind_;  // nullptr for a kind not implemented
   bool initialized_ = false;
   int added_since_global_ = 0;
+  // Per grid posed from the calibrated rays, in joining order: its predicted RMS, pixels.
+  std::vector<double> predicted_px_;
   std::string message_;
   // Per grid: used by the last model built (Finish), also when still pending (posed otherwise).
   std::vector<bool> model_used_;

@@ -100,6 +100,9 @@ struct CalibratorOptions {
 
 enum class ImageState { kPending, kUsed, kRejected };
 
+// The held-out error of CalibrationProgress is over this many of the latest grids.
+inline constexpr size_t kPredictedGrids = 3;
+
 struct CalibrationProgress {
   int images_added = 0;
   int images_used = 0;
@@ -115,6 +118,12 @@ struct CalibrationProgress {
   // divided by the lattice's mean angle per pixel).
   double rms_mm = 0.0;
   double rms_px = 0.0;
+  // Held-out error: the RMS, over the last kPredictedGrids grids posed from the calibrated rays,
+  // of each one's rays-to-points angle in its pose (the pose fitted to that image, the rays not:
+  // made before the image's own rays joined), as pixels by the lattice's angle per pixel; < 0
+  // until a grid has joined so (the initial calibration's grids do not count).
+  double predicted_rms_px = -1.0;
+  int predicted_grids = 0;
 };
 
 struct CalibrationReport {

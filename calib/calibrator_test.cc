@@ -346,6 +346,35 @@ TEST(CalibratorTest, IncrementalProgressUndoAndConcurrentReaders) {
   EXPECT_EQ(report.statistics.num_images, 9);
 }
 
+// The held-out error of the progress: the grids that join after the initial calibration are
+// posed from the calibrated rays before their own rays join, so their error in that pose is how
+// well the calibration predicts an image it has not used. At the detector's noise it is of the
+// residual's order; unknown (< 0) while only the initial grids are used.
+TEST(CalibratorTest, ProgressGivesTheHeldOutErrorOfTheLatestGrids) {
+  const Rig rig = MakeRig("pinhole", 14, kNoisePx);
+  CalibratorOptions options;
+  options.max_initial_grids = 4;
+  IncrementalCalibrator calibrator(rig.board, rig.camera->Width(), rig.camera->Height(), options);
+  bool initialized = false;
+  for (const ImageMatches& image : rig.noisy) {
+    calibrator.AddImage(image);
+    const CalibrationProgress progress = calibrator.Progress();
+    if (progress.initialized && !initialized) {  // the initial calibration's grids only
+      initialized = true;
+      EXPECT_EQ(progress.images_used, 3);
+      EXPECT_LT(progress.predicted_rms_px, 0.0);
+      EXPECT_EQ(progress.predicted_grids, 0);
+    }
+  }
+  const CalibrationProgress full = calibrator.Progress();
+  ASSERT_TRUE(full.initialized) << full.message;
+  ASSERT_GE(full.images_used, 8);
+  EXPECT_EQ(full.predicted_grids, static_cast<int>(kPredictedGrids));
+  EXPECT_GT(full.predicted_rms_px, 0.2 * kNoisePx);
+  EXPECT_LT(full.predicted_rms_px, 4.0 * kNoisePx);
+  EXPECT_GT(full.predicted_rms_px, 0.5 * full.rms_px);
+}
+
 TEST(CalibratorTest, OtherModelKindsAreRefusedClearly) {
   const Rig rig = MakeRig("pinhole", 4, kNoisePx);
   CalibratorOptions options;

@@ -97,9 +97,11 @@ class CameraKindSolver {
                                         std::vector<std::string>* unused_reason,
                                         std::string* error) = 0;
 
-  // Pose of the pending grid from the calibrated rays it covers. False with the reason the grid
-  // is rejected (no pose, or too few of its rays agree with one).
-  [[nodiscard]] virtual bool PoseGrid(int grid, std::string* reason) = 0;
+  // Pose of the pending grid from the calibrated rays it covers, and *rms_rad the RMS angle
+  // (radians) between those rays and the grid's points in that pose, over the agreeing rays: how
+  // well the calibration predicts an image it has not used yet. False with the reason the grid is
+  // rejected (no pose, or too few of its rays agree with one).
+  [[nodiscard]] virtual bool PoseGrid(int grid, double* rms_rad, std::string* reason) = 0;
   // The rays of `nodes` (covered by the just posed `grid`, not calibrated yet) from its pose.
   virtual void AddRays(int grid, const std::vector<int>& nodes) = 0;
 
@@ -113,8 +115,10 @@ class CameraKindSolver {
   // grids); the scheduler marks only those nodes calibrated. Central: every covered node.
   virtual bool HasRay(int /*node*/) const { return true; }
 
-  // RMS residual of the last adjustment: metres, and its estimate in pixels.
+  // RMS residual of the last adjustment: metres, radians (at the points' depths), and its
+  // estimate in pixels.
   virtual double RmsMetres() const = 0;
+  virtual double RmsRadians() const = 0;
   virtual double RmsPixels() const = 0;
 
   // The model from the used grids: camera kind, interpolant, ray samples (camera frame);
@@ -127,12 +131,15 @@ class CameraKindSolver {
 
 // A pending grid's pose from the calibrated rays it covers (rays[i] seeing x_in_board[i]):
 // EstimatePoseFromRays (calib/ray_pose.h, RANSAC) with an inlier angle of at least 4 times the
-// calibration's RMS angle rms_rad, and at least options.min_inlier_fraction of the rays agreeing.
-// False with the reason the grid is rejected. Shared by every camera kind's PoseGrid.
+// calibration's RMS angle rms_rad, and at least options.min_inlier_fraction of the rays agreeing;
+// *inlier_rms_rad the RMS angle of the agreeing rays to their points (distance over depth from
+// the ray's origin). False with the reason the grid is rejected. Shared by every camera kind's
+// PoseGrid.
 [[nodiscard]] bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
                                           const std::vector<Eigen::Vector3d>& x_in_board,
                                           const CalibratorOptions& options, double rms_rad,
-                                          Eigen::Isometry3d* ref_from_board, std::string* reason);
+                                          Eigen::Isometry3d* ref_from_board, double* inlier_rms_rad,
+                                          std::string* reason);
 
 // The solver of options.kind for `state` (kept by reference); nullptr for a kind not implemented
 // (CalibratorOptions::IsValid refuses it).

@@ -73,7 +73,7 @@ class CentralKindSolver : public CameraKindSolver {
     return true;
   }
 
-  bool PoseGrid(int g, std::string* reason) override {
+  bool PoseGrid(int g, double* rms_rad, std::string* reason) override {
     EnsureGrids();
     std::vector<Ray> rays;
     std::vector<Eigen::Vector3d> x_in_board;
@@ -86,7 +86,7 @@ class CentralKindSolver : public CameraKindSolver {
       x_in_board.push_back(OnBoard(x));
     }
     return PoseFromCalibratedRays(rays, x_in_board, s_.options, rms_rad_, &ref_from_board_[g],
-                                  reason);
+                                  rms_rad, reason);
   }
 
   void AddRays(int g, const std::vector<int>& nodes) override {
@@ -98,6 +98,7 @@ class CentralKindSolver : public CameraKindSolver {
   }
 
   double RmsMetres() const override { return rms_m_; }
+  double RmsRadians() const override { return rms_rad_; }
   double RmsPixels() const override { return rms_px_; }
 
   bool AdjustAll(BundleAdjustmentSummary* summary, std::string* error) override {

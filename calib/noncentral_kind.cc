@@ -115,7 +115,7 @@ class NonCentralKindSolver : public CameraKindSolver {
     return true;
   }
 
-  bool PoseGrid(int g, std::string* reason) override {
+  bool PoseGrid(int g, double* rms_rad, std::string* reason) override {
     EnsureGrids();
     std::vector<Ray> rays;
     std::vector<Eigen::Vector3d> x_in_board;
@@ -125,7 +125,7 @@ class NonCentralKindSolver : public CameraKindSolver {
       x_in_board.push_back(OnBoard(x));
     }
     return PoseFromCalibratedRays(rays, x_in_board, s_.options, rms_rad_, &ref_from_board_[g],
-                                  reason);
+                                  rms_rad, reason);
   }
 
   // Every node the grid covers, not only the new ones: its point turns provisional rays into
@@ -138,6 +138,7 @@ class NonCentralKindSolver : public CameraKindSolver {
   }
 
   double RmsMetres() const override { return rms_m_; }
+  double RmsRadians() const override { return rms_rad_; }
   double RmsPixels() const override { return rms_px_; }
 
   bool AdjustAll(BundleAdjustmentSummary* summary, std::string* error) override {

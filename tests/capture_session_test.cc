@@ -156,6 +156,34 @@ TEST_F(CaptureSessionTest, BlurredFrameIsRejected) {
   EXPECT_LT(run.decisions[1].edge_blur_px, 1.3);
 }
 
+TEST(EnoughTest, AsksForFullBarsCoverageAndAHeldOutErrorNearTheResidual) {
+  CaptureProgress progress;
+  progress.diversity = {1.0, 1.0, 1.0, 1.0};
+  progress.coverage_fraction = kEnoughCoverage;
+  progress.rms_px = 0.2;
+  progress.held_out_px = 0.35;
+  EXPECT_TRUE(EnoughForCalibration(progress));
+  // The calibration predicts new boards much worse than it fits the used ones: not enough.
+  progress.held_out_px = 0.45;
+  EXPECT_FALSE(EnoughForCalibration(progress));
+  // A held-out error not yet known.
+  progress.held_out_px = -1.0;
+  EXPECT_FALSE(EnoughForCalibration(progress));
+  // Very clean images: twice the residual is below the floor, which is enough.
+  progress.rms_px = 0.017;
+  progress.held_out_px = 0.034 * 2.0;
+  EXPECT_TRUE(EnoughForCalibration(progress));
+  progress.held_out_px = kEnoughHeldOutFloorPx * 1.1;
+  EXPECT_FALSE(EnoughForCalibration(progress));
+  // A bar not full, or too little coverage.
+  progress.held_out_px = 0.03;
+  progress.diversity.tilt = 0.9;
+  EXPECT_FALSE(EnoughForCalibration(progress));
+  progress.diversity.tilt = 1.0;
+  progress.coverage_fraction = kEnoughCoverage - 0.01;
+  EXPECT_FALSE(EnoughForCalibration(progress));
+}
+
 TEST(EdgeBlurTest, MeasuresTheBlurSigma) {
   const PinholeScene scene = DefaultScene();
   const Eigen::Isometry3d pose = scene.Pose(0.0, 0.0, 0.6, 15.0);
@@ -351,6 +379,14 @@ TEST_F(CaptureSessionTest, FinishCalibratesAndWritesModelCoverageAndSummary) {
   // Measured: 0.353 of the image, 0.017 px; allowed 0.30 and 0.05 px.
   EXPECT_GT(progress.calibrated_fraction, 0.30);
   EXPECT_LT(progress.rms_px, 0.05);
+  // The held-out error of the latest boards, each posed from the rays before its own joined: known
+  // once the calibration grows, and small on exact renders. Measured: 0.034 px (against a residual
+  // of 0.017 px); allowed 0.1 px.
+  EXPECT_GE(progress.held_out_px, 0.0);
+  EXPECT_LT(progress.held_out_px, 0.1);
+  ASSERT_TRUE(summary.contains("held_out_px")) << text;
+  EXPECT_DOUBLE_EQ(summary["held_out_px"].get<double>(), progress.held_out_px);
+  EXPECT_NE(progress.OneLine().find(" | held-out "), std::string::npos) << progress.OneLine();
   // The region the window outlines: the calibrator's mask, as many cells as the fraction says.
   const ValidityMask region = session->CalibratedRegion();
   ASSERT_FALSE(region.cells.empty());
