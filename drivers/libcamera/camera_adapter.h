@@ -32,6 +32,18 @@ struct CameraStreamFormat {
   unsigned int stride = 0;  // bytes between rows of the first plane
 };
 
+// What one pixel format of a stream offers (libcamera::StreamFormats, for the stream's role): the
+// discrete sizes (pixels), or, when there are none, any size from min to max (its SizeRange).
+struct CameraFormatSizes {
+  uint32_t drm_fourcc = 0;
+  struct Size {
+    int width = 0;   // pixels
+    int height = 0;  // pixels
+  };
+  std::vector<Size> sizes;
+  Size min, max;  // when sizes is empty
+};
+
 struct CameraStreamRequest {
   CameraRole role = CameraRole::kViewfinder;
   std::optional<uint32_t> drm_fourcc;  // unset: the camera's choice for the role
@@ -79,9 +91,9 @@ struct CompletedBuffer {
 };
 
 struct CameraDescription {
-  std::string id;                    // what goes after "libcamera:"
-  std::string model;                 // "imx219", "" when the camera does not say
-  std::vector<std::string> formats;  // "YUYV 640x480 1280x720" for the viewfinder role
+  std::string id;                          // what goes after "libcamera:"
+  std::string model;                       // "imx219", "" when the camera does not say
+  std::vector<CameraFormatSizes> formats;  // of the viewfinder role
 };
 
 class CameraDevice {
@@ -105,6 +117,9 @@ class CameraDevice {
   virtual Status SetRequestControls(const CameraControls& controls) = 0;
   // The camera's controls and their limits.
   virtual CameraCapabilities Capabilities() const = 0;
+  // The pixel formats and sizes a stream of `role` offers (StreamFormats of the configuration
+  // libcamera generates for it), in the camera's order.
+  virtual std::vector<CameraFormatSizes> StreamFormats(CameraRole role) const = 0;
   // Stops the camera; no callback runs after Stop returns. Buffers are freed.
   virtual Status Stop() = 0;
 };

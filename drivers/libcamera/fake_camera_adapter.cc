@@ -1,5 +1,6 @@
 #include "drivers/libcamera/fake_camera_adapter.h"
 
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 
 #include "drivers/libcamera/libcamera_source.h"
@@ -32,6 +33,27 @@ CameraControls Overlay(CameraControls base, const CameraControls& update) {
   if (update.analogue_gain) base.analogue_gain = update.analogue_gain;
   if (update.frame_duration_us) base.frame_duration_us = update.frame_duration_us;
   return base;
+}
+
+// What every format of `camera` offers.
+CameraFormatSizes SizesOf(const FakeLibcamera& camera, uint32_t fourcc) {
+  CameraFormatSizes offered;
+  offered.drm_fourcc = fourcc;
+  if (camera.size_range_max.width > 0) {
+    offered.min = {camera.size_range_min.width, camera.size_range_min.height};
+    offered.max = {camera.size_range_max.width, camera.size_range_max.height};
+    return offered;
+  }
+  const std::vector<cv::Size> sizes =
+      camera.sizes.empty() ? std::vector{camera.frames.at(0).size()} : camera.sizes;
+  for (const cv::Size& size : sizes) offered.sizes.push_back({size.width, size.height});
+  return offered;
+}
+
+std::vector<CameraFormatSizes> FormatsOf(const FakeLibcamera& camera) {
+  std::vector<CameraFormatSizes> formats;
+  for (uint32_t fourcc : camera.drm_fourccs) formats.push_back(SizesOf(camera, fourcc));
+  return formats;
 }
 
 bool HasExposureControl(const CameraControls& controls) {
@@ -79,11 +101,19 @@ class FakeCameraSystem::Device : public CameraDevice {
     const FakeLibcamera& camera = state_.camera;
     if (!state_.present) return Status(StatusCode::kDeviceLost, "camera " + camera.id + " is gone");
     const uint32_t fourcc = request.drm_fourcc.value_or(camera.drm_fourccs.at(0));
-    const cv::Size size = camera.frames.at(0).size();
-    const bool offered = std::find(camera.drm_fourccs.begin(), camera.drm_fourccs.end(), fourcc) !=
-                         camera.drm_fourccs.end();
-    if (!offered || (request.width > 0 && request.width != size.width) ||
-        (request.height > 0 && request.height != size.height)) {
+    const CameraFormatSizes offered = SizesOf(camera, fourcc);
+    cv::Size size = offered.sizes.empty()
+                        ? cv::Size(offered.max.width, offered.max.height)
+                        : cv::Size(offered.sizes[0].width, offered.sizes[0].height);
+    if (request.width > 0 && request.height > 0) size = cv::Size(request.width, request.height);
+    bool size_offered = offered.sizes.empty() && size.width >= offered.min.width &&
+                        size.width <= offered.max.width && size.height >= offered.min.height &&
+                        size.height <= offered.max.height;
+    for (const CameraFormatSizes::Size& listed : offered.sizes)
+      size_offered = size_offered || (listed.width == size.width && listed.height == size.height);
+    const bool format_offered = std::find(camera.drm_fourccs.begin(), camera.drm_fourccs.end(),
+                                          fourcc) != camera.drm_fourccs.end();
+    if (!format_offered || !size_offered) {
       return Status(StatusCode::kUnsupported, "camera " + camera.id + " cannot deliver " +
                                                   LibcameraFormatName(fourcc) +
                                                   " at the size asked");
@@ -147,6 +177,11 @@ class FakeCameraSystem::Device : public CameraDevice {
     return capabilities;
   }
 
+  std::vector<CameraFormatSizes> StreamFormats(CameraRole) const override {
+    std::lock_guard lock(state_.mutex);
+    return FormatsOf(state_.camera);
+  }
+
   Status Stop() override {
     {
       std::lock_guard lock(state_.mutex);
@@ -183,7 +218,10 @@ class FakeCameraSystem::Device : public CameraDevice {
       state_.queued.pop_front();
       state_.applied = Overlay(state_.applied, request_controls);
       const uint64_t n = state_.frame_number++;
-      const cv::Mat& scene = state_.camera.frames[n % state_.camera.frames.size()];
+      cv::Mat scene = state_.camera.frames[n % state_.camera.frames.size()];
+      if (scene.cols != state_.format.width || scene.rows != state_.format.height)
+        cv::resize(scene, scene, cv::Size(state_.format.width, state_.format.height), 0, 0,
+                   cv::INTER_AREA);
       const std::vector<std::vector<uint8_t>> planes = Encode(scene, state_.format.drm_fourcc);
       CompletedBuffer completed;
       completed.cookie = cookie;
@@ -239,11 +277,7 @@ std::vector<CameraDescription> FakeCameraSystem::Cameras() {
   for (const auto& state : cameras_) {
     std::lock_guard lock(state->mutex);
     if (!state->present) continue;
-    CameraDescription description{state->camera.id, state->camera.model, {}};
-    const cv::Size size = state->camera.frames.at(0).size();
-    for (uint32_t fourcc : state->camera.drm_fourccs)
-      description.formats.push_back(LibcameraFormatName(fourcc) + " " + std::to_string(size.width) +
-                                    "x" + std::to_string(size.height));
+    CameraDescription description{state->camera.id, state->camera.model, FormatsOf(state->camera)};
     cameras.push_back(std::move(description));
   }
   return cameras;

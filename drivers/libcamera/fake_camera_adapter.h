@@ -4,7 +4,8 @@
 // Delivery is metered so tests are deterministic: a started camera completes one request per
 // frame allowed by Deliver(n) (or without limit after DeliverForever()), each as soon as a queued
 // buffer is free. Formats: R8 (the frame's grey), BGR888 (R G B in memory) and NV12 (two planes:
-// the frame's grey as luma, neutral chroma), at the frames' size.
+// the frame's grey as luma, neutral chroma), every one at the sizes offered (the frames' size
+// unless told), the frames resized to the size configured. Both roles offer the same.
 //
 // Controls: the camera reports the limits below as its ControlInfoMap, and every completed
 // request's metadata says what it applied. The controls in effect are the start controls, then
@@ -30,6 +31,10 @@ struct FakeLibcamera {
   std::string model = "fakecam";
   std::vector<uint32_t> drm_fourccs;  // offered formats, the camera's choice first
   std::vector<cv::Mat> frames;        // replayed in a loop, CV_8UC3 BGR, all one size
+  // The sizes offered, the first the camera's choice; empty: the frames' size. With
+  // size_range_max set (width > 0): instead any size from size_range_min to it (a SizeRange).
+  std::vector<cv::Size> sizes;
+  cv::Size size_range_min, size_range_max;
   size_t buffer_count = 4;
   bool has_exposure_controls = true;  // AeEnable, ExposureTime, AnalogueGain
   CameraControlRange exposure_range_us{20.0, 66000.0};

@@ -33,16 +33,25 @@
 namespace raycal {
 namespace {
 
-std::string SizesText(const libcamera::StreamFormats& formats,
-                      const libcamera::PixelFormat& format) {
-  std::string text;
-  for (const libcamera::Size& size : formats.sizes(format))
-    text += (text.empty() ? "" : " ") + size.toString();
-  if (text.empty()) {  // a continuous range
-    const libcamera::SizeRange range = formats.range(format);
-    text = range.min.toString() + "-" + range.max.toString();
+// Every pixel format of `formats` with its discrete sizes, or its size range when it lists none.
+std::vector<CameraFormatSizes> FormatsOf(const libcamera::StreamFormats& formats) {
+  std::vector<CameraFormatSizes> result;
+  const auto size_of = [](const libcamera::Size& size) {
+    return CameraFormatSizes::Size{static_cast<int>(size.width), static_cast<int>(size.height)};
+  };
+  for (const libcamera::PixelFormat& format : formats.pixelformats()) {
+    CameraFormatSizes offered;
+    offered.drm_fourcc = format.fourcc();
+    for (const libcamera::Size& size : formats.sizes(format))
+      offered.sizes.push_back(size_of(size));
+    if (offered.sizes.empty()) {  // a continuous range
+      const libcamera::SizeRange range = formats.range(format);
+      offered.min = size_of(range.min);
+      offered.max = size_of(range.max);
+    }
+    result.push_back(std::move(offered));
   }
-  return text;
+  return result;
 }
 
 // A number control value as a double (the first element of an array); unset for other types.
@@ -105,7 +114,6 @@ class RealCameraDevice : public CameraDevice {
                     "camera " + camera_->id() + " has no stream for the requested role");
     }
     libcamera::StreamConfiguration& stream = config->at(0);
-    const libcamera::StreamFormats offered = stream.formats();
     if (request.drm_fourcc) stream.pixelFormat = libcamera::PixelFormat(*request.drm_fourcc);
     if (request.width > 0 && request.height > 0)
       stream.size = libcamera::Size(static_cast<unsigned>(request.width),
@@ -116,13 +124,14 @@ class RealCameraDevice : public CameraDevice {
     if (validation == libcamera::CameraConfiguration::Invalid ||
         (request.drm_fourcc && stream.pixelFormat != wanted_format) ||
         (request.width > 0 && stream.size != wanted_size)) {
-      std::string formats;
-      for (const libcamera::PixelFormat& format : offered.pixelformats())
-        formats +=
-            (formats.empty() ? "" : "; ") + format.toString() + " " + SizesText(offered, format);
+      // The caller names what the camera offers (StreamFormats).
       return Status(StatusCode::kUnsupported,
                     "camera " + camera_->id() + " cannot deliver " + wanted_format.toString() +
-                        " " + wanted_size.toString() + "; it offers " + formats);
+                        " " + wanted_size.toString() +
+                        (validation == libcamera::CameraConfiguration::Invalid
+                             ? ""
+                             : " (libcamera adjusts it to " + stream.pixelFormat.toString() + " " +
+                                   stream.size.toString() + ")"));
     }
     if (int error = camera_->configure(config.get()); error < 0) {
       return Status(error == -EBUSY ? StatusCode::kBusy : StatusCode::kIoError,
@@ -217,6 +226,13 @@ class RealCameraDevice : public CameraDevice {
     capabilities.frame_duration_us = RangeOf(available, libcamera::controls::FrameDurationLimits);
     capabilities.auto_exposure = available.count(libcamera::controls::AeEnable.id()) > 0;
     return capabilities;
+  }
+
+  std::vector<CameraFormatSizes> StreamFormats(CameraRole role) const override {
+    const std::unique_ptr<libcamera::CameraConfiguration> config =
+        camera_->generateConfiguration({RoleOf(role)});
+    if (!config || config->empty()) return {};
+    return FormatsOf(config->at(0).formats());
   }
 
   Status Stop() override {
@@ -358,14 +374,8 @@ class RealCameraSystem : public CameraSystem {
       description.id = camera->id();
       description.model = camera->properties().get(libcamera::properties::Model).value_or("");
       if (auto config = camera->generateConfiguration({libcamera::StreamRole::Viewfinder});
-          config && !config->empty()) {
-        const libcamera::StreamFormats& formats = config->at(0).formats();
-        for (const libcamera::PixelFormat& format : formats.pixelformats()) {
-          const bool converted = LibcameraFormatFromName(format.toString()) != 0;
-          description.formats.push_back(format.toString() + " " + SizesText(formats, format) +
-                                        (converted ? "" : " (not supported by raycal)"));
-        }
-      }
+          config && !config->empty())
+        description.formats = FormatsOf(config->at(0).formats());
       cameras.push_back(std::move(description));
     }
     return cameras;

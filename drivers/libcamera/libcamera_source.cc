@@ -48,6 +48,46 @@ std::string FormatNames() {
   return names;
 }
 
+std::string SizeText(int width, int height) {
+  return std::to_string(width) + "x" + std::to_string(height);
+}
+
+// "R8 640x480 1280x720", or "R8 64x64-1920x1080" for a size range.
+std::string FormatLine(const CameraFormatSizes& format) {
+  std::string line = LibcameraFormatName(format.drm_fourcc);
+  for (const CameraFormatSizes::Size& size : format.sizes)
+    line += " " + SizeText(size.width, size.height);
+  if (format.sizes.empty())
+    line += " " + SizeText(format.min.width, format.min.height) + "-" +
+            SizeText(format.max.width, format.max.height);
+  return line;
+}
+
+bool OffersSize(const CameraFormatSizes& format, int width, int height) {
+  for (const CameraFormatSizes::Size& size : format.sizes)
+    if (size.width == width && size.height == height) return true;
+  return format.sizes.empty() && width >= format.min.width && width <= format.max.width &&
+         height >= format.min.height && height <= format.max.height;
+}
+
+// The formats of `offered` that raycal converts.
+std::vector<CameraFormatSizes> Converted(const std::vector<CameraFormatSizes>& offered) {
+  std::vector<CameraFormatSizes> converted;
+  for (const CameraFormatSizes& format : offered)
+    if (FindFormat(format.drm_fourcc)) converted.push_back(format);
+  return converted;
+}
+
+// "R8 640x480 1280x720; YUYV 640x480"
+std::string FormatsText(const std::vector<CameraFormatSizes>& formats) {
+  std::string text;
+  for (const CameraFormatSizes& format : formats)
+    text += (text.empty() ? "" : "; ") + FormatLine(format);
+  return text.empty() ? "none" : text;
+}
+
+const char* RoleName(CameraRole role) { return role == CameraRole::kRaw ? "raw" : "viewfinder"; }
+
 class LibcameraSource final : public LifecycleSource {
  public:
   LibcameraSource(std::shared_ptr<CameraSystem> system, std::unique_ptr<CameraDevice> device,
@@ -97,11 +137,14 @@ class LibcameraSource final : public LifecycleSource {
     return info;
   }
 
-  // From the camera's ControlInfoMap: ExposureTime (us), AnalogueGain (as dB), FrameDurationLimits
+  // The formats of the role's StreamFormats that raycal converts; from the camera's ControlInfoMap:
+  // ExposureTime (us), AnalogueGain (as dB), FrameDurationLimits
   // (as frames/s), AeEnable (automatic exposure and gain, and their lock).
   SourceControls Controls() const override {
     SourceControls controls;
     if (!device_) return controls;  // lost, and not acquired again yet
+    for (const CameraFormatSizes& format : Converted(device_->StreamFormats(role_)))
+      controls.formats.push_back(FormatLine(format));
     const CameraCapabilities capabilities = device_->Capabilities();
     const auto reciprocal = [](double duration_us) {
       return duration_us > 0 ? 1e6 / duration_us : std::numeric_limits<double>::quiet_NaN();
@@ -157,6 +200,7 @@ class LibcameraSource final : public LifecycleSource {
       }
       request.drm_fourcc = fourcc;
     }
+    if (Status status = CheckOffered(request); !status.ok()) return status;
     if (Status status = ConfigureDevice(request); !status.ok()) return status;
     request_ = request;
     controls_ = controls;
@@ -268,6 +312,27 @@ class LibcameraSource final : public LifecycleSource {
     return Status::Ok();
   }
 
+  // Refuses a format or size the role's StreamFormats do not list, naming those it lists (a camera
+  // that lists none is left to Configure).
+  Status CheckOffered(const CameraStreamRequest& request) const {
+    const std::vector<CameraFormatSizes> offered = Converted(device_->StreamFormats(role_));
+    if (offered.empty()) return Status::Ok();
+    const bool sized = request.width > 0 && request.height > 0;
+    bool format_offered = !request.drm_fourcc;
+    bool size_offered = !sized;
+    for (const CameraFormatSizes& format : offered) {
+      if (request.drm_fourcc && format.drm_fourcc != *request.drm_fourcc) continue;
+      format_offered = true;
+      if (sized && OffersSize(format, request.width, request.height)) size_offered = true;
+    }
+    if (format_offered && size_offered) return Status::Ok();
+    std::string wanted = request.drm_fourcc ? LibcameraFormatName(*request.drm_fourcc) : "";
+    if (sized) wanted += (wanted.empty() ? "" : " at ") + SizeText(request.width, request.height);
+    return Status(StatusCode::kUnsupported, "libcamera:" + uri_.path + " cannot deliver " + wanted +
+                                                " in its " + RoleName(role_) +
+                                                " stream; it offers " + FormatsText(offered));
+  }
+
   // Applies `request`; without a named format, falls back through the converted formats in
   // preference order when the camera's own choice is not one of them.
   Status ConfigureDevice(const CameraStreamRequest& request) {
@@ -277,7 +342,7 @@ class LibcameraSource final : public LifecycleSource {
       format_ = applied;
       return Status::Ok();
     }
-    if (request.drm_fourcc) return status;
+    if (request.drm_fourcc) return WithOffered(status);
     for (const FormatMapping& format : kFormats) {
       CameraStreamRequest alternative = request;
       alternative.drm_fourcc = format.drm_fourcc;
@@ -286,9 +351,16 @@ class LibcameraSource final : public LifecycleSource {
         return Status::Ok();
       }
     }
-    return Status(
-        StatusCode::kUnsupported,
-        "libcamera:" + uri_.path + " offers no format raycal converts (" + FormatNames() + ")");
+    return Status(StatusCode::kUnsupported,
+                  "libcamera:" + uri_.path + " offers no format raycal converts (" + FormatNames() +
+                      "); it offers " + FormatsText(device_->StreamFormats(role_)));
+  }
+
+  // A refusal of the camera's, with what its StreamFormats list.
+  Status WithOffered(const Status& status) const {
+    if (status.ok() || status.code() != StatusCode::kUnsupported) return status;
+    return Status(status.code(), status.message() + "; it offers " +
+                                     FormatsText(Converted(device_->StreamFormats(role_))));
   }
 
   // On libcamera's thread.
@@ -418,7 +490,9 @@ Status ListLibcameraDevices(CameraSystem& system, std::vector<DeviceInfo>* devic
     DeviceInfo device;
     device.uri = "libcamera:" + camera.id;
     device.description = camera.model.empty() ? "libcamera camera" : camera.model;
-    device.formats = camera.formats;
+    for (const CameraFormatSizes& format : camera.formats)
+      device.formats.push_back(FormatLine(format) +
+                               (FindFormat(format.drm_fourcc) ? "" : " (not supported by raycal)"));
     devices->push_back(std::move(device));
   }
   return Status::Ok();

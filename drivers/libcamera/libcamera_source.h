@@ -10,7 +10,9 @@
 //
 // Pixel formats (libcamera names): R8, YUYV, NV12, BGR888, RGB888, SRGGB8/SGRBG8/SGBRG8/SBGGR8,
 // MJPEG; StreamConfig::pixel_format names one, empty takes the camera's choice for the role if it
-// is one of these, else the first of them it offers. Controls: exposure_us sets ExposureTime and
+// is one of these, else the first of them it offers. Controls().formats lists those of them the
+// role's StreamFormats offer, with their sizes (or size range); a format or size they do not list
+// is refused (kUnsupported) naming those they do. Controls: exposure_us sets ExposureTime and
 // gain_db AnalogueGain (10^(dB/20)), both with AeEnable off; negative values turn AeEnable on.
 // libcamera 0.0.3 switches exposure and gain to automatic together, so one automatic and the
 // other fixed is refused. frames_per_second sets FrameDurationLimits. Controls() reports the

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -115,6 +116,79 @@ TEST(LibcameraSource, FallsBackToAConvertedFormatAndRefusesOthers) {
   config.width = 640;
   config.height = 480;
   EXPECT_EQ(source->Configure(config).code(), StatusCode::kUnsupported);
+}
+
+TEST(LibcameraSource, ControlsListTheStreamFormatsRaycalConverts) {
+  FakeLibcamera camera = Camera({kR8, kH264, kNv12});
+  camera.sizes = {cv::Size(32, 24), cv::Size(16, 12)};
+  auto system = std::make_shared<FakeCameraSystem>(std::vector{camera});
+  auto source = Open(system, "libcamera:/base/fake/camera@0");
+  EXPECT_EQ(source->Controls().formats,
+            (std::vector<std::string>{"R8 32x24 16x12", "NV12 32x24 16x12"}));
+  const std::vector<std::string> lines = source->Controls().Lines();
+  EXPECT_NE(std::find(lines.begin(), lines.end(), "format R8 32x24 16x12"), lines.end());
+}
+
+TEST(LibcameraSource, AFormatOrSizeTheStreamDoesNotOfferIsRefusedNamingThoseItDoes) {
+  FakeLibcamera camera = Camera({kR8, kNv12});
+  camera.sizes = {cv::Size(32, 24), cv::Size(16, 12)};
+  auto system = std::make_shared<FakeCameraSystem>(std::vector{camera});
+  auto source = Open(system, "libcamera:/base/fake/camera@0?role=raw");
+  StreamConfig config;
+  config.width = 640;
+  config.height = 480;
+  Status status = source->Configure(config);
+  EXPECT_EQ(status.code(), StatusCode::kUnsupported);
+  EXPECT_EQ(status.message(),
+            "libcamera:/base/fake/camera@0 cannot deliver 640x480 in its raw stream; it offers "
+            "R8 32x24 16x12; NV12 32x24 16x12");
+  config = {};
+  config.pixel_format = "BGR888";  // converted by raycal, not offered by the camera
+  status = source->Configure(config);
+  EXPECT_EQ(status.code(), StatusCode::kUnsupported);
+  EXPECT_NE(status.message().find("cannot deliver BGR888 in its raw stream; it offers R8"),
+            std::string::npos)
+      << status.message();
+  config.pixel_format = "NV12";
+  config.width = 20;
+  config.height = 15;
+  status = source->Configure(config);
+  EXPECT_NE(status.message().find("cannot deliver NV12 at 20x15"), std::string::npos)
+      << status.message();
+
+  // An offered size other than the camera's choice is delivered at that size.
+  config.width = 16;
+  config.height = 12;
+  ASSERT_TRUE(source->Configure(config).ok());
+  EXPECT_EQ(source->Info().width, 16);
+  EXPECT_EQ(source->Info().height, 12);
+  ASSERT_TRUE(source->Start().ok());
+  system->Deliver(1);
+  Frame frame;
+  ASSERT_TRUE(source->NextFrame(&frame, kWait).ok());
+  EXPECT_EQ(frame.image.size(), cv::Size(16, 12));
+  ASSERT_TRUE(source->Stop().ok());
+}
+
+TEST(LibcameraSource, ASizeRangeTakesAnySizeWithinIt) {
+  FakeLibcamera camera = Camera({kR8});
+  camera.size_range_min = cv::Size(8, 6);
+  camera.size_range_max = cv::Size(32, 24);
+  auto system = std::make_shared<FakeCameraSystem>(std::vector{camera});
+  auto source = Open(system, "libcamera:/base/fake/camera@0");
+  EXPECT_EQ(source->Controls().formats, (std::vector<std::string>{"R8 8x6-32x24"}));
+  StreamConfig config;
+  config.width = 20;
+  config.height = 10;
+  ASSERT_TRUE(source->Configure(config).ok());
+  EXPECT_EQ(source->Info().width, 20);
+  config.width = 40;
+  const Status status = source->Configure(config);
+  EXPECT_EQ(status.code(), StatusCode::kUnsupported);
+  EXPECT_NE(status.message().find("cannot deliver 40x10 in its viewfinder stream; it offers R8 "
+                                  "8x6-32x24"),
+            std::string::npos)
+      << status.message();
 }
 
 TEST(LibcameraSource, ControlsMapToLibcameraUnits) {
@@ -345,7 +419,8 @@ TEST(LibcameraSource, ListsCamerasAsUris) {
   EXPECT_EQ(devices[0].uri, "libcamera:/base/fake/camera@0");
   EXPECT_EQ(devices[0].description, "fakecam");
   EXPECT_EQ(devices[1].description, "libcamera camera");
-  EXPECT_EQ(devices[1].formats, (std::vector<std::string>{"NV12 32x24", "H264 32x24"}));
+  EXPECT_EQ(devices[1].formats,
+            (std::vector<std::string>{"NV12 32x24", "H264 32x24 (not supported by raycal)"}));
 }
 
 TEST(LibcameraFormats, NamesRoundTrip) {
