@@ -11,6 +11,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -187,6 +188,57 @@ TEST(CaptureCommandTest, CameraOptionsTheSourceCannotHonourAreRefusedNamingThem)
   EXPECT_EQ(RunRaycalCode({"capture", "--source", "replay:" + input, "-o", output,
                            "--auto-exposure", "sometimes"}),
             2);  // usage
+  std::filesystem::remove_all(input);
+}
+
+// With several --source, a camera setting goes to every camera, NAME=VALUE to that camera only,
+// and each camera's session.json records what its source applied.
+TEST(CaptureCommandTest, RigCameraSettingsGoToEveryCameraOrToTheOneNamed) {
+  const PinholeScene scene = DefaultScene();
+  const std::string input = WriteInputSet(scene, "rig_settings_input");
+  const std::string output = TemporaryPath("rig_settings_output");
+  // Four sets of two cameras keep it short; the rig calibrates from them.
+  std::vector<std::string> rig = {"capture", "-o", output, "--headless", "--max-frames", "4"};
+  for (const char* name : {"left", "right"})
+    rig.insert(rig.end(), {"--source", "replay:" + input, "--name", name});
+  const auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = rig;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  };
+  const Output run = RunRaycal(with({"--fps", "200", "--fps", "right=100"}));
+  ASSERT_EQ(run.code, 0) << run.err;
+  const std::map<std::string, double> wanted = {{"left", 200.0}, {"right", 100.0}};
+  for (const auto& [name, fps] : wanted) {
+    CapturedSet set;
+    std::string error;
+    ASSERT_TRUE(ReadCapturedSet(output + "/" + name, &set, &error)) << error;
+    EXPECT_EQ(set.source.frames_per_second, fps) << name;
+    EXPECT_EQ(set.frames.size(), 4u) << name;
+  }
+  std::filesystem::remove_all(output);
+
+  // Refused before any folder is made, naming the option, the value and the camera.
+  const auto refused = [&](std::vector<std::string> args, const std::string& expected) {
+    const Output result = RunRaycal(args);
+    EXPECT_EQ(result.code, 1) << result.err;
+    EXPECT_NE(result.err.find(expected), std::string::npos) << result.err;
+    EXPECT_FALSE(std::filesystem::exists(output)) << "a refused start made the set folder";
+  };
+  refused(with({"--fps", "cam1=30"}),
+          "--fps 'cam1=30' names no camera of the rig (they are left, right;");
+  refused(with({"--fps", "30", "--fps", "40"}), "--fps is given twice for every camera");
+  refused(with({"--fps", "left=30", "left=40"}), "--fps is given twice for camera 'left'");
+  refused(with({"--exposure-us", "right=5000"}),
+          "camera 'right': cannot open the source replay:" + input +
+              ": unsupported: a replay cannot set exposure or gain");
+  refused(
+      {"capture", "--source", "replay:" + input, "-o", output, "--headless", "--fps", "cam0=30"},
+      "--fps 'cam0=30' names a camera of a rig; with one --source give the value alone");
+  // A value that is no number is a usage error, whichever camera it is for.
+  EXPECT_EQ(RunRaycal(with({"--gain-db", "right=-3"})).code, 2);
+  EXPECT_EQ(RunRaycal(with({"--auto-exposure", "=on"})).code, 2);
+  EXPECT_FALSE(std::filesystem::exists(output));
   std::filesystem::remove_all(input);
 }
 

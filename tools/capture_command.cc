@@ -1,14 +1,18 @@
 // raycal capture: the guided capture session (acquire/capture_session.h, docs/capture.md).
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <iostream>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -101,6 +105,110 @@ struct CameraRequest {
   std::string trigger;        // "", "software" or a hardware input line
 };
 
+// A validator of camera settings: VALUE, or NAME=VALUE with `check` applied to the VALUE.
+CLI::Validator PerCamera(const CLI::Validator& check) {
+  return CLI::Validator(
+      [check](std::string& input) {
+        const size_t equals = input.find('=');
+        std::string value = equals == std::string::npos ? input : input.substr(equals + 1);
+        if (equals == 0) return "'" + input + "' has no camera name before '='";
+        const std::string problem = check(value);
+        return problem.empty() || equals == std::string::npos ? problem
+                                                              : "'" + input + "': " + problem;
+      },
+      check.get_description(), "");
+}
+
+double Number(const std::string& text) { return std::strtod(text.c_str(), nullptr); }
+
+// A number above `floor` (or at it, when `inclusive`), for the validators of the camera settings.
+CLI::Validator NumberAbove(double floor, bool inclusive, const std::string& name) {
+  return CLI::Validator(
+      [=](std::string& text) {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        const bool number = !text.empty() && *end == '\0' && std::isfinite(value);
+        if (number && (inclusive ? value >= floor : value > floor)) return std::string();
+        return "'" + text + "' is not a " + (inclusive ? "non-negative" : "positive") + " number";
+      },
+      name, "");
+}
+
+// How each camera setting goes into a CameraRequest (its value checked by the option's validator).
+struct CameraSetting {
+  const char* option;
+  void (*apply)(const std::string& value, CameraRequest* request);
+};
+const CameraSetting kCameraSettings[] = {
+    {"--size", [](const std::string& v, CameraRequest* r) { r->size = v; }},
+    {"--pixel-format", [](const std::string& v, CameraRequest* r) { r->config.pixel_format = v; }},
+    {"--fps",
+     [](const std::string& v, CameraRequest* r) { r->config.frames_per_second = Number(v); }},
+    {"--exposure-us",
+     [](const std::string& v, CameraRequest* r) { r->config.exposure_us = Number(v); }},
+    {"--gain-db", [](const std::string& v, CameraRequest* r) { r->config.gain_db = Number(v); }},
+    {"--auto-exposure", [](const std::string& v, CameraRequest* r) { r->auto_exposure = v; }},
+    {"--settle", [](const std::string& v, CameraRequest* r) { r->settle_s = Number(v); }},
+    {"--trigger", [](const std::string& v, CameraRequest* r) { r->trigger = v; }},
+};
+
+// Each camera's request from the settings `given` (option -> values): a VALUE applies to every
+// camera, then a NAME=VALUE to the camera `names` calls NAME (empty `names`: one camera, which
+// takes no NAME=). False with a sentence for an unknown name or a setting given twice.
+bool RequestsFor(const std::map<std::string, std::vector<std::string>>& given,
+                 const std::vector<std::string>& names, size_t cameras,
+                 std::vector<CameraRequest>* requests, std::string* error) {
+  requests->assign(cameras, CameraRequest());
+  for (const CameraSetting& setting : kCameraSettings) {
+    const auto found = given.find(setting.option);
+    if (found == given.end()) continue;
+    const std::string option = setting.option;
+    std::optional<std::string> for_all;
+    std::map<size_t, std::string> for_one;  // camera -> value
+    for (const std::string& input : found->second) {
+      const size_t equals = input.find('=');
+      if (equals == std::string::npos) {
+        if (for_all) {
+          *error = option + " is given twice for every camera ('" + *for_all + "' and '" + input +
+                   "'); give it once" + (names.empty() ? "" : ", and NAME=VALUE for one camera");
+          return false;
+        }
+        for_all = input;
+        continue;
+      }
+      const std::string name = input.substr(0, equals);
+      if (names.empty()) {
+        *error = option + " '" + input +
+                 "' names a camera of a rig; with one --source give the value alone";
+        return false;
+      }
+      const auto camera = std::find(names.begin(), names.end(), name);
+      if (camera == names.end()) {
+        std::string known;
+        for (const std::string& n : names) known += (known.empty() ? "" : ", ") + n;
+        *error = option + " '" + input + "' names no camera of the rig (they are " + known +
+                 "; --name names them)";
+        return false;
+      }
+      const size_t c = static_cast<size_t>(camera - names.begin());
+      if (for_one.count(c)) {
+        *error = option + " is given twice for camera '" + name + "' ('" + for_one[c] + "' and '" +
+                 input + "'); give it once";
+        return false;
+      }
+      for_one[c] = input.substr(equals + 1);
+    }
+    for (size_t c = 0; c < cameras; ++c) {
+      const auto own = for_one.find(c);
+      if (own != for_one.end())
+        setting.apply(own->second, &(*requests)[c]);
+      else if (for_all)
+        setting.apply(*for_all, &(*requests)[c]);
+    }
+  }
+  return true;
+}
+
 // The StreamConfig of `request` for `source` (whose Controls() say which automatic modes exist);
 // false with a sentence naming the option.
 bool ConfigFor(const CameraRequest& request, const FrameSource& source, StreamConfig* config,
@@ -162,7 +270,8 @@ std::string NumberText(double value, const char* unit) {
 }
 
 // Opens, configures and starts the source of `uri` as `request` asks (letting an automatic
-// exposure settle and locking it when asked) and prints what it runs at. False with a sentence.
+// exposure settle and locking it when asked), takes a live camera's first frame (waiting at most
+// 1 s) and prints what it runs at. False with a sentence.
 bool StartSource(const std::string& uri, const CameraRequest& request,
                  std::unique_ptr<FrameSource>* source, StreamConfig* config, std::string* error) {
   Status status = OpenFrameSource(uri, source);
@@ -190,6 +299,13 @@ bool StartSource(const std::string& uri, const CameraRequest& request,
       *error = "cannot lock the exposure of " + uri + ": " + locked.ToString();
       return false;
     }
+  }
+  // A live camera's first frame, so that what it reports applying comes from a frame it took
+  // (libcamera reports it in each request's metadata); a replay keeps every frame.
+  if ((*source)->Info().driver != "replay") {
+    if (config->software_trigger) static_cast<void>((*source)->Trigger());
+    Frame first;
+    static_cast<void>((*source)->NextFrame(&first, std::chrono::milliseconds(1000)));
   }
   const SourceInfo info = (*source)->Info();
   std::cerr << "raycal capture: " << uri << " runs at " << info.width << "x" << info.height << " "
@@ -375,33 +491,43 @@ int RunCapture(int argc, char** argv) {
   app->add_option("--min-points", options.coverage.min_overlap_points,
                   "points a board must share with the first grid or the calibrated region to join")
       ->capture_default_str();
-  CameraRequest camera;
-  app->add_option("--size", camera.size,
-                  "image size WxH in pixels (a centred region on GigE cameras; default: the "
-                  "camera's); with several --source, for every camera, as the options below");
-  app->add_option("--pixel-format", camera.config.pixel_format,
-                  "the camera's pixel format as its backend names it (Mono8, YUYV, R8, ...; "
-                  "`raycal devices` lists them)");
-  app->add_option("--fps", camera.config.frames_per_second, "frame rate, frames/s")
-      ->check(CLI::PositiveNumber);
-  app->add_option("--exposure-us", camera.config.exposure_us,
-                  "fixed exposure time, microseconds (automatic exposure off)")
-      ->check(CLI::PositiveNumber);
-  app->add_option("--gain-db", camera.config.gain_db, "fixed gain, dB (automatic gain off)")
-      ->check(CLI::NonNegativeNumber);
-  app->add_option("--auto-exposure", camera.auto_exposure,
-                  "on: automatic exposure and gain during the capture; lock: automatic for "
-                  "--settle seconds, then fixed where they got to, so the set keeps one "
-                  "exposure; off: fixed at the camera's current values (default: as the camera "
-                  "is)")
-      ->check(CLI::IsMember({"on", "off", "lock"}));
-  app->add_option("--settle", camera.settle_s,
-                  "seconds automatic exposure runs before --auto-exposure lock fixes it")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  app->add_option("--trigger", camera.trigger,
-                  "software: one frame per request, as fast as the session takes them; or a "
-                  "hardware input line (e.g. Line0) whose pulses start frames");
+  // Camera settings: every value VALUE (every camera) or NAME=VALUE (one camera of a rig).
+  CLI::App* settings = app->add_option_group(
+      "Camera settings",
+      "Each applies to every --source; with several, NAME=VALUE (NAME from --name, else cam0, "
+      "cam1, ...) applies to that camera only and wins over a VALUE for all, e.g. --exposure-us "
+      "8000 --exposure-us wide=20000. Each camera's session.json records what it applied.");
+  std::map<std::string, std::vector<std::string>> given;  // option -> its values
+  const auto add_setting = [&](const std::string& name, const std::string& help,
+                               const CLI::Validator& check) {
+    settings->add_option(name, given[name], help)->check(PerCamera(check));
+  };
+  const CLI::Validator any;
+  add_setting("--size",
+              "image size WxH in pixels (a centred region on GigE cameras; default: the "
+              "camera's; `raycal devices` lists the sizes)",
+              any);
+  add_setting("--pixel-format",
+              "the camera's pixel format as its backend names it (Mono8, YUYV, R8, ...; "
+              "`raycal devices` lists them)",
+              any);
+  add_setting("--fps", "frame rate, frames/s", NumberAbove(0.0, false, "POSITIVE"));
+  add_setting("--exposure-us", "fixed exposure time, microseconds (automatic exposure off)",
+              NumberAbove(0.0, false, "POSITIVE"));
+  add_setting("--gain-db", "fixed gain, dB (automatic gain off)",
+              NumberAbove(0.0, true, "NONNEGATIVE"));
+  add_setting("--auto-exposure",
+              "on: automatic exposure and gain during the capture; lock: automatic for --settle "
+              "seconds, then fixed where they got to, so the set keeps one exposure; off: fixed "
+              "at the camera's current values (default: as the camera is)",
+              CLI::IsMember({"on", "off", "lock"}));
+  add_setting("--settle",
+              "seconds automatic exposure runs before --auto-exposure lock fixes it (default 2)",
+              NumberAbove(0.0, true, "NONNEGATIVE"));
+  add_setting("--trigger",
+              "software: one frame per request, as fast as the session takes them; or a "
+              "hardware input line (e.g. Line0) whose pulses start frames",
+              any);
   LoopLimits limits;
   app->add_option("--max-frames", limits.max_frames,
                   "end the session after this many frames, or frame sets with several --source "
@@ -454,11 +580,14 @@ int RunCapture(int argc, char** argv) {
     return Fail(
         "capture",
         "-o '" + set_dir + "' exists and is not an empty folder; give a new folder for the set");
+  std::vector<CameraRequest> requests;
+  if (!RequestsFor(given, names, uris.size(), &requests, &error)) return Fail("capture", error);
   std::vector<std::unique_ptr<FrameSource>> sources(uris.size());
   std::vector<FrameSource*> triggered;
   for (size_t c = 0; c < uris.size(); ++c) {
     StreamConfig config;
-    if (!StartSource(uris[c], camera, &sources[c], &config, &error)) return Fail("capture", error);
+    if (!StartSource(uris[c], requests[c], &sources[c], &config, &error))
+      return Fail("capture", rig ? "camera '" + names[c] + "': " + error : error);
     if (config.software_trigger) triggered.push_back(sources[c].get());
   }
   if (rig) {
