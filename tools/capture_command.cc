@@ -269,10 +269,10 @@ std::string NumberText(double value, const char* unit) {
   return text;
 }
 
-// Opens, configures and starts the source of `uri` as `request` asks (letting an automatic
-// exposure settle and locking it when asked), takes a live camera's first frame (waiting at most
-// 1 s) and prints what it runs at. False with a sentence.
-bool StartSource(const std::string& uri, const CameraRequest& request,
+// Opens, configures and starts the source of `uri` (the rig's `camera`, "" for one camera) as
+// `request` asks (letting an automatic exposure settle and locking it when asked), takes a live
+// camera's first frame (waiting at most 1 s) and prints what it runs at. False with a sentence.
+bool StartSource(const std::string& uri, const std::string& camera, const CameraRequest& request,
                  std::unique_ptr<FrameSource>* source, StreamConfig* config, std::string* error) {
   Status status = OpenFrameSource(uri, source);
   if (!status.ok()) {
@@ -308,9 +308,10 @@ bool StartSource(const std::string& uri, const CameraRequest& request,
     static_cast<void>((*source)->NextFrame(&first, std::chrono::milliseconds(1000)));
   }
   const SourceInfo info = (*source)->Info();
-  std::cerr << "raycal capture: " << uri << " runs at " << info.width << "x" << info.height << " "
-            << info.pixel_format << ", " << NumberText(info.frames_per_second, "frames/s")
-            << ", exposure " << NumberText(info.exposure_us, "us")
+  std::cerr << "raycal capture: " << (camera.empty() ? "" : "camera '" + camera + "': ") << uri
+            << " runs at " << info.width << "x" << info.height << " " << info.pixel_format << ", "
+            << NumberText(info.frames_per_second, "frames/s") << ", exposure "
+            << NumberText(info.exposure_us, "us")
             << (info.exposure_mode.empty() ? "" : " (" + info.exposure_mode + ")") << ", gain "
             << NumberText(info.gain_db, "dB") << "\n";
   return true;
@@ -586,7 +587,7 @@ int RunCapture(int argc, char** argv) {
   std::vector<FrameSource*> triggered;
   for (size_t c = 0; c < uris.size(); ++c) {
     StreamConfig config;
-    if (!StartSource(uris[c], requests[c], &sources[c], &config, &error))
+    if (!StartSource(uris[c], rig ? names[c] : "", requests[c], &sources[c], &config, &error))
       return Fail("capture", rig ? "camera '" + names[c] + "': " + error : error);
     if (config.software_trigger) triggered.push_back(sources[c].get());
   }
