@@ -42,3 +42,5 @@ target_compile_definitions(test_tools_export_command PRIVATE
   RAYCAL_EXPORT_CONSUMERS_PY="${CMAKE_CURRENT_SOURCE_DIR}/export_command_test.py")
 raycal_add_test(tools report_command SOURCES report_command_test.cc DEPS raycal_tools raycal_calib_testing)
 raycal_add_benchmark(undistort SOURCES undistort_command_benchmark.cc DEPS raycal_tools raycal_synthetic)
+# The real rig (caliscope_4cam_charuco), whole `raycal calibrate`; skipped without the dataset.
+raycal_add_benchmark(calibrate_rig SOURCES calibrate_rig_benchmark.cc DEPS raycal_tools)
