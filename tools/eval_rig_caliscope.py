@@ -231,20 +231,30 @@ def main():
     except ImportError as e:
         sys.exit(f"eval_rig_caliscope: error: {e}; run it with Debian's /usr/bin/python3 "
                  "(python3-opencv, python3-scipy)")
+    if not os.access(args.raycal, os.X_OK):
+        sys.exit(f"eval_rig_caliscope: error: {args.raycal} is not an executable raycal; "
+                 "build it (cmake --build build --target raycal) or give --raycal")
     caliscope = caliscope_cameras(os.path.join(root, "config.toml"))
+
+    def run(command, quiet=False):
+        result = subprocess.run(command, stderr=subprocess.PIPE if quiet else None, text=True)
+        if result.returncode != 0:
+            sys.stderr.write(result.stderr or "")
+            sys.exit(f"eval_rig_caliscope: error: `{' '.join(command)}` failed (its error above)")
+
     with tempfile.TemporaryDirectory() as tmp:
         model_path = os.path.join(tmp, "rig.json")
-        subprocess.run([args.raycal, "calibrate", videos, "--frames-to", os.path.join(tmp, "rig"),
-                        "--board", BOARD, "-o", model_path]
-                       + (["--holdout", str(args.holdout)] if args.holdout else []), check=True)
+        run([args.raycal, "calibrate", videos, "--frames-to", os.path.join(tmp, "rig"),
+             "--board", BOARD, "-o", model_path]
+            + (["--holdout", str(args.holdout)] if args.holdout else []))
         seconds = child_cpu_seconds()
         rig = json.load(open(model_path))
         names = [camera["name"] for camera in rig["cameras"]]
         images = {}
         for name in names:
             corners = os.path.join(tmp, name + ".vnl")
-            subprocess.run([args.raycal, "detect", os.path.join(tmp, "rig", name), "--board", BOARD,
-                            "-o", corners], check=True, stderr=subprocess.DEVNULL)
+            run([args.raycal, "detect", os.path.join(tmp, "rig", name), "--board", BOARD, "-o",
+                 corners], quiet=True)
             images[name] = read_corners(corners)
     cams = names
     held = {os.path.splitext(n)[0] for n in rig["statistics"].get("held_out_instants", [])}
