@@ -50,14 +50,23 @@ bool HaveDataset(benchmark::State& state) {
   return false;
 }
 
-// An empty temporary folder for one iteration's outputs.
-std::string FreshFolder(const std::string& name) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("raycal_bench_calibrate_rig_" + name);
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir.string();
-}
+// An empty temporary folder for a case's outputs (370 MB of frames a run), removed with it.
+class ScratchFolder {
+ public:
+  explicit ScratchFolder(const std::string& name)
+      : dir_(std::filesystem::temp_directory_path() / ("raycal_bench_calibrate_rig_" + name)) {
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  ~ScratchFolder() {
+    std::error_code ignored;
+    std::filesystem::remove_all(dir_, ignored);
+  }
+  std::string path() const { return dir_.string(); }
+
+ private:
+  std::filesystem::path dir_;
+};
 
 // CPU seconds of the whole process so far.
 double ProcessCpuSeconds() {
@@ -73,9 +82,12 @@ void BM_CalibrateVideoRig(benchmark::State& state) {
   const auto calibrate = std::find_if(Commands().begin(), Commands().end(), [](const Command& c) {
     return std::string_view(c.name) == "calibrate";
   });
+  const ScratchFolder scratch("command");  // removed after the timing
+  int run = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    const std::string dir = FreshFolder("command");
+    const std::string dir = scratch.path() + "/" + std::to_string(run++);
+    std::filesystem::create_directories(dir);
     std::vector<std::string> args = {"calibrate", VideoFolder(), "--frames-to", dir + "/rig",
                                      "--board",   kBoard,        "-o",          dir + "/rig.json"};
     std::vector<char*> argv;
@@ -93,9 +105,11 @@ void BM_VideoRigPhases(benchmark::State& state) {
   if (!HaveDataset(state)) return;
   double decode = 0, open = 0, detect = 0, calibrate = 0;
   int cameras = 0, images = 0, detected = 0;
+  const ScratchFolder scratch("phases");  // removed after the timing
+  int run = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    const std::string rig_dir = FreshFolder("phases") + "/rig";
+    const std::string rig_dir = scratch.path() + "/rig" + std::to_string(run++);
     state.ResumeTiming();
     std::string error;
     const double start = ProcessCpuSeconds();
