@@ -87,16 +87,11 @@ bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image
     *error = "no pose found for held-out image " + image.name + ": " + pose_error;
     return false;
   }
-  if (!camera.origins.empty()) {
-    // The pixel refinement below knows only directions: a model with ray origins keeps the
-    // RANSAC pose, refined on its inliers with each ray's origin.
-    *statistics = EvaluateImage(camera, image, *cam_from_board);
-    statistics->role = "held out";
-    return true;
-  }
-  // Refine on every point the model answers (Reach::kExtended) with the interpolant held fixed.
+  // Refine on every point the model answers (Reach::kExtended) with the interpolants held fixed
+  // (a model with ray origins: the direction to each point taken from its pixel's origin).
   DirectionSplineProblem problem;
   problem.directions = camera.directions;
+  problem.origins = camera.origins;
   problem.cam_from_board = {*cam_from_board};
   problem.grid_constant = {false};
   problem.spline_constant = true;

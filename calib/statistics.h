@@ -120,11 +120,10 @@ ImageStatistics EvaluateImage(const GenericCamera& camera, const ImageMatches& i
                               const Eigen::Isometry3d& cam_from_board);
 
 // Held-out evaluation: estimates the pose of `image` from the model's rays (RANSAC,
-// calib/ray_pose.h), refines it with the model fixed (a central model: on every point it answers,
-// pixel residual; a model with ray origins: the RANSAC pose's refinement on its inliers, angle
-// residual from each ray's origin, since the pixel refinement knows only directions), then
-// evaluates it; all three on the points
-// the model answers with its extended reach, as EvaluateImage. Returns false
+// calib/ray_pose.h), refines it with the model fixed on every point it answers (pixel residual,
+// AdjustDirectionSpline; a model with ray origins: the direction to each point from its pixel's
+// origin), then evaluates it; all three on the points the model answers with its extended reach,
+// as EvaluateImage. Returns false
 // with a sentence when fewer than 6 of its points have a ray or no pose is found.
 [[nodiscard]] bool EvaluateHeldOutImage(const GenericCamera& camera, const ImageMatches& image,
                                         ImageStatistics* statistics,
