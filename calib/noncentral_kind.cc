@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 #include <memory>
 #include <utility>
@@ -24,11 +23,14 @@ constexpr double kMinLineSpan = 1e-4;
 constexpr double kMinRelativeSpan = 0.05;
 // The Huber scale of the adjustments, in multiples of the last RMS point-to-line distance.
 constexpr double kHuberFactor = 3.0;
-// The relaxed central start's knot spacing when too few images validate it
-// (SelectRelaxedStiffness), a fraction of max(width, height), when finer than the central model's:
-// the central model's field rests on its parametric base and is validated stiff (213 px on the
-// spherical mirror), too stiff for the origins and the non-central part of the directions.
-constexpr double kDefaultRelaxedKnotFraction = 1.0 / 12;
+// The relaxed central start's knot spacing, a fraction of max(width, height), when finer than the
+// central model's: the central model's field rests on its parametric base and is validated stiff
+// (213 px on the spherical mirror), too stiff for the origins and the non-central part of the
+// directions. Not validated yet. Spherical mirror, 12 images, ray error against the truth: exact
+// points with a penalty of 0.1, 1/3 (the central layout), 1/6, 1/12 and 1/24 gave 0.23, 0.17,
+// 0.11 and 0.06 degrees; rendered images with the central model's penalty (10), 1/3 and 1/12
+// gave 0.28 and 0.18 degrees (detection noise: finer knots or lighter penalties did not help).
+constexpr double kRelaxedKnotFraction = 1.0 / 12;
 // The curvature penalty of the re-laid-out spline's linear fit to the central directions (light:
 // it only carries the central model over).
 constexpr double kRelayoutPenalty = 1e-4;
@@ -319,31 +321,36 @@ class NonCentralKindSolver : public CameraKindSolver {
     double validation_rms_rad = std::numeric_limits<double>::infinity();
   };
 
-  // The relaxed model's stiffness: knot spacing (pixels) of both interpolants and the curvature
-  // penalties of the directions and of the origins.
-  struct RelaxedStiffness {
-    double knot_spacing_px = 0.0;
-    double direction_penalty = 0.0;
-    double origin_penalty = 0.0;
-  };
-
   // The paper's 3.2 to the end: the central start's model relaxed. Its direction interpolant (with
   // its parametric base) and an origin interpolant of the same layout, zero at first, refined
   // jointly with the poses of the central model's grids on every detected point (first-order
   // reprojection error in pixels, AdjustDirectionSpline with origins; its first used grid's pose
-  // fixed: the frame), the stiffness chosen by held-out error over images (SelectRelaxedStiffness).
-  // Then the frame's origin moved to the point closest to all rays; samples at every lattice node
-  // a used grid covers, so the whole union of the boards is calibrated.
+  // fixed: the frame), both curvature penalties the central model's validated one. Then the
+  // frame's origin moved to the point closest to all rays; samples at every lattice node a used
+  // grid covers, so the whole union of the boards is calibrated.
   bool RelaxCentralModel(std::vector<int>* final_used, GenericCamera* camera,
                          CalibrationReport* report, std::string* error) const {
-    RelaxedStiffness stiffness;
-    double held_out_px = 0.0;
-    if (!SelectRelaxedStiffness(&stiffness, &held_out_px, error)) return false;
-    PixelSpline start;
-    if (!RelaxedStart(stiffness.knot_spacing_px, &start, error)) return false;
     DirectionSplineProblem problem;
+    problem.directions = central_camera_.directions;
+    problem.lifting_xi = problem.directions.base ? problem.directions.base->lifting_xi : 0.0;
+    const double spacing = kRelaxedKnotFraction * std::max(s_.width, s_.height);
+    if (spacing < problem.directions.knot_spacing_px &&
+        !Relayout(spacing, problem.lifting_xi, &problem.directions, error)) {
+      return false;
+    }
+    problem.origins = PixelSpline::Layout(s_.width, s_.height, problem.directions.knot_spacing_px);
+    problem.curvature_penalty = central_camera_.curvature_penalty;
+    problem.origin_curvature_penalty = central_camera_.curvature_penalty;
+    problem.cam_from_board = central_cam_from_board_;
+    problem.grid_constant.assign(problem.cam_from_board.size(), true);
+    for (int g : central_used_) {
+      problem.grid_constant[g] = g == central_used_.front();
+      for (const Match& m : s_.grids[g].matches.matches) {
+        problem.observations.push_back({m.pixel, g, OnBoard(m.x_in_board)});
+      }
+    }
     BundleAdjustmentSummary summary;
-    if (!FitRelaxed(start, stiffness, central_used_, &problem, &summary, error)) {
+    if (!AdjustDirectionSpline(s_.options.spline_adjustment, &problem, &summary, error)) {
       *error = "the non-central refinement of the central start failed: " + *error;
       return false;
     }
@@ -351,7 +358,6 @@ class NonCentralKindSolver : public CameraKindSolver {
     camera->kind = CameraKind::kNonCentral;
     camera->directions = problem.directions;
     camera->origins = problem.origins;
-    camera->curvature_penalty = stiffness.direction_penalty;
     camera->samples.clear();
     std::vector<int> count(s_.lattice.size(), 0);
     for (int g : central_used_) {
@@ -389,146 +395,6 @@ class NonCentralKindSolver : public CameraKindSolver {
     report->statistics.lifting_xi = problem.lifting_xi;
     *final_used = central_used_;
     return true;
-  }
-
-  // The relaxed model's stiffness by k-fold validation over the central start's used images (as
-  // the central kind validates its own): each fold's images left out of the refinement
-  // (FitRelaxed), their poses then refitted with the model fixed on their detected points; the
-  // candidate with the smallest held-out RMS reprojection error (pixels, *held_out_px) wins.
-  // Coordinate descent from the central model's stiffness: the knot spacing (the central one, then
-  // finer fractions of max(width, height) while the error falls), then the origins' penalty, then
-  // the directions'. With fewer images than folds plus three, the central stiffness at
-  // kDefaultRelaxedKnotFraction.
-  bool SelectRelaxedStiffness(RelaxedStiffness* best, double* held_out_px,
-                              std::string* error) const {
-    const double extent = std::max(s_.width, s_.height);
-    const double central_spacing = central_camera_.directions.knot_spacing_px;
-    best->direction_penalty = best->origin_penalty = central_camera_.curvature_penalty;
-    *held_out_px = std::numeric_limits<double>::infinity();
-    const int folds = std::max(2, s_.options.validation_folds);
-    if (static_cast<int>(central_used_.size()) < folds + 3) {
-      best->knot_spacing_px = std::min(central_spacing, kDefaultRelaxedKnotFraction * extent);
-      return true;
-    }
-    std::vector<double> spacings = {central_spacing};
-    for (double fraction : s_.options.knot_spacing_fractions) {
-      const double spacing = fraction * extent;
-      if (spacing < central_spacing && spacing >= s_.options.min_knot_spacing_px) {
-        spacings.push_back(spacing);
-      }
-    }
-    std::sort(spacings.begin() + 1, spacings.end(), std::greater<double>());
-    size_t points = 0;
-    for (int g : central_used_) points += s_.grids[g].matches.matches.size();
-    PixelSpline best_start;
-    for (double spacing : spacings) {
-      PixelSpline start;
-      std::string relayout_error;
-      if (!RelaxedStart(spacing, &start, &relayout_error)) break;
-      // Two controls (six unknowns) per point at most: finer layouts only follow the noise.
-      if (spacing != central_spacing && 2 * start.control.size() > points) break;
-      RelaxedStiffness candidate = *best;
-      candidate.knot_spacing_px = spacing;
-      const double rms = RelaxedHeldOutRms(start, candidate, folds);
-      if (!(rms < *held_out_px)) break;
-      *held_out_px = rms;
-      *best = candidate;
-      best_start = std::move(start);
-    }
-    if (!std::isfinite(*held_out_px)) {
-      *error = "the relaxed central model could not be validated over the images";
-      return false;
-    }
-    for (double RelaxedStiffness::*penalty :
-         {&RelaxedStiffness::origin_penalty, &RelaxedStiffness::direction_penalty}) {
-      const double tried = (*best).*penalty;
-      RelaxedStiffness chosen = *best;
-      for (double value : s_.options.curvature_penalties) {
-        if (value == tried) continue;
-        RelaxedStiffness candidate = *best;
-        candidate.*penalty = value;
-        const double rms = RelaxedHeldOutRms(best_start, candidate, folds);
-        if (rms < *held_out_px) {
-          *held_out_px = rms;
-          chosen = candidate;
-        }
-      }
-      *best = chosen;
-    }
-    return true;
-  }
-
-  // The held-out RMS reprojection error (pixels) of the relaxed model at `stiffness` from `start`
-  // over `folds` folds of the central start's used images (image k in fold k mod folds); infinity
-  // when a fit fails.
-  double RelaxedHeldOutRms(const PixelSpline& start, const RelaxedStiffness& stiffness,
-                           int folds) const {
-    double sum = 0.0;
-    size_t count = 0;
-    for (int f = 0; f < folds; ++f) {
-      std::vector<int> train, test;
-      for (size_t k = 0; k < central_used_.size(); ++k) {
-        (static_cast<int>(k) % folds == f ? test : train).push_back(central_used_[k]);
-      }
-      DirectionSplineProblem fitted;
-      BundleAdjustmentSummary summary;
-      std::string error;
-      if (!FitRelaxed(start, stiffness, train, &fitted, &summary, &error)) {
-        return std::numeric_limits<double>::infinity();
-      }
-      // The held-out images from their central poses (the frame is the central one: the first
-      // training grid keeps its central pose), refined with the model fixed.
-      DirectionSplineProblem held_out;
-      held_out.directions = std::move(fitted.directions);
-      held_out.origins = std::move(fitted.origins);
-      held_out.lifting_xi = fitted.lifting_xi;
-      held_out.cam_from_board = central_cam_from_board_;
-      held_out.grid_constant.assign(held_out.cam_from_board.size(), true);
-      held_out.spline_constant = true;
-      for (int g : test) {
-        held_out.grid_constant[g] = false;
-        for (const Match& m : s_.grids[g].matches.matches) {
-          held_out.observations.push_back({m.pixel, g, OnBoard(m.x_in_board)});
-        }
-      }
-      if (!AdjustDirectionSpline(s_.options.spline_adjustment, &held_out, &summary, &error)) {
-        return std::numeric_limits<double>::infinity();
-      }
-      sum += summary.final_rms * summary.final_rms * held_out.observations.size();
-      count += held_out.observations.size();
-    }
-    return count > 0 ? std::sqrt(sum / count) : std::numeric_limits<double>::infinity();
-  }
-
-  // The relaxed model's start at `spacing`: the central start's directions (with their base),
-  // laid out anew (Relayout) when `spacing` is finer than theirs.
-  bool RelaxedStart(double spacing, PixelSpline* start, std::string* error) const {
-    *start = central_camera_.directions;
-    const double xi = start->base ? start->base->lifting_xi : 0.0;
-    return !(spacing < start->knot_spacing_px) || Relayout(spacing, xi, start, error);
-  }
-
-  // The relaxed model from `start` (directions) and a zero origin interpolant of its layout,
-  // refined at `stiffness` jointly with the poses of `grids` (from the central start's) on their
-  // detected points, the first of `grids` fixed: the frame.
-  bool FitRelaxed(const PixelSpline& start, const RelaxedStiffness& stiffness,
-                  const std::vector<int>& grids, DirectionSplineProblem* problem,
-                  BundleAdjustmentSummary* summary, std::string* error) const {
-    *problem = DirectionSplineProblem{};
-    problem->directions = start;
-    problem->lifting_xi = start.base ? start.base->lifting_xi : 0.0;
-    problem->origins = PixelSpline::Layout(s_.width, s_.height, start.knot_spacing_px);
-    problem->curvature_penalty = stiffness.direction_penalty;
-    problem->origin_curvature_penalty = stiffness.origin_penalty;
-    problem->cam_from_board = central_cam_from_board_;
-    problem->grid_constant.assign(problem->cam_from_board.size(), true);
-    for (int g : grids) {
-      problem->grid_constant[g] = g == grids.front();
-      for (const Match& m : s_.grids[g].matches.matches) {
-        problem->observations.push_back({m.pixel, g, OnBoard(m.x_in_board)});
-      }
-    }
-    return AdjustDirectionSpline(s_.options.spline_adjustment, problem, summary, error);
   }
 
   // *spline (the central start's directions, with their base) laid out anew at `spacing`, fitted
