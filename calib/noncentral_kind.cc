@@ -26,10 +26,12 @@ constexpr double kHuberFactor = 3.0;
 // The relaxed central start's knot spacing, a fraction of max(width, height), when finer than the
 // central model's: the central model's field rests on its parametric base and is validated stiff
 // (213 px on the spherical mirror), too stiff for the origins and the non-central part of the
-// directions. Not validated yet. Spherical mirror, 12 images, ray error against the truth: exact
-// points with a penalty of 0.1, 1/3 (the central layout), 1/6, 1/12 and 1/24 gave 0.23, 0.17,
-// 0.11 and 0.06 degrees; rendered images with the central model's penalty (10), 1/3 and 1/12
-// gave 0.28 and 0.18 degrees (detection noise: finer knots or lighter penalties did not help).
+// directions. Not validated: the held-out reprojection error over images (poses refitted) ranks
+// it the wrong way (docs/calibration.md, "Non-central model"). Spherical mirror, 12 images, ray
+// error against the truth: exact points with a penalty of 0.1, 1/3 (the central layout), 1/6,
+// 1/12 and 1/24 gave 0.23, 0.17, 0.11 and 0.06 degrees; rendered images with the central model's
+// penalty (10), 1/3, 1/12 and 1/24 gave 0.28, 0.18 and 0.20 degrees (detection noise: finer
+// knots or lighter penalties did not help).
 constexpr double kRelaxedKnotFraction = 1.0 / 12;
 // The curvature penalty of the re-laid-out spline's linear fit to the central directions (light:
 // it only carries the central model over).
