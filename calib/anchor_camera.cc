@@ -15,25 +15,108 @@ namespace {
 
 constexpr int kNumParams = 10;
 
-struct AnchorCost {
+// The reprojection error of one grid point, pixel residual (2) of the intrinsics (10) and the
+// pose block (7), with analytic Jacobians: automatic differentiation (17-wide Jets through the
+// projection) was most of the anchor's fit, and the anchor's fit most of a calibration's CPU
+// time on the real sets. The value is parametric::ProjectWith's; the derivatives follow the
+// family's formulas (calib/parametric_camera.h) by the chain rule through x = cam_from_board * P.
+class AnchorCost final : public ceres::SizedCostFunction<2, kNumParams, 7> {
+ public:
   AnchorCost(AnchorFamily family, const Eigen::Vector2d& pixel, const Eigen::Vector3d& x_in_board)
-      : family(family), pixel(pixel), x_in_board(x_in_board) {}
+      : family_(family), pixel_(pixel), x_in_board_(x_in_board) {}
 
-  template <typename T>
-  bool operator()(const T* params, const T* cam_from_board, T* residual) const {
-    T projected[2];
-    if (!parametric::ProjectWith(family, params, TransformPoint(cam_from_board, x_in_board),
-                                 projected)) {
-      return false;
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const double* p = parameters[0];
+    const Eigen::Vector3d x = TransformPoint(parameters[1], x_in_board_);
+    Eigen::Vector2d projected;
+    if (!parametric::ProjectWith(family_, p, x, projected.data())) return false;
+    residuals[0] = projected.x() - pixel_.x();
+    residuals[1] = projected.y() - pixel_.y();
+    if (jacobians == nullptr || (jacobians[0] == nullptr && jacobians[1] == nullptr)) return true;
+    // d(xd, yd)/dx (2 x 3) and d(xd, yd)/d(the family's parameters after fx fy cx cy).
+    Eigen::Matrix<double, 2, 3> dm_dx;
+    Eigen::Matrix<double, 2, kNumParams> dpixel_dp = Eigen::Matrix<double, 2, kNumParams>::Zero();
+    double xd = 0.0, yd = 0.0;
+    if (family_ == AnchorFamily::kUnified) {
+      const double norm = x.norm();
+      const double den = x.z() + p[4] * norm;
+      const double mx = x.x() / den, my = x.y() / den;
+      const Eigen::RowVector3d dden_dx =
+          p[4] / norm * x.transpose() + Eigen::RowVector3d(0.0, 0.0, 1.0);
+      Eigen::Matrix<double, 2, 3> dplane_dx;
+      dplane_dx.row(0) = (Eigen::RowVector3d(1.0, 0.0, 0.0) - mx * dden_dx) / den;
+      dplane_dx.row(1) = (Eigen::RowVector3d(0.0, 1.0, 0.0) - my * dden_dx) / den;
+      const Eigen::Vector2d dplane_dxi = -Eigen::Vector2d(mx, my) * norm / den;
+      // OpenCV's k1 k2 p1 p2 k3 (parametric::DistortUnified).
+      const double k1 = p[5], k2 = p[6], p1 = p[7], p2 = p[8], k3 = p[9];
+      const double r2 = mx * mx + my * my;
+      const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+      const double dradial = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);  // d radial / d r2
+      xd = mx * radial + 2.0 * p1 * mx * my + p2 * (r2 + 2.0 * mx * mx);
+      yd = my * radial + p1 * (r2 + 2.0 * my * my) + 2.0 * p2 * mx * my;
+      Eigen::Matrix2d dd_dplane;
+      const double cross = 2.0 * mx * my * dradial + 2.0 * p1 * mx + 2.0 * p2 * my;
+      dd_dplane << radial + 2.0 * mx * mx * dradial + 2.0 * p1 * my + 6.0 * p2 * mx, cross, cross,
+          radial + 2.0 * my * my * dradial + 6.0 * p1 * my + 2.0 * p2 * mx;
+      dm_dx = dd_dplane * dplane_dx;
+      const Eigen::Vector2d dd_dxi = dd_dplane * dplane_dxi;
+      const double r4 = r2 * r2;
+      const Eigen::Matrix<double, 2, 6> dd_dk =
+          (Eigen::Matrix<double, 2, 6>() << dd_dxi.x(), mx * r2, mx * r4, 2.0 * mx * my,
+           r2 + 2.0 * mx * mx, mx * r4 * r2,  // xi k1 k2 p1 p2 k3
+           dd_dxi.y(), my * r2, my * r4, r2 + 2.0 * my * my, 2.0 * mx * my, my * r4 * r2)
+              .finished();
+      dpixel_dp.row(0).tail<6>() = p[0] * dd_dk.row(0);
+      dpixel_dp.row(1).tail<6>() = p[1] * dd_dk.row(1);
+    } else {
+      const double r2 = x.x() * x.x() + x.y() * x.y();
+      if (r2 < 1e-24 * x.squaredNorm()) {  // on the axis (parametric::ProjectWith)
+        xd = x.x() / x.z();
+        yd = x.y() / x.z();
+        dm_dx << 1.0 / x.z(), 0.0, -xd / x.z(), 0.0, 1.0 / x.z(), -yd / x.z();
+      } else {
+        const double r = std::sqrt(r2);
+        const double theta = std::atan2(r, x.z());
+        const double t2 = theta * theta;
+        const double theta_d = parametric::KannalaBrandtThetaD(p, theta);
+        const double dtheta_d =
+            1.0 + t2 * (3.0 * p[4] + t2 * (5.0 * p[5] + t2 * (7.0 * p[6] + t2 * 9.0 * p[7])));
+        const double rho2 = r2 + x.z() * x.z();
+        const double dtheta_dr = x.z() / rho2, dtheta_dz = -r / rho2;
+        const double s = theta_d / r;  // xd = s x, yd = s y
+        const double ds_dr = (dtheta_d * dtheta_dr * r - theta_d) / r2;
+        xd = s * x.x();
+        yd = s * x.y();
+        const Eigen::Vector2d xy = x.head<2>();
+        dm_dx.leftCols<2>() = s * Eigen::Matrix2d::Identity() + (ds_dr / r) * xy * xy.transpose();
+        dm_dx.col(2) = (dtheta_d * dtheta_dz / r) * xy;
+        const double t3 = t2 * theta;
+        const Eigen::RowVector4d dtheta_d_dk(t3, t3 * t2, t3 * t2 * t2, t3 * t2 * t2 * t2);
+        dpixel_dp.block<1, 4>(0, 4) = p[0] * x.x() / r * dtheta_d_dk;
+        dpixel_dp.block<1, 4>(1, 4) = p[1] * x.y() / r * dtheta_d_dk;
+      }
     }
-    residual[0] = projected[0] - T(pixel.x());
-    residual[1] = projected[1] - T(pixel.y());
+    if (jacobians[0] != nullptr) {
+      dpixel_dp(0, 0) = xd;
+      dpixel_dp(1, 1) = yd;
+      dpixel_dp(0, 2) = 1.0;
+      dpixel_dp(1, 3) = 1.0;
+      Eigen::Map<Eigen::Matrix<double, 2, kNumParams, Eigen::RowMajor>>{jacobians[0]} = dpixel_dp;
+    }
+    if (jacobians[1] != nullptr) {
+      const Eigen::Matrix<double, 2, 3> dpixel_dx =
+          Eigen::Vector2d(p[0], p[1]).asDiagonal() * dm_dx;
+      Eigen::Map<Eigen::Matrix<double, 2, 7, Eigen::RowMajor>>{jacobians[1]} =
+          dpixel_dx * TransformPointJacobian(parameters[1], x_in_board_);
+    }
     return true;
   }
 
-  AnchorFamily family;
-  Eigen::Vector2d pixel;
-  Eigen::Vector3d x_in_board;
+ private:
+  AnchorFamily family_;
+  Eigen::Vector2d pixel_;
+  Eigen::Vector3d x_in_board_;
 };
 
 // Least squares of value = a * feature + b; the RMS residual in *rms.
@@ -122,9 +205,8 @@ bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFi
   double* params = fit->camera.params.data();
   std::vector<bool> seen(poses.size(), false);
   for (const PixelObservation& obs : observations) {
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<AnchorCost, 2, kNumParams, 7>(
-                                 new AnchorCost(fit->camera.family, obs.pixel, obs.x_in_board)),
-                             nullptr, params, poses[obs.grid].data());
+    problem.AddResidualBlock(new AnchorCost(fit->camera.family, obs.pixel, obs.x_in_board), nullptr,
+                             params, poses[obs.grid].data());
     if (!seen[obs.grid]) {
       seen[obs.grid] = true;
       problem.SetManifold(poses[obs.grid].data(), pose_manifold.get());
@@ -139,7 +221,12 @@ bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFi
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.max_num_iterations = 100;
-  options.function_tolerance = 1e-12;
+  // The unified family creeps along a flat valley of (f, xi, k1, k2, k3) once its poses have
+  // settled: Gauss-Newton steps each lowering the cost by about 1e-5 of itself, 60 to 100 of them
+  // for a few hundredths of a percent of RMS (bench_calibrate, 24 images: 101 iterations to lower
+  // the cost from 210.99 to 210.88). At 1e-5 it stops when the creep begins: 5 iterations, the
+  // real sets' held-out errors unchanged to 0.03% (docs/evaluation.md, "Speed").
+  options.function_tolerance = 1e-5;
   options.num_threads = 1;
   options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

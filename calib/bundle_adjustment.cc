@@ -40,9 +40,7 @@ namespace {
 // The central residuals: the paper's vector from the grid point to its ray (metres), or the chord
 // between the ray's direction and the direction to the point (radians for small angles). The
 // Jacobians are analytic (automatic differentiation took about half of each global ray
-// adjustment): with v = R(q) x + t - c and Eigen's rotation of x by q = (w, u) (coefficients
-// x, y, z, w), R(q) x = x + 2 w (u × x) + 2 u × (u × x), so d/dw = 2 (u × x) and d/du = -2 w [x]×
-// + 2 ((u . x) I + u x^T - 2 x u^T), the same expression automatic differentiation evaluates.
+// adjustment): v = R(q) x + t - c, its pose derivative TransformPointJacobian (calib/pose_block.h).
 class CentralRayCost final : public ceres::SizedCostFunction<3, 3, 3, 7> {
  public:
   CentralRayCost(const Eigen::Vector3d& x_in_board, bool angular)
@@ -79,18 +77,8 @@ class CentralRayCost final : public ceres::SizedCostFunction<3, 3, 3, 7> {
     if (jacobians[0] != nullptr) Eigen::Map<RowMajor3x3>{jacobians[0]} = -dr_dv;
     if (jacobians[1] != nullptr) Eigen::Map<RowMajor3x3>{jacobians[1]} = dr_dd;
     if (jacobians[2] != nullptr) {
-      const Eigen::Vector3d& x = x_in_board_;
-      const Eigen::Vector3d u = rotation.vec();
-      const double w = rotation.w();
-      Eigen::Matrix<double, 3, 7> dv_dpose;
-      Eigen::Matrix3d x_cross;
-      x_cross << 0.0, -x.z(), x.y(), x.z(), 0.0, -x.x(), -x.y(), x.x(), 0.0;
-      dv_dpose.leftCols<3>() =
-          -2.0 * w * x_cross + 2.0 * (u.dot(x) * Eigen::Matrix3d::Identity() + u * x.transpose() -
-                                      2.0 * x * u.transpose());
-      dv_dpose.col(3) = 2.0 * u.cross(x);
-      dv_dpose.rightCols<3>().setIdentity();
-      Eigen::Map<Eigen::Matrix<double, 3, 7, Eigen::RowMajor>>{jacobians[2]} = dr_dv * dv_dpose;
+      Eigen::Map<Eigen::Matrix<double, 3, 7, Eigen::RowMajor>>{jacobians[2]} =
+          dr_dv * TransformPointJacobian(parameters[2], x_in_board_);
     }
     return true;
   }
