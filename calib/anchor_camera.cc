@@ -221,12 +221,7 @@ bool RefineAnchorFit(const std::vector<PixelObservation>& observations, AnchorFi
   ceres::Solver::Options options;
   options.linear_solver_type = ceres::DENSE_SCHUR;
   options.max_num_iterations = 100;
-  // The unified family creeps along a flat valley of (f, xi, k1, k2, k3) once its poses have
-  // settled: Gauss-Newton steps each lowering the cost by about 1e-5 of itself, 60 to 100 of them
-  // for a few hundredths of a percent of RMS (bench_calibrate, 24 images: 101 iterations to lower
-  // the cost from 210.99 to 210.88). At 1e-5 it stops when the creep begins: 5 iterations, the
-  // real sets' held-out errors unchanged to 0.03% (docs/evaluation.md, "Speed").
-  options.function_tolerance = 1e-5;
+  options.function_tolerance = 1e-12;
   options.num_threads = 1;
   options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
