@@ -17,9 +17,10 @@ constexpr int kNumParams = 10;
 
 // The reprojection error of one grid point, pixel residual (2) of the intrinsics (10) and the
 // pose block (7), with analytic Jacobians: automatic differentiation (17-wide Jets through the
-// projection) was most of the anchor's fit, and the anchor's fit most of a calibration's CPU
-// time on the real sets. The value is parametric::ProjectWith's; the derivatives follow the
-// family's formulas (calib/parametric_camera.h) by the chain rule through x = cam_from_board * P.
+// projection) was most of the anchor's fit, and the anchor's fit 60% of a calibration's CPU
+// time on opencv_stereo_chess (docs/evaluation.md, "Analytic anchor Jacobians"). The value is
+// parametric::ProjectWith's; the derivatives follow the family's formulas
+// (calib/parametric_camera.h) by the chain rule through x = cam_from_board * P.
 class AnchorCost final : public ceres::SizedCostFunction<2, kNumParams, 7> {
  public:
   AnchorCost(AnchorFamily family, const Eigen::Vector2d& pixel, const Eigen::Vector3d& x_in_board)
