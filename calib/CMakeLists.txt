@@ -20,6 +20,7 @@ raycal_add_library(raycal_calib
     uncertainty.cc
     noncentral_init.cc
     noncentral_kind.cc
+    axial_kind.cc
     model_io.cc
     model_selection.cc
     rig_calibrator.cc
@@ -61,6 +62,7 @@ raycal_add_test(calib rig_model_io SOURCES rig_model_io_test.cc DEPS raycal_cali
 raycal_add_test(calib central_init SOURCES central_init_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib noncentral_init SOURCES noncentral_init_test.cc DEPS raycal_calib)
 raycal_add_test(calib noncentral_kind SOURCES noncentral_kind_test.cc DEPS raycal_calib_testing)
+raycal_add_test(calib axial_kind SOURCES axial_kind_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ground_truth_error SOURCES ground_truth_error_test.cc DEPS raycal_calib_testing)
 raycal_add_test(calib ray_pose SOURCES ray_pose_test.cc DEPS raycal_calib_testing)
 raycal_add_benchmark(calib_init SOURCES calib_init_benchmark.cc DEPS raycal_calib_testing)

@@ -6,6 +6,7 @@
 #include <mutex>
 #include <utility>
 
+#include "calib/axial_kind.h"
 #include "calib/board_interpolation.h"
 #include "calib/bundle_adjustment.h"
 #include "calib/camera_kind_solver.h"
@@ -18,10 +19,6 @@
 namespace raycal {
 
 bool CalibratorOptions::IsValid(std::string* error) const {
-  if (kind == CameraKind::kAxial) {
-    *error = "the axial model is not available yet; calibrate as central or noncentral";
-    return false;
-  }
   if (ray_spacing_px < 0 || min_shared_rays < 4 || !(min_inlier_fraction >= 0.0) ||
       global_adjustment_every < 1 || max_initial_grids < 3 || validation_folds < 2 ||
       !(anchor_tolerance >= 0.0)) {
@@ -78,7 +75,7 @@ std::unique_ptr<CameraKindSolver> MakeCameraKindSolver(const CalibrationState& s
     case CameraKind::kNonCentral:
       return MakeNonCentralKindSolver(state);
     case CameraKind::kAxial:
-      return nullptr;
+      return MakeAxialKindSolver(state);
   }
   return nullptr;
 }
@@ -390,8 +387,8 @@ class IncrementalCalibrator::Impl {
 
   // Validity mask: cells with a node a used grid covers, with a corner inside a used grid or
   // holding one of its detected points, so the whole union of the grids' images is calibrated.
-  // Non-central: the cells of the model's ray samples (the nodes seen by two used grids), and no
-  // more.
+  // Non-central and axial: the cells of the model's ray samples (the nodes seen by two used grids),
+  // and no more.
   void SetMask(const std::vector<int>& used, GenericCamera* camera) const {
     const Lattice& lattice = state_.lattice;
     ValidityMask& mask = camera->mask;
@@ -399,7 +396,7 @@ class IncrementalCalibrator::Impl {
     mask.cols = lattice.cols;
     mask.rows = lattice.rows;
     mask.cells.assign(lattice.size(), 0);
-    if (state_.options.kind == CameraKind::kNonCentral) {
+    if (state_.options.kind != CameraKind::kCentral) {
       for (const RaySample& sample : camera->samples) {
         const int cell = lattice.CellOf(sample.pixel);
         if (cell >= 0) mask.cells[cell] = 1;

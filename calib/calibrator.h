@@ -42,7 +42,7 @@
 namespace raycal {
 
 struct CalibratorOptions {
-  CameraKind kind = CameraKind::kCentral;  // kCentral or kNonCentral (IsValid refuses kAxial)
+  CameraKind kind = CameraKind::kCentral;  // kCentral, kAxial or kNonCentral
   // Lattice spacing of the calibrated rays, pixels; 0 = min(width, height) / 64, at least 2. It is
   // also the cell size of the model's validity mask.
   int ray_spacing_px = 0;

@@ -346,16 +346,5 @@ TEST(CalibratorTest, IncrementalProgressUndoAndConcurrentReaders) {
   EXPECT_EQ(report.statistics.num_images, 9);
 }
 
-TEST(CalibratorTest, OtherModelKindsAreRefusedClearly) {
-  const Rig rig = MakeRig("pinhole", 4, kNoisePx);
-  CalibratorOptions options;
-  options.kind = CameraKind::kAxial;
-  GenericCamera camera;
-  CalibrationReport report;
-  std::string error;
-  EXPECT_FALSE(Calibrate(rig, options, &camera, &report, &error));
-  EXPECT_NE(error.find("not available"), std::string::npos) << error;
-}
-
 }  // namespace
 }  // namespace raycal

@@ -128,13 +128,5 @@ TEST(NonCentralCalibration, TheSphericalMirrorRelaxesTheCentralStart) {
   EXPECT_GT(truth.union_calibrated_fraction, 0.95);
 }
 
-TEST(NonCentralCalibration, AxialIsStillRefused) {
-  CalibratorOptions options;
-  options.kind = CameraKind::kAxial;
-  std::string error;
-  EXPECT_FALSE(options.IsValid(&error));
-  EXPECT_NE(error.find("axial"), std::string::npos) << error;
-}
-
 }  // namespace
 }  // namespace raycal

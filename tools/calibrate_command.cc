@@ -73,10 +73,11 @@ int RunCalibrate(int argc, char** argv) {
   app->add_option("--model", model,
                   "central, noncentral, axial or auto: the kind with the lowest held-out "
                   "reprojection error over --folds folds of the images (it fits every kind once "
-                  "per fold, then the chosen one: several times the time of one kind). Axial is "
-                  "refused until it is built; the non-central model calibrates only pixels seen "
-                  "by two boards and is not accurate yet on a spherical mirror "
-                  "(docs/calibration.md, \"Model selection\")")
+                  "per fold, then the chosen one: several times the time of one kind). Axial: "
+                  "every ray cuts one line, the axis (a spherical mirror seen on its axis, two "
+                  "cameras on their baseline): the non-central calibration, then the axis fitted "
+                  "and the rays' origins put on it (docs/calibration.md, \"Axial model\", "
+                  "\"Model selection\")")
       ->capture_default_str();
   CLI::Option* folds_option =
       app->add_option("--folds", folds, "with --model auto: folds over the images, 2 or more")

@@ -161,8 +161,8 @@ int Run(const NoncentralOptions& options) {
   table4 << "camera      model       grids  points  circle RMS %scene  circle RMS mm\n";
   selection << "--model auto (" << options.folds << "-fold held-out reprojection error, chains "
             << "plan)\n";
-  selection << "camera      chosen      central px (common, predicted)  noncentral px (common, "
-               "predicted)\n";
+  selection << "camera      chosen      central px (common, predicted)  axial px (common, "
+               "predicted)    noncentral px (common, predicted)\n";
   for (const std::string& name : options.cameras) {
     const std::unique_ptr<AnalyticCamera> truth = MakeAnalyticCamera(name, 0, 0, &error);
     if (!truth) return Fail(kName, error);
@@ -186,7 +186,8 @@ int Run(const NoncentralOptions& options) {
         notes << "  " << name << (turntable ? ", turntable" : ", chains") << ": " << missed
               << ", left out\n";
       }
-      for (const CameraKind kind : {CameraKind::kCentral, CameraKind::kNonCentral}) {
+      for (const CameraKind kind :
+           {CameraKind::kCentral, CameraKind::kAxial, CameraKind::kNonCentral}) {
         std::fprintf(stderr, "raycal %s: %s, %s plan: calibrating the %s model on %zu images\n",
                      kName, name.c_str(), turntable ? "turntable" : "chains",
                      CameraKindName(kind).c_str(), images.images.size());
@@ -234,7 +235,6 @@ int Run(const NoncentralOptions& options) {
       row += CameraKindName(evidence.chosen);
       row.resize(24, ' ');
       for (const KindEvidence& k : evidence.kinds) {
-        if (k.kind == CameraKind::kAxial) continue;
         std::string cell = !k.fitted ? "not fitted"
                                      : Number(k.held_out_rms_px, "%.4f") + " (" +
                                            Number(k.common_rms_px, "%.4f") + ", " +
@@ -257,7 +257,7 @@ EvaluateSubcommand AddEvaluateNoncentral(CLI::App* evaluate) {
   CLI::App* app = evaluate->add_subcommand(
       "noncentral",
       "the paper's Tables 3 and 4 on renders of the spherical mirror, fisheye and central "
-      "catadioptric cameras: the central and the non-central model's bundle adjustment residual "
+      "catadioptric cameras: the central, axial and non-central models' bundle adjustment residual "
       "(% of the scene size), their rays against the truth, the turntable sequence's circle fits, "
       "and the kind --model auto picks (docs/evaluation.md)");
   app->add_option("--cameras", options->cameras,
