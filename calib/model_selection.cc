@@ -61,10 +61,11 @@ bool SelectCameraKind(const Board& board, int width, int height,
   const std::clock_t start = std::clock();
   const int n = static_cast<int>(images.size());
   const int folds = options.folds;
-  if (folds < 2 || !(options.tolerance >= 0.0) || !(options.min_predicted_fraction >= 0.0) ||
-      !(options.min_predicted_fraction <= 1.0) || options.min_common_points < 1) {
+  if (folds < 2 || !(options.tolerance >= 0.0) || !(options.tolerance_px >= 0.0) ||
+      !(options.min_predicted_fraction >= 0.0) || !(options.min_predicted_fraction <= 1.0) ||
+      options.min_common_points < 1) {
     *error =
-        "the model selection options are out of range (folds >= 2, tolerance >= 0, "
+        "the model selection options are out of range (folds >= 2, tolerances >= 0, "
         "min_predicted_fraction 0 to 1)";
     return false;
   }
@@ -225,16 +226,17 @@ bool SelectCameraKind(const Board& board, int width, int height,
         "most held-out points";
   } else {
     for (const KindRun* run : eligible) {
-      if (run->evidence.common_rms_px <= (1.0 + options.tolerance) * lowest) {
+      if (run->evidence.common_rms_px <=
+          std::max((1.0 + options.tolerance) * lowest, lowest + options.tolerance_px)) {
         chosen = run;
         break;
       }
     }
     char text[200];
     std::snprintf(text, sizeof(text),
-                  "the simplest kind within %.0f%% of the lowest held-out RMS on the common "
-                  "points (%.4f px)",
-                  100.0 * options.tolerance, lowest);
+                  "the simplest kind within %.0f%% (or %g px) of the lowest held-out RMS on the "
+                  "common points (%.4f px)",
+                  100.0 * options.tolerance, options.tolerance_px, lowest);
     evidence->reason = text;
   }
   evidence->chosen = chosen->evidence.kind;

@@ -13,7 +13,7 @@
 // projected at least min_predicted_fraction of the held-out points the widest kind projected
 // (with fewer than min_common_points common points, the kind predicting the most is taken).
 // The choice is the simplest eligible kind (central, axial, non-central) whose common held-out RMS
-// is within `tolerance` of the lowest one.
+// is within `tolerance` (relative) or `tolerance_px` (absolute) of the lowest one.
 //
 // Cost: folds x kinds calibrations of (K - 1) / K of the images, plus the final calibration of
 // the chosen kind by the caller.
@@ -32,8 +32,11 @@ namespace raycal {
 
 struct ModelSelectionOptions {
   int folds = 3;  // 2 or more
-  // The simplest kind whose common held-out RMS is at most (1 + tolerance) times the lowest.
+  // The simplest kind whose common held-out RMS is at most (1 + tolerance) times the lowest, or
+  // at most tolerance_px above it: differences far below a detector's precision say nothing (on
+  // an exact pinhole the axial model predicted 0.0001 px where the central one gave 0.0002 px).
   double tolerance = 0.1;
+  double tolerance_px = 0.005;
   // A kind predicting fewer than this fraction of the held-out points the widest kind predicts is
   // not eligible. Low: a non-central model answers only where two boards overlapped (the rendered
   // rig3, 10 images: 23 of 182 points, at 0.18 px where the central model gives 0.40 px).
