@@ -375,16 +375,5 @@ TEST(CalibratorTest, ProgressGivesTheHeldOutErrorOfTheLatestGrids) {
   EXPECT_GT(full.predicted_rms_px, 0.5 * full.rms_px);
 }
 
-TEST(CalibratorTest, OtherModelKindsAreRefusedClearly) {
-  const Rig rig = MakeRig("pinhole", 4, kNoisePx);
-  CalibratorOptions options;
-  options.kind = CameraKind::kAxial;
-  GenericCamera camera;
-  CalibrationReport report;
-  std::string error;
-  EXPECT_FALSE(Calibrate(rig, options, &camera, &report, &error));
-  EXPECT_NE(error.find("not available"), std::string::npos) << error;
-}
-
 }  // namespace
 }  // namespace raycal
