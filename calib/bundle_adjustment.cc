@@ -350,6 +350,51 @@ bool SolveAndSummarise(const BundleAdjustmentOptions& options, ceres::LinearSolv
 
 }  // namespace
 
+namespace {
+
+SplineAtPixel SplineAt(const PixelSpline& spline, const Eigen::Vector2d& pixel) {
+  SplineAtPixel at;
+  at.support = spline.SupportAt(pixel);
+  if (spline.base) {
+    Eigen::Vector3d base_u, base_v;
+    at.base.col(0) = spline.base->Value(pixel, &base_u, &base_v);
+    at.base.col(1) = base_u;
+    at.base.col(2) = base_v;
+  }
+  return at;
+}
+
+}  // namespace
+
+ceres::CostFunction* NewSplineReprojectionCost(const PixelSpline& spline,
+                                               const Eigen::Vector2d& pixel,
+                                               const Eigen::Vector3d& x_in_board, double lifting_xi,
+                                               double lifting_weight) {
+  const SplineAtPixel at = SplineAt(spline, pixel);
+  return new SplineReprojectionCost<false>(at.support, x_in_board, at.base, lifting_xi,
+                                           lifting_weight);
+}
+
+double SplineRadiansPerPixel(const PixelSpline& spline,
+                             const std::vector<Eigen::Vector2d>& pixels) {
+  std::vector<SplineAtPixel> at;
+  at.reserve(pixels.size());
+  for (const Eigen::Vector2d& pixel : pixels) at.push_back(SplineAt(spline, pixel));
+  return RadiansPerPixel(spline, at);
+}
+
+void AddSplineCurvaturePenalty(double curvature_penalty, double rad_per_px, PixelSpline* spline,
+                               ceres::Problem* problem) {
+  const double weight = std::sqrt(curvature_penalty) / rad_per_px;
+  auto add_term = [&](const auto& indices, const auto& coefficients) {
+    constexpr int kN = static_cast<int>(std::tuple_size_v<std::decay_t<decltype(indices)>>);
+    std::vector<double*> blocks;
+    for (int index : indices) blocks.push_back(spline->control[index].data());
+    problem->AddResidualBlock(CurvatureCost<kN>::Create(coefficients, weight), nullptr, blocks);
+  };
+  ForEachCurvatureTerm(*spline, add_term);
+}
+
 bool AdjustCentralRays(const BundleAdjustmentOptions& options, CentralRayProblem* problem,
                        BundleAdjustmentSummary* summary, std::string* error) {
   if (!options.IsValid(error)) return false;
@@ -542,15 +587,7 @@ bool AdjustDirectionSpline(const BundleAdjustmentOptions& options, DirectionSpli
   if (problem->curvature_penalty > 0.0 && rad_per_px > 0.0) {
     // Control points without data are tied to the others only through the penalty; with it they
     // all take part, so the whole spline stays smooth.
-    const double weight = std::sqrt(problem->curvature_penalty) / rad_per_px;
-    auto add_term = [&](const auto& indices, const auto& coefficients) {
-      constexpr int kN = static_cast<int>(std::tuple_size_v<std::decay_t<decltype(indices)>>);
-      std::vector<double*> blocks;
-      for (int index : indices) blocks.push_back(spline.control[index].data());
-      ceres_problem.AddResidualBlock(CurvatureCost<kN>::Create(coefficients, weight), nullptr,
-                                     blocks);
-    };
-    ForEachCurvatureTerm(spline, add_term);
+    AddSplineCurvaturePenalty(problem->curvature_penalty, rad_per_px, &spline, &ceres_problem);
   }
   if (non_central && problem->origin_curvature_penalty > 0.0 && rad_per_px > 0.0) {
     // Metres of origin to pixels: an origin moved across its ray by e turns the direction to a

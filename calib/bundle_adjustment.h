@@ -41,6 +41,11 @@
 #include "calib/generic_camera.h"
 #include "calib/solver_options.h"
 
+namespace ceres {
+class CostFunction;
+class Problem;
+}  // namespace ceres
+
 namespace raycal {
 
 // A grid point seen by a calibrated ray.
@@ -116,6 +121,25 @@ struct DirectionSplineProblem {
 [[nodiscard]] bool AdjustDirectionSpline(const BundleAdjustmentOptions& options,
                                          DirectionSplineProblem* problem,
                                          BundleAdjustmentSummary* summary, std::string* error);
+
+// AdjustDirectionSpline's terms for a central interpolant, for problems built elsewhere (the rig's
+// joint adjustment, calib/rig_calibrator.h), weighted as there:
+//  * NewSplineReprojectionCost: one observation's block, parameter blocks cam_from_board's
+//    rotation (4, Eigen quaternion coefficients) and translation (3), then the 16 control points
+//    of spline.SupportAt(pixel) (control (col0 + i, row0 + j), j then i); residuals the two pixels
+//    and, with lifting_weight > 0, lifting_weight (s_z + xi |s| - 1) (kLiftingWeight / the
+//    spline's radians per pixel in AdjustDirectionSpline).
+//  * SplineRadiansPerPixel: the spline's RMS radians per pixel over `pixels`.
+//  * AddSplineCurvaturePenalty: the curvature penalty's residuals on every control point, weight
+//    sqrt(curvature_penalty) / rad_per_px.
+[[nodiscard]] ceres::CostFunction* NewSplineReprojectionCost(const PixelSpline& spline,
+                                                             const Eigen::Vector2d& pixel,
+                                                             const Eigen::Vector3d& x_in_board,
+                                                             double lifting_xi,
+                                                             double lifting_weight);
+double SplineRadiansPerPixel(const PixelSpline& spline, const std::vector<Eigen::Vector2d>& pixels);
+void AddSplineCurvaturePenalty(double curvature_penalty, double rad_per_px, PixelSpline* spline,
+                               ceres::Problem* problem);
 
 }  // namespace raycal
 

@@ -9,6 +9,7 @@
 #include <memory>
 #include <set>
 
+#include "calib/bundle_adjustment.h"
 #include "calib/pose_block.h"
 #include "calib/statistics.h"
 
@@ -109,6 +110,290 @@ Eigen::Isometry3d RobustPairAverage(const std::vector<Eigen::Isometry3d>& estima
     }
   }
   return AveragePoses(inliers);
+}
+
+// One detected point of one camera at one instant (board frame, metres; pixels).
+struct RigObservation {
+  int camera = 0;
+  int instant = 0;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  Eigen::Vector3d x_in_board = Eigen::Vector3d::Zero();
+};
+
+// Step 5's residuals (RigRayCost, pixels): overall before and after, and per camera.
+struct RigResiduals {
+  double initial_rms_px = 0.0;
+  double final_rms_px = 0.0;
+  int iterations = 0;
+  std::vector<double> rms_px;
+  std::vector<int> num_points;
+};
+
+// The poses (every rig_from_camera but the first's, every instant's) adjusted with each camera's
+// rays fixed (solve), or only the residuals evaluated at the current ones (!solve).
+bool AdjustPosesWithRaysFixed(const std::vector<RigObservation>& observations,
+                              const RigCalibratorOptions& options, bool solve, RigCalibration* rig,
+                              RigResiduals* out, std::string* error) {
+  const int n = static_cast<int>(rig->cameras.size());
+  std::vector<PoseBlock> camera_blocks(n), instant_blocks(rig->instants.size());
+  for (int c = 0; c < n; ++c) camera_blocks[c] = ToBlock(rig->cameras[c].rig_from_camera);
+  for (size_t t = 0; t < rig->instants.size(); ++t)
+    instant_blocks[t] = ToBlock(rig->instants[t].rig_from_board);
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::unique_ptr<ceres::Manifold> manifold(NewPoseManifold());
+  std::vector<ceres::ResidualBlockId> residuals;
+  std::vector<const RigObservation*> residual_observation;
+  for (const RigObservation& o : observations) {
+    Ray ray;
+    double rad_per_px = 0.0;
+    if (!RayAndScale(rig->cameras[o.camera].camera, o.pixel, &ray, &rad_per_px)) continue;
+    residuals.push_back(
+        problem.AddResidualBlock(RigRayCost::Create(ray, o.x_in_board, 1.0 / rad_per_px),
+                                 new ceres::HuberLoss(options.huber_px),
+                                 camera_blocks[o.camera].data(), instant_blocks[o.instant].data()));
+    residual_observation.push_back(&o);
+  }
+  for (int c = 0; c < n; ++c) {
+    if (problem.HasParameterBlock(camera_blocks[c].data()))
+      problem.SetManifold(camera_blocks[c].data(), manifold.get());
+  }
+  for (PoseBlock& block : instant_blocks) {
+    if (problem.HasParameterBlock(block.data())) problem.SetManifold(block.data(), manifold.get());
+  }
+  if (problem.HasParameterBlock(camera_blocks[0].data()))
+    problem.SetParameterBlockConstant(camera_blocks[0].data());
+  auto rms = [&](RigResiduals* per) {
+    double sum = 0.0;
+    std::vector<double> sum_per_camera(n, 0.0);
+    for (size_t k = 0; k < residuals.size(); ++k) {
+      Eigen::Vector3d r;
+      double cost = 0.0;
+      problem.EvaluateResidualBlock(residuals[k], false, &cost, r.data(), nullptr);
+      sum += r.squaredNorm();
+      if (per == nullptr) continue;
+      const RigObservation& o = *residual_observation[k];
+      sum_per_camera[o.camera] += r.squaredNorm();
+      ++per->num_points[o.camera];
+    }
+    if (per != nullptr) {
+      for (int c = 0; c < n; ++c) {
+        per->rms_px[c] =
+            per->num_points[c] > 0 ? std::sqrt(sum_per_camera[c] / per->num_points[c]) : 0.0;
+      }
+    }
+    return residuals.empty() ? 0.0 : std::sqrt(sum / residuals.size());
+  };
+  RigResiduals result;
+  result.rms_px.assign(n, 0.0);
+  result.num_points.assign(n, 0);
+  result.initial_rms_px = rms(nullptr);
+  if (solve) {
+    ceres::Solver::Options solver_options;
+    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+    solver_options.max_num_iterations = options.max_iterations;
+    solver_options.num_threads = 1;
+    solver_options.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(solver_options, &problem, &summary);
+    if (!summary.IsSolutionUsable()) {
+      *error = "the rig adjustment failed: " + summary.message;
+      return false;
+    }
+    result.iterations = static_cast<int>(summary.iterations.size()) - 1;
+    for (int c = 0; c < n; ++c) rig->cameras[c].rig_from_camera = FromBlock(camera_blocks[c]);
+    for (size_t t = 0; t < rig->instants.size(); ++t) {
+      if (rig->instants[t].posed) rig->instants[t].rig_from_board = FromBlock(instant_blocks[t]);
+    }
+  }
+  result.final_rms_px = rms(&result);
+  *out = std::move(result);
+  return true;
+}
+
+// The rotation fit_from_camera into the frame where the interpolant's lifting s_z + xi |s| = 1
+// holds (calib/generic_camera.h; the calibrator turned the interpolant out of it into the camera
+// frame): with a parametric base, the inverse of the base's spline_from_camera; without one, the
+// normal n of the least-squares n . s = 1 - xi |s| over the interpolant's values at `pixels` turned
+// onto z.
+Eigen::Matrix3d LiftingFrame(const PixelSpline& spline, double lifting_xi,
+                             const std::vector<Eigen::Vector2d>& pixels) {
+  if (spline.base) return spline.base->spline_from_camera.transpose();
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d right = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector2d& pixel : pixels) {
+    const Eigen::Vector3d s = spline.Evaluate(pixel);
+    normal += s * s.transpose();
+    right += s * (1.0 - lifting_xi * s.norm());
+  }
+  const Eigen::Vector3d n = normal.ldlt().solve(right);
+  if (!(n.norm() > 1e-9) || !n.allFinite()) return Eigen::Matrix3d::Identity();
+  return Eigen::Quaterniond::FromTwoVectors(n.normalized(), Eigen::Vector3d::UnitZ())
+      .toRotationMatrix();
+}
+
+// The spline refinement's reprojection block (NewSplineReprojectionCost, calib/bundle_adjustment.h)
+// of a camera in the rig: cam_from_board = (rig_from_fit)^-1 * rig_from_board, with the rotation
+// of rig_from_fit held fixed (the rotation gauge, see AdjustJointly). Parameter blocks: the
+// translation of rig_from_camera (3, metres), the rotation (4, Eigen quaternion coefficients) and
+// translation (3) of rig_from_board, then the inner block's 16 control points.
+class RigSplineCost final : public ceres::CostFunction {
+ public:
+  RigSplineCost(ceres::CostFunction* inner, const Eigen::Quaterniond& rig_from_fit)
+      : inner_(inner), rig_from_fit_(rig_from_fit.normalized()) {
+    set_num_residuals(inner->num_residuals());
+    mutable_parameter_block_sizes()->push_back(3);
+    mutable_parameter_block_sizes()->push_back(4);
+    mutable_parameter_block_sizes()->push_back(3);
+    const std::vector<int32_t>& sizes = inner->parameter_block_sizes();
+    for (size_t i = 2; i < sizes.size(); ++i) mutable_parameter_block_sizes()->push_back(sizes[i]);
+    // d (fit_from_rig * q) / d q: the product is linear in q's coefficients.
+    for (int k = 0; k < 4; ++k) {
+      Eigen::Quaterniond unit;
+      unit.coeffs() = Eigen::Vector4d::Unit(k);
+      left_product_.col(k) = (rig_from_fit_.conjugate() * unit).coeffs();
+    }
+    fit_from_rig_ = rig_from_fit_.conjugate().toRotationMatrix();
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const Eigen::Map<const Eigen::Vector3d> rig_t_camera(parameters[0]);
+    const Eigen::Map<const Eigen::Vector4d> board_q(parameters[1]);
+    const Eigen::Map<const Eigen::Vector3d> board_t(parameters[2]);
+    const Eigen::Vector4d cam_q = left_product_ * board_q;
+    const Eigen::Vector3d cam_t = fit_from_rig_ * (board_t - rig_t_camera);
+    const int num_blocks = static_cast<int>(parameter_block_sizes().size());
+    std::vector<const double*> inner_parameters{cam_q.data(), cam_t.data()};
+    for (int i = 3; i < num_blocks; ++i) inner_parameters.push_back(parameters[i]);
+    if (jacobians == nullptr) return inner_->Evaluate(inner_parameters.data(), residuals, nullptr);
+    const int rows = num_residuals();
+    Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor> d_q(rows, 4);
+    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> d_t(rows, 3);
+    std::vector<double*> inner_jacobians{d_q.data(), d_t.data()};
+    for (int i = 3; i < num_blocks; ++i) inner_jacobians.push_back(jacobians[i]);
+    if (!inner_->Evaluate(inner_parameters.data(), residuals, inner_jacobians.data())) return false;
+    using RowMajor3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+    using RowMajor4 = Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>;
+    if (jacobians[0] != nullptr)
+      Eigen::Map<RowMajor3>(jacobians[0], rows, 3) = -d_t * fit_from_rig_;
+    if (jacobians[1] != nullptr) Eigen::Map<RowMajor4>(jacobians[1], rows, 4) = d_q * left_product_;
+    if (jacobians[2] != nullptr) Eigen::Map<RowMajor3>(jacobians[2], rows, 3) = d_t * fit_from_rig_;
+    return true;
+  }
+
+ private:
+  std::unique_ptr<ceres::CostFunction> inner_;
+  Eigen::Quaterniond rig_from_fit_;
+  Eigen::Matrix4d left_product_;
+  Eigen::Matrix3d fit_from_rig_;
+};
+
+// Every camera's interpolant, the translation of every rig_from_camera but the first's and every
+// instant's rig_from_board adjusted together on every observation, with the single camera's final
+// refinement's residuals and curvature penalty (calib/bundle_adjustment.h) and a Huber loss. Each
+// camera's interpolant absorbs a turn of the camera almost freely (as it does a turn of its
+// reference grid alone), so the rotations of rig_from_camera are held at step 5's and the rotation
+// of the instant with the most points fixes the rig's.
+bool AdjustJointly(const std::vector<RigObservation>& observations,
+                   const RigCalibratorOptions& options, RigCalibration* rig, int* iterations,
+                   std::string* error) {
+  const int n = static_cast<int>(rig->cameras.size());
+  std::vector<std::vector<Eigen::Vector2d>> pixels(n);
+  std::vector<int> instant_points(rig->instants.size(), 0);
+  for (const RigObservation& o : observations) {
+    pixels[o.camera].push_back(o.pixel);
+    ++instant_points[o.instant];
+  }
+  std::vector<PixelSpline> splines(n);
+  std::vector<Eigen::Matrix3d> fit_from_camera(n);
+  std::vector<double> rad_per_px(n, 0.0), lifting_xi(n, 0.0);
+  for (int c = 0; c < n; ++c) {
+    const GenericCamera& camera = rig->cameras[c].camera;
+    if (camera.kind != CameraKind::kCentral || !camera.origins.empty() || pixels[c].empty()) {
+      *error = "camera " + Quoted(rig->cameras[c].name) +
+               " cannot join the rig's joint adjustment: it needs a central model and points";
+      return false;
+    }
+    lifting_xi[c] = rig->cameras[c].report.statistics.lifting_xi;
+    fit_from_camera[c] = LiftingFrame(camera.directions, lifting_xi[c], pixels[c]);
+    splines[c] = camera.directions;
+    splines[c].Rotate(fit_from_camera[c]);
+    rad_per_px[c] = SplineRadiansPerPixel(splines[c], pixels[c]);
+    if (!(rad_per_px[c] > 0.0)) {
+      *error = "camera " + Quoted(rig->cameras[c].name) + ": its interpolant is degenerate";
+      return false;
+    }
+  }
+  std::vector<Eigen::Vector3d> camera_translation(n);
+  for (int c = 0; c < n; ++c) camera_translation[c] = rig->cameras[c].rig_from_camera.translation();
+  std::vector<Eigen::Vector4d> board_rotation(rig->instants.size());
+  std::vector<Eigen::Vector3d> board_translation(rig->instants.size());
+  for (size_t t = 0; t < rig->instants.size(); ++t) {
+    board_rotation[t] = Eigen::Quaterniond(rig->instants[t].rig_from_board.linear()).coeffs();
+    board_translation[t] = rig->instants[t].rig_from_board.translation();
+  }
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::EigenQuaternionManifold rotation_manifold;
+  for (const RigObservation& o : observations) {
+    const int c = o.camera;
+    const Eigen::Quaterniond rig_from_fit(rig->cameras[c].rig_from_camera.linear() *
+                                          fit_from_camera[c].transpose());
+    std::vector<double*> blocks{camera_translation[c].data(), board_rotation[o.instant].data(),
+                                board_translation[o.instant].data()};
+    const PixelSpline::Support support = splines[c].SupportAt(o.pixel);
+    for (int j = 0; j < 4; ++j) {
+      for (int i = 0; i < 4; ++i) {
+        blocks.push_back(
+            splines[c].control[splines[c].Index(support.col0 + i, support.row0 + j)].data());
+      }
+    }
+    problem.AddResidualBlock(
+        new RigSplineCost(NewSplineReprojectionCost(splines[c], o.pixel, o.x_in_board,
+                                                    lifting_xi[c], kLiftingWeight / rad_per_px[c]),
+                          rig_from_fit),
+        new ceres::HuberLoss(options.huber_px), blocks);
+  }
+  for (int c = 0; c < n; ++c) {
+    const double penalty = rig->cameras[c].camera.curvature_penalty;
+    if (penalty > 0.0) AddSplineCurvaturePenalty(penalty, rad_per_px[c], &splines[c], &problem);
+  }
+  problem.SetParameterBlockConstant(camera_translation[0].data());
+  const int reference = static_cast<int>(
+      std::max_element(instant_points.begin(), instant_points.end()) - instant_points.begin());
+  for (size_t t = 0; t < rig->instants.size(); ++t) {
+    if (instant_points[t] == 0) continue;
+    problem.SetManifold(board_rotation[t].data(), &rotation_manifold);
+    if (static_cast<int>(t) == reference)
+      problem.SetParameterBlockConstant(board_rotation[t].data());
+  }
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    *error = "the rig's joint adjustment failed: " + summary.message;
+    return false;
+  }
+  *iterations = static_cast<int>(summary.iterations.size()) - 1;
+  for (int c = 0; c < n; ++c) {
+    splines[c].Rotate(fit_from_camera[c].transpose());
+    rig->cameras[c].camera.directions = std::move(splines[c]);
+    rig->cameras[c].rig_from_camera.translation() = camera_translation[c];
+  }
+  for (size_t t = 0; t < rig->instants.size(); ++t) {
+    if (instant_points[t] == 0) continue;
+    rig->instants[t].rig_from_board.linear() =
+        Eigen::Quaterniond(board_rotation[t]).normalized().toRotationMatrix();
+    rig->instants[t].rig_from_board.translation() = board_translation[t];
+  }
+  return true;
 }
 
 }  // namespace
@@ -307,80 +592,37 @@ bool CalibrateRig(const Board& board, const std::vector<RigCameraData>& cameras,
     }
   }
 
-  // 5. The joint adjustment, rays fixed.
-  std::vector<PoseBlock> camera_blocks(n), instant_blocks(out.instants.size());
-  for (int c = 0; c < n; ++c) camera_blocks[c] = ToBlock(out.cameras[c].rig_from_camera);
-  for (size_t t = 0; t < out.instants.size(); ++t)
-    instant_blocks[t] = ToBlock(out.instants[t].rig_from_board);
-  ceres::Problem::Options problem_options;
-  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  std::unique_ptr<ceres::Manifold> manifold(NewPoseManifold());
-  std::vector<ceres::ResidualBlockId> residuals;
-  std::vector<int> residual_camera;
+  // 5. The poses with the rays fixed, then everything jointly.
+  std::vector<RigObservation> observations;
   for (int c = 0; c < n; ++c) {
     for (const auto& [instant, image] : image_at[c]) {
       for (const Match& match : cameras[c].images[image].matches) {
         if (match.point_id < 0) continue;
-        Ray ray;
-        double rad_per_px = 0.0;
-        if (!RayAndScale(out.cameras[c].camera, match.pixel, &ray, &rad_per_px)) continue;
-        residuals.push_back(problem.AddResidualBlock(
-            RigRayCost::Create(ray, Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0),
-                               1.0 / rad_per_px),
-            new ceres::HuberLoss(options.huber_px), camera_blocks[c].data(),
-            instant_blocks[instant].data()));
-        residual_camera.push_back(c);
+        observations.push_back({c, instant, match.pixel,
+                                Eigen::Vector3d(match.x_in_board.x(), match.x_in_board.y(), 0)});
       }
     }
   }
-  for (int c = 0; c < n; ++c) {
-    if (problem.HasParameterBlock(camera_blocks[c].data()))
-      problem.SetManifold(camera_blocks[c].data(), manifold.get());
-  }
-  for (PoseBlock& block : instant_blocks) {
-    if (problem.HasParameterBlock(block.data())) problem.SetManifold(block.data(), manifold.get());
-  }
-  if (problem.HasParameterBlock(camera_blocks[0].data()))
-    problem.SetParameterBlockConstant(camera_blocks[0].data());
-  auto rms = [&](std::vector<double>* sum_per_camera, std::vector<int>* count_per_camera) {
-    double sum = 0.0;
-    for (size_t k = 0; k < residuals.size(); ++k) {
-      Eigen::Vector3d r;
-      double cost = 0.0;
-      problem.EvaluateResidualBlock(residuals[k], false, &cost, r.data(), nullptr);
-      sum += r.squaredNorm();
-      if (sum_per_camera != nullptr) {
-        (*sum_per_camera)[residual_camera[k]] += r.squaredNorm();
-        ++(*count_per_camera)[residual_camera[k]];
-      }
-    }
-    return residuals.empty() ? 0.0 : std::sqrt(sum / residuals.size());
-  };
-  out.initial_rms_px = rms(nullptr, nullptr);
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.num_threads = 1;
-  solver_options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-  if (!summary.IsSolutionUsable()) {
-    *error = "the rig adjustment failed: " + summary.message;
+  RigResiduals residuals;
+  if (!AdjustPosesWithRaysFixed(observations, options, /*solve=*/true, &out, &residuals, error)) {
     return false;
   }
-  out.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  std::vector<double> sum_per_camera(n, 0.0);
-  std::vector<int> count_per_camera(n, 0);
-  out.final_rms_px = rms(&sum_per_camera, &count_per_camera);
-  for (int c = 0; c < n; ++c) {
-    out.cameras[c].rig_from_camera = FromBlock(camera_blocks[c]);
-    out.cameras[c].rig_num_points = count_per_camera[c];
-    out.cameras[c].rig_rms_px =
-        count_per_camera[c] > 0 ? std::sqrt(sum_per_camera[c] / count_per_camera[c]) : 0.0;
+  out.initial_rms_px = residuals.initial_rms_px;
+  out.iterations = residuals.iterations;
+  if (options.joint_adjustment) {
+    int iterations = 0;
+    if (!AdjustJointly(observations, options, &out, &iterations, error)) return false;
+    out.iterations += iterations;
+    if (!AdjustPosesWithRaysFixed(observations, options, /*solve=*/false, &out, &residuals,
+                                  error)) {
+      return false;
+    }
   }
-  for (size_t t = 0; t < out.instants.size(); ++t) {
-    if (out.instants[t].posed) out.instants[t].rig_from_board = FromBlock(instant_blocks[t]);
+  out.final_rms_px = residuals.final_rms_px;
+
+  for (int c = 0; c < n; ++c) {
+    out.cameras[c].rig_num_points = residuals.num_points[c];
+    out.cameras[c].rig_rms_px = residuals.rms_px[c];
   }
 
   // 6. The centres.

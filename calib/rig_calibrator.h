@@ -15,9 +15,15 @@
 //     cameras linked only through a chain of pairs are placed. A camera no chain reaches is an
 //     error naming it.
 //  4. One rig_from_board per instant (from the first camera of the tree that used it).
-//  5. A joint Ceres adjustment of every rig_from_camera but the first and every instant's pose,
-//     with each camera's rays fixed: residual the point's angle off the ray of its pixel, divided
-//     by the camera's radians per pixel there (a reprojection error in pixels), Huber loss.
+//  5. A Ceres adjustment of every rig_from_camera but the first and every instant's pose, with
+//     each camera's rays fixed: residual the point's angle off the ray of its pixel, divided by
+//     the camera's radians per pixel there (a reprojection error in pixels), Huber loss. Then the
+//     joint adjustment of everything: every camera's interpolant (the single camera's final
+//     refinement's residuals and curvature penalty, calib/bundle_adjustment.h), the translation
+//     of every rig_from_camera but the first and every instant's pose, Huber loss; the rotations
+//     of rig_from_camera stay at the first adjustment's and one instant's rotation is held (each
+//     interpolant absorbs a turn of its camera almost freely). The reported RMS are the first
+//     adjustment's residual at the final model and poses.
 //  6. Each camera's centre in the rig frame: the least-squares point of its calibrated rays
 //     (LeastSquaresRayPoint, calib/ray_clustering.h) and the RMS distance of the rays from it.
 //  7. The whole rig as one non-central camera (the paper's Table 5): every camera's calibrated
@@ -59,6 +65,9 @@ struct RigCalibratorOptions {
   // The joint adjustment: Huber scale of the reprojection residuals (pixels) and its iterations.
   double huber_px = 1.0;
   int max_iterations = 100;
+  // Step 5's joint adjustment of the cameras' interpolants with the poses (false: the poses
+  // only, each camera's rays as its own calibration left them).
+  bool joint_adjustment = true;
   // Step 7: the clustering of the rig's rays (num_clusters 0: chosen from the data).
   RayClusteringOptions clustering;
 
