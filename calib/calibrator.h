@@ -71,9 +71,12 @@ struct CalibratorOptions {
   // validation preferred xi = 2 for the pinhole, at twice the true error of xi = 0.
   std::vector<double> knot_spacing_fractions = {1.0 / 3, 1.0 / 6, 1.0 / 12, 1.0 / 24, 1.0 / 48};
   double min_knot_spacing_px = 8.0;
-  // Not 100: the joint refinement bends the poses under so stiff a penalty where the linear fit
-  // validated it (hypercata, 40 images: 1.32 degrees of ray error against 0.22 with 10).
-  std::vector<double> curvature_penalties = {1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1};
+  // A factor 10 apart, and about 3 from 1 up. With the anchor's poses validation takes the
+  // stiffest offered on every real set (docs/calibration.md, step 6); of 10, 30 and 1e4 as the
+  // last, 30 gave the lowest held-out error on 4 of the 5 sets of ../shared. Not 100 either: the
+  // joint refinement bends the poses under so stiff a penalty where the linear fit validated it
+  // (hypercata, 40 images: 1.32 degrees of ray error against 0.22 with 10).
+  std::vector<double> curvature_penalties = {1e-4, 1e-3, 1e-2, 1e-1, 1.0, 3.0, 1e1, 3e1};
   std::vector<double> lifting_xis = {0.0, 2.0};
   int validation_folds = 4;
   // A final joint refinement of interpolant and poses on the detected points.
