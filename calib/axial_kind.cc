@@ -378,7 +378,9 @@ class AxialKindSolver : public CameraKindSolver {
                   std::vector<std::string>* unused_reason, std::string* error) override {
     return lines_->Initialize(candidates, used, unused_reason, error);
   }
-  bool PoseGrid(int grid, std::string* reason) override { return lines_->PoseGrid(grid, reason); }
+  bool PoseGrid(int grid, double* rms_rad, std::string* reason) override {
+    return lines_->PoseGrid(grid, rms_rad, reason);
+  }
   void AddRays(int grid, const std::vector<int>& nodes) override { lines_->AddRays(grid, nodes); }
   bool AdjustLocal(int grid, const std::vector<int>& new_nodes, std::string* error) override {
     return lines_->AdjustLocal(grid, new_nodes, error);
@@ -388,6 +390,7 @@ class AxialKindSolver : public CameraKindSolver {
   }
   bool HasRay(int node) const override { return lines_->HasRay(node); }
   double RmsMetres() const override { return lines_->RmsMetres(); }
+  double RmsRadians() const override { return lines_->RmsRadians(); }
   double RmsPixels() const override { return lines_->RmsPixels(); }
 
   // Two candidates, made axial (AxialRefinement): the non-central model, and a central
