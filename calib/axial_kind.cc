@@ -426,8 +426,9 @@ class AxialKindSolver : public CameraKindSolver {
       return false;
     }
     const bool take_central =
-        central_ok && (!line_ok || ReprojectionRms(central, central_used, central_report) <=
-                                       ReprojectionRms(line, line_used, line_report));
+        central_ok &&
+        (!line_ok || UsedGridsReprojectionRms(s_, central, central_used, central_report) <=
+                         UsedGridsReprojectionRms(s_, line, line_used, line_report));
     *final_used = take_central ? std::move(central_used) : std::move(line_used);
     *camera = take_central ? std::move(central) : std::move(line);
     *report = take_central ? std::move(central_report) : std::move(line_report);
@@ -461,33 +462,6 @@ class AxialKindSolver : public CameraKindSolver {
     report->statistics.curvature_penalty = camera->curvature_penalty;
     report->statistics.lifting_xi = central.statistics.lifting_xi;
     return true;
-  }
-
-  // The RMS reprojection error over the detected points of `used` that the candidate projects
-  // (EvaluateImage), its mask the cells of its ray samples as the scheduler sets it for axial
-  // models; infinite when none projects.
-  double ReprojectionRms(GenericCamera camera, const std::vector<int>& used,
-                         const CalibrationReport& report) const {
-    ValidityMask& mask = camera.mask;
-    mask.cell_px = s_.lattice.spacing;
-    mask.cols = s_.lattice.cols;
-    mask.rows = s_.lattice.rows;
-    mask.cells.assign(s_.lattice.size(), 0);
-    for (const RaySample& sample : camera.samples) {
-      const int cell = s_.lattice.CellOf(sample.pixel);
-      if (cell >= 0) mask.cells[cell] = 1;
-    }
-    double sum = 0.0;
-    int n = 0;
-    for (int g : used) {
-      const ImageStatistics image =
-          EvaluateImage(camera, s_.grids[g].matches, report.cam_from_board[g]);
-      const int projected = image.num_points - image.num_not_projected;
-      if (projected == 0) continue;
-      sum += projected * image.rms_reprojection_px * image.rms_reprojection_px;
-      n += projected;
-    }
-    return n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::infinity();
   }
 
   const CalibrationState& s_;

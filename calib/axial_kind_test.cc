@@ -10,6 +10,7 @@
 #include "calib/calibrator.h"
 #include "calib/ground_truth_error.h"
 #include "calib/model_io.h"
+#include "calib/testing/model_round_trip.h"
 #include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
@@ -141,29 +142,9 @@ TEST(AxialCalibration, TheSphericalMirrorIsAxial) {
   EXPECT_LT(truth.rms_angle_rad, 0.3 * M_PI / 180);
   EXPECT_LT(truth.rms_distance_m, 1e-3);
   EXPECT_GT(truth.union_calibrated_fraction, 0.95);
-  // Unproject then project comes back.
-  int round_trips = 0;
-  for (const RaySample& sample : camera.samples) {
-    Ray ray;
-    ASSERT_TRUE(camera.Unproject(sample.pixel, &ray));
-    Eigen::Vector2d pixel;
-    if (camera.Project(ray.At(0.5), &pixel)) {
-      EXPECT_LT((pixel - sample.pixel).norm(), 1e-3);
-      ++round_trips;
-    }
-  }
-  EXPECT_GT(round_trips, 0.9 * camera.samples.size());
-  GenericCamera read;
-  ASSERT_TRUE(ModelFromJson(ModelToJson(camera, report.statistics, ModelProvenance{}), &read,
-                            nullptr, &error))
-      << error;
-  EXPECT_EQ(read.kind, CameraKind::kAxial);
-  for (const RaySample& sample : camera.samples) {
-    Ray a, b;
-    ASSERT_TRUE(camera.Unproject(sample.pixel, &a) && read.Unproject(sample.pixel, &b));
-    EXPECT_LT((a.origin - b.origin).norm(), 1e-9);
-    EXPECT_LT((a.direction - b.direction).norm(), 1e-9);
-  }
+  EXPECT_EQ(camera.kind, CameraKind::kAxial);
+  // Unproject then project comes back; the model file keeps the kind and the rays.
+  ExpectRoundTripsAndModelFile(camera, report.statistics);
 }
 
 // A central camera (pinhole, 0.3 px of noise): the axial model's held-out reprojection error is

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <utility>
@@ -14,6 +15,7 @@
 #include "calib/central_kind.h"
 #include "calib/noncentral_kind.h"
 #include "calib/ray_pose.h"
+#include "calib/statistics.h"
 #include "calib/uncertainty.h"
 
 namespace raycal {
@@ -75,6 +77,30 @@ bool PoseFromCalibratedRays(const std::vector<Ray>& rays,
   }
   *inlier_rms_rad = inliers.empty() ? 0.0 : std::sqrt(sum_rad2 / inliers.size());
   return true;
+}
+
+double UsedGridsReprojectionRms(const CalibrationState& state, GenericCamera camera,
+                                const std::vector<int>& used, const CalibrationReport& report) {
+  ValidityMask& mask = camera.mask;
+  mask.cell_px = state.lattice.spacing;
+  mask.cols = state.lattice.cols;
+  mask.rows = state.lattice.rows;
+  mask.cells.assign(state.lattice.size(), 0);
+  for (const RaySample& sample : camera.samples) {
+    const int cell = state.lattice.CellOf(sample.pixel);
+    if (cell >= 0) mask.cells[cell] = 1;
+  }
+  double sum = 0.0;
+  int n = 0;
+  for (int g : used) {
+    const ImageStatistics image =
+        EvaluateImage(camera, state.grids[g].matches, report.cam_from_board[g]);
+    const int projected = image.num_points - image.num_not_projected;
+    if (projected == 0) continue;
+    sum += projected * image.rms_reprojection_px * image.rms_reprojection_px;
+    n += projected;
+  }
+  return n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::infinity();
 }
 
 std::unique_ptr<CameraKindSolver> MakeCameraKindSolver(const CalibrationState& state) {

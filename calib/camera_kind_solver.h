@@ -129,6 +129,14 @@ class CameraKindSolver {
                                         CalibrationReport* report, std::string* error) = 0;
 };
 
+// The RMS reprojection error (pixels) over the detected points of the grids `used` that the
+// candidate model projects (EvaluateImage, in report.cam_from_board), its mask first set to the
+// lattice cells of its ray samples as the scheduler sets it for models with origins; infinite when
+// no point projects. How a kind compares candidate models of the same grids.
+[[nodiscard]] double UsedGridsReprojectionRms(const CalibrationState& state, GenericCamera camera,
+                                              const std::vector<int>& used,
+                                              const CalibrationReport& report);
+
 // A pending grid's pose from the calibrated rays it covers (rays[i] seeing x_in_board[i]):
 // EstimatePoseFromRays (calib/ray_pose.h, RANSAC) with an inlier angle of at least 4 times the
 // calibration's RMS angle rms_rad, and at least options.min_inlier_fraction of the rays agreeing;

@@ -180,8 +180,8 @@ class NonCentralKindSolver : public CameraKindSolver {
       CalibrationReport relaxed_report = *report;
       std::string relaxed_error;
       if (RelaxCentralModel(&relaxed_used, &relaxed, &relaxed_report, &relaxed_error) &&
-          (!line_ok || ReprojectionRms(relaxed, relaxed_used, relaxed_report) <=
-                           ReprojectionRms(line, line_used, line_report))) {
+          (!line_ok || UsedGridsReprojectionRms(s_, relaxed, relaxed_used, relaxed_report) <=
+                           UsedGridsReprojectionRms(s_, line, line_used, line_report))) {
         *final_used = std::move(relaxed_used);
         *camera = std::move(relaxed);
         *report = std::move(relaxed_report);
@@ -200,33 +200,6 @@ class NonCentralKindSolver : public CameraKindSolver {
   }
 
  private:
-  // The RMS reprojection error over the detected points of `used` that the candidate model
-  // projects (EvaluateImage), its mask being the cells of its ray samples as the scheduler sets
-  // it for non-central models; infinite when none projects.
-  double ReprojectionRms(GenericCamera camera, const std::vector<int>& used,
-                         const CalibrationReport& report) const {
-    ValidityMask& mask = camera.mask;
-    mask.cell_px = s_.lattice.spacing;
-    mask.cols = s_.lattice.cols;
-    mask.rows = s_.lattice.rows;
-    mask.cells.assign(s_.lattice.size(), 0);
-    for (const RaySample& sample : camera.samples) {
-      const int cell = s_.lattice.CellOf(sample.pixel);
-      if (cell >= 0) mask.cells[cell] = 1;
-    }
-    double sum = 0.0;
-    int n = 0;
-    for (int g : used) {
-      const ImageStatistics image =
-          EvaluateImage(camera, s_.grids[g].matches, report.cam_from_board[g]);
-      const int projected = image.num_points - image.num_not_projected;
-      if (projected == 0) continue;
-      sum += projected * image.rms_reprojection_px * image.rms_reprojection_px;
-      n += projected;
-    }
-    return n > 0 ? std::sqrt(sum / n) : std::numeric_limits<double>::infinity();
-  }
-
   // The lines' model: samples at the calibrated nodes with a line, its frame and interpolants.
   bool BuildLineModel(std::vector<int>* final_used, GenericCamera* camera,
                       CalibrationReport* report, std::string* error) const {

@@ -6,6 +6,7 @@
 #include "calib/calibrator.h"
 #include "calib/ground_truth_error.h"
 #include "calib/model_io.h"
+#include "calib/testing/model_round_trip.h"
 #include "calib/testing/synthetic_scene.h"
 
 namespace raycal {
@@ -59,30 +60,9 @@ TEST_P(NonCentralCalibrationTest, RaysAreCloseToTheTruth) {
   EXPECT_LT(truth.rms_angle_rad, c.max_rms_angle_rad);
   EXPECT_LT(truth.rms_distance_m, c.max_rms_distance_m);
   EXPECT_GT(truth.union_calibrated_fraction, c.min_union_fraction);
-  // The model's own rays answer inside its mask: unproject then project comes back.
-  int round_trips = 0;
-  for (const RaySample& sample : camera.samples) {
-    Ray ray;
-    ASSERT_TRUE(camera.Unproject(sample.pixel, &ray));
-    Eigen::Vector2d pixel;
-    if (camera.Project(ray.At(0.5), &pixel)) {
-      EXPECT_LT((pixel - sample.pixel).norm(), 1e-3);
-      ++round_trips;
-    }
-  }
-  EXPECT_GT(round_trips, 0.9 * camera.samples.size());
-  // The model file keeps the kind and the origins.
-  GenericCamera read;
-  ASSERT_TRUE(ModelFromJson(ModelToJson(camera, report.statistics, ModelProvenance{}), &read,
-                            nullptr, &error))
-      << error;
-  EXPECT_EQ(read.kind, CameraKind::kNonCentral);
-  for (const RaySample& sample : camera.samples) {
-    Ray a, b;
-    ASSERT_TRUE(camera.Unproject(sample.pixel, &a) && read.Unproject(sample.pixel, &b));
-    EXPECT_LT((a.origin - b.origin).norm(), 1e-9);
-    EXPECT_LT((a.direction - b.direction).norm(), 1e-9);
-  }
+  EXPECT_EQ(camera.kind, CameraKind::kNonCentral);
+  // Unproject then project comes back; the model file keeps the kind and the rays.
+  ExpectRoundTripsAndModelFile(camera, report.statistics);
 }
 
 INSTANTIATE_TEST_SUITE_P(Cameras, NonCentralCalibrationTest,

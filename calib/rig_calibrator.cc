@@ -129,6 +129,26 @@ struct RigResiduals {
   std::vector<int> num_points;
 };
 
+// Solves a rig adjustment single-threaded with `linear_solver` and options.max_iterations; false
+// with "WHAT failed: ..." when Ceres gives no usable solution. *iterations: those it took.
+bool SolveRigProblem(ceres::LinearSolverType linear_solver, const RigCalibratorOptions& options,
+                     const std::string& what, ceres::Problem* problem, int* iterations,
+                     std::string* error) {
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = linear_solver;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    *error = what + " failed: " + summary.message;
+    return false;
+  }
+  *iterations = static_cast<int>(summary.iterations.size()) - 1;
+  return true;
+}
+
 // The poses (every rig_from_camera but the first's, every instant's) adjusted with each camera's
 // rays fixed (solve), or only the residuals evaluated at the current ones (!solve).
 bool AdjustPosesWithRaysFixed(const std::vector<RigObservation>& observations,
@@ -190,18 +210,10 @@ bool AdjustPosesWithRaysFixed(const std::vector<RigObservation>& observations,
   result.num_points.assign(n, 0);
   result.initial_rms_px = rms(nullptr);
   if (solve) {
-    ceres::Solver::Options solver_options;
-    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-    solver_options.max_num_iterations = options.max_iterations;
-    solver_options.num_threads = 1;
-    solver_options.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(solver_options, &problem, &summary);
-    if (!summary.IsSolutionUsable()) {
-      *error = "the rig adjustment failed: " + summary.message;
+    if (!SolveRigProblem(ceres::DENSE_SCHUR, options, "the rig adjustment", &problem,
+                         &result.iterations, error)) {
       return false;
     }
-    result.iterations = static_cast<int>(summary.iterations.size()) - 1;
     for (int c = 0; c < n; ++c) rig->cameras[c].rig_from_camera = FromBlock(camera_blocks[c]);
     for (size_t t = 0; t < rig->instants.size(); ++t) {
       if (rig->instants[t].posed) rig->instants[t].rig_from_board = FromBlock(instant_blocks[t]);
@@ -370,18 +382,10 @@ bool AdjustJointly(const std::vector<RigObservation>& observations,
     if (static_cast<int>(t) == reference)
       problem.SetParameterBlockConstant(board_rotation[t].data());
   }
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.num_threads = 1;
-  solver_options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-  if (!summary.IsSolutionUsable()) {
-    *error = "the rig's joint adjustment failed: " + summary.message;
+  if (!SolveRigProblem(ceres::SPARSE_NORMAL_CHOLESKY, options, "the rig's joint adjustment",
+                       &problem, iterations, error)) {
     return false;
   }
-  *iterations = static_cast<int>(summary.iterations.size()) - 1;
   for (int c = 0; c < n; ++c) {
     splines[c].Rotate(fit_from_camera[c].transpose());
     rig->cameras[c].camera.directions = std::move(splines[c]);
