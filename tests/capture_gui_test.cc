@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <thread>
+#include <utility>
 
 #include "acquire/capture_session.h"
 #include "acquire/captured_set.h"
@@ -142,9 +143,12 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
     std::string error;
     auto writer = CapturedSetWriter::Create(input_, SourceInfo(), scene.board.ToSpec(), &error);
     ASSERT_NE(writer, nullptr) << error;
-    for (const double x : {-0.1, 0.0, 0.1})
+    // Three poses each with 40% of its area outside the other two: whichever of them SPACE takes
+    // first, automatic acceptance finds both others new (side by side on one row, the middle
+    // board would lie inside the union of the outer two and be refused when taken last).
+    for (const auto& [x, y] : {std::pair{-0.1, 0.0}, std::pair{0.0, 0.06}, std::pair{0.1, 0.0}})
       ASSERT_TRUE(
-          writer->AddFrame(scene.Render(scene.Pose(x, 0.0, 0.6, 20.0)), FrameRecord(), &error))
+          writer->AddFrame(scene.Render(scene.Pose(x, y, 0.6, 20.0)), FrameRecord(), &error))
           << error;
   }
   capture_ = Spawn({raycal_, "capture", "--source", "replay:" + input_ + "?fps=4&loop=1", "-o",
@@ -197,8 +201,8 @@ TEST_F(CaptureGuiTest, WindowShowsTheOverlayAndAnswersKeys) {
   ASSERT_EQ(X("xdotool key a"), 0);
   ASSERT_TRUE(WaitFor([&] { return Accepted() == 3; }, 30))
       << "A did not turn automatic acceptance on";
-  // Three boards side by side: the x bar fills partly (a spread of 0.27 of the width of the 0.7
-  // wanted), as do the size and tilt bars a little; not enough yet.
+  // Three boards over the image: the x bar fills partly (a spread of 0.27 of the width of the 0.7
+  // wanted), as do the y, size and tilt bars a little; not enough yet.
   WaitFor([&] { return CountPixels(shot = Screenshot(), is(bar_fill)) > 100; }, 30);
   ASSERT_FALSE(shot.empty());
   EXPECT_GT(CountPixels(shot, is(bar_fill)), 100) << "no diversity bars beside the picture";
