@@ -93,13 +93,7 @@ SyntheticScene SphericalMirror(int num_images) {
       MakeSyntheticScene("spherecata", "checkerboard:7x5:0.04", options, 0.0, 1, &rig, &error))
       << error;
   // Numbered as a detector numbers the mirror-reversed images (calib/noncentral_kind_test.cc).
-  for (ImageMatches& image : rig.noisy) {
-    for (Match& m : image.matches) {
-      const int cols = rig.board.PointCols();
-      m.point_id = (rig.board.PointRows() - 1 - m.point_id / cols) * cols + m.point_id % cols;
-      m.x_in_board = rig.board.PointInBoard(m.point_id);
-    }
-  }
+  NumberAsMirrorReversed(&rig);
   return rig;
 }
 

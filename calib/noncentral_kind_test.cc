@@ -88,13 +88,7 @@ TEST(NonCentralCalibration, TheSphericalMirrorRelaxesTheCentralStart) {
   ASSERT_TRUE(
       MakeSyntheticScene("spherecata", "checkerboard:7x5:0.04", options, 0.0, 1, &rig, &error))
       << error;
-  for (ImageMatches& image : rig.noisy) {
-    for (Match& m : image.matches) {
-      const int cols = rig.board.PointCols();
-      m.point_id = (rig.board.PointRows() - 1 - m.point_id / cols) * cols + m.point_id % cols;
-      m.x_in_board = rig.board.PointInBoard(m.point_id);
-    }
-  }
+  NumberAsMirrorReversed(&rig);
   GenericCamera camera;
   CalibrationReport report;
   ASSERT_TRUE(Calibrate(rig, &camera, &report, &error)) << error;

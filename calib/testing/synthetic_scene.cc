@@ -88,6 +88,17 @@ bool MakeNearlyParallelScene(const std::string& camera_name, const std::string& 
   return false;
 }
 
+void NumberAsMirrorReversed(SyntheticScene* scene) {
+  const int cols = scene->board.PointCols();
+  const int rows = scene->board.PointRows();
+  for (ImageMatches& image : scene->noisy) {
+    for (Match& m : image.matches) {
+      m.point_id = (rows - 1 - m.point_id / cols) * cols + m.point_id % cols;
+      m.x_in_board = scene->board.PointInBoard(m.point_id);
+    }
+  }
+}
+
 double RotationErrorRad(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle();
 }

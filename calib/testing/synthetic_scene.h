@@ -50,6 +50,11 @@ struct SyntheticScene {
                                            double tilt_rad, double noise_px, uint64_t seed,
                                            SyntheticScene* scene, std::string* error);
 
+// Renumbers the noisy matches' board points as a detector numbers the images of a camera that sees
+// the board through a mirror: the mirror reverses the board, so its rows come in reverse order
+// (point (col, row) becomes (col, rows - 1 - row), its board position with it).
+void NumberAsMirrorReversed(SyntheticScene* scene);
+
 // The angle of the rotation between two poses, radians.
 double RotationErrorRad(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b);
 
