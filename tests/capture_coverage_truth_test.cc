@@ -90,6 +90,9 @@ TEST_P(CoverageTruthTest, CoverageMatchesTheUnionOfTruthRegions) {
   EXPECT_GT(intersection / union_px, 0.95) << "covered pixels: measured vs truth IoU";
   EXPECT_GT(same_count / (measured.width() * measured.height()), 0.97)
       << "pixels with the truth's count";
+  // The session's writer thread may still be saving (a frame, session.json): it drains when the
+  // session ends, before the folders go.
+  session.reset();
   std::filesystem::remove_all(input);
   std::filesystem::remove_all(output);
 }
